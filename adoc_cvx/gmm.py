@@ -156,6 +156,18 @@ class GMM:
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
 
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, GMM):
+            return NotImplemented
+        return (
+            np.array_equal(self.weights, other.weights)
+            and np.array_equal(self.means, other.means)
+            and np.array_equal(self.covariances, other.covariances)
+        )
+
+    def __hash__(self) -> int:
+        return hash((self.weights.tobytes(), self.means.tobytes(), self.covariances.tobytes()))
+
     @property
     def n_components(self) -> int:
         """Number of components."""

@@ -178,3 +178,11 @@ def test_gmm_prune_renormalises() -> None:
     np.testing.assert_allclose(p.weights, np.array([0.6, 0.39]) / 0.99)
     with pytest.raises(ValueError, match="removes every component"):
         g.prune(0.9)
+
+
+def test_gmm_equality_is_by_value() -> None:
+    a = GMM([0.5, 0.5], [[0.0, 0.0], [1.0, 1.0]], [np.eye(2), np.eye(2)])
+    b = GMM([0.5, 0.5], [[0.0, 0.0], [1.0, 1.0]], [np.eye(2), np.eye(2)])
+    c = GMM([0.5, 0.5], [[0.0, 0.0], [1.0, 2.0]], [np.eye(2), np.eye(2)])
+    assert a == b and hash(a) == hash(b)
+    assert a != c

@@ -1,0 +1,372 @@
+"""The Python API used by notebooks and by the CLI (which is a thin layer over it).
+
+>>> from adoc_cvx import load_config, run
+>>> config = load_config("small")                        # doctest: +SKIP
+>>> result = run(config, method="adoc", solver="emd")    # doctest: +SKIP
+>>> result.metrics["success"], result.plot_trajectories()  # doctest: +SKIP
+>>> result.save("results/small")                         # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from adoc_cvx.results import load_run, save_run
+from adoc_cvx.sim import SimulationResult, StepInfo, simulate
+
+__all__ = [
+    "RunResult",
+    "ComparisonResult",
+    "run",
+    "run_config",
+    "compare",
+    "comparison_table",
+    "save_result",
+    "load_result",
+]
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """One run: its simulation result and the resolved configuration.
+
+    Attributes
+    ----------
+    config : ScenarioConfig or None
+        None for a result loaded from disk (``config_yaml`` holds the text).
+    config_yaml : str
+    sim : SimulationResult
+    """
+
+    config: Any
+    config_yaml: str
+    sim: SimulationResult
+
+    # --- the fields most used, delegated ---------------------------------------------
+    @property
+    def method(self) -> str:
+        return self.sim.method
+
+    @property
+    def status(self) -> str:
+        return self.sim.status
+
+    @property
+    def message(self) -> str:
+        return self.sim.message
+
+    @property
+    def success(self) -> bool:
+        return self.sim.success
+
+    @property
+    def metrics(self) -> dict:
+        return self.sim.metrics
+
+    @property
+    def positions(self) -> np.ndarray:
+        """Robot positions, shape (T + 1, N, 2), km."""
+        return self.sim.positions
+
+    @property
+    def replan_records(self) -> list:
+        return self.sim.replan_records
+
+    # --- figures ----------------------------------------------------------------------
+    def plot_scenario(self):
+        """Fig. 1: initial and goal PDFs, prior and true maps."""
+        from adoc_cvx.plotting import plot_scenario
+
+        if self.config is None:
+            raise ValueError("plot_scenario needs the configuration (not stored on disk)")
+        return plot_scenario(self.config.initial, self.config.goal, self.sim.prior, self.sim.truth)
+
+    def plot_snapshots(self, n: int = 4):
+        """Fig. 2: the planned PDF over the learned map at ``n`` moments."""
+        from adoc_cvx.plotting import plot_pdf_snapshots
+
+        pdfs = self.sim.planned_pdfs
+        if not pdfs:
+            raise ValueError(f"method {self.method!r} plans no PDF (it targets points)")
+        picks = np.unique(np.linspace(0, len(pdfs) - 1, n).round().astype(int))
+        snaps = self.sim.map_snapshots
+        snap_steps = np.array([s for s, _ in snaps])
+        steps, gmms, maps = [], [], []
+        for i in picks:
+            step, gmm = pdfs[i]
+            j = max(int(np.searchsorted(snap_steps, step, side="right")) - 1, 0)
+            steps.append(step)
+            gmms.append(gmm)
+            maps.append(snaps[j][1])
+        return plot_pdf_snapshots(gmms, maps, steps, dt=self._dt())
+
+    def plot_trajectories(self, **kwargs: Any):
+        """Robot trajectories over the final learned map (start circles, end diamonds)."""
+        from adoc_cvx.plotting import plot_trajectories
+
+        kwargs.setdefault("title", self.method)
+        return plot_trajectories(self.positions, self.sim.map_snapshots[-1][1], **kwargs)
+
+    def plot_time_series(self):
+        """WG distance to the goal and fraction of robots arrived over time."""
+        from adoc_cvx.plotting import plot_time_series
+
+        return plot_time_series(
+            self.sim.series_steps,
+            self.sim.wg_distance_series,
+            self.sim.arrived_series,
+            dt=self._dt(),
+        )
+
+    def _dt(self) -> float:
+        if self.config is not None:
+            return float(self.config.time.dt)
+        import yaml
+
+        return float(yaml.safe_load(self.config_yaml)["time"]["dt"])
+
+    # --- disk -------------------------------------------------------------------------
+    def save(
+        self, out_dir: str | os.PathLike, *, figures: bool = True, animation: bool = False
+    ) -> Path:
+        """Write the run as the CLI does; returns the directory."""
+        out = Path(out_dir)
+        save_run(self.sim, self.config_yaml, out)
+        if figures:
+            _write_figures(self, out, animation=animation)
+        return out
+
+    @classmethod
+    def load(cls, out_dir: str | os.PathLike) -> RunResult:
+        """Read a directory written by :meth:`save` or ``adoc-cvx run``."""
+        data = load_run(out_dir)
+        m = data["metrics"]
+        sim = SimulationResult(
+            method=m["method"],
+            status=m.get("status", "success" if m["success"] else "max_steps"),
+            message=m.get("message", ""),
+            positions=data["positions"],
+            metrics=m,
+            series_steps=data["series_steps"],
+            wg_distance_series=data["wg_distance"],
+            arrived_series=data["arrived"],
+            planned_pdfs=data["planned_pdfs"],
+            map_snapshots=data["map_snapshots"],
+            replan_records=data["replans"],
+            timings=m.get("timings_s", {}),
+            truth=data["truth"],
+            prior=data["prior"],
+        )
+        return cls(config=None, config_yaml=data["config_yaml"], sim=sim)
+
+
+def _write_figures(result: RunResult, out: Path, *, animation: bool) -> None:
+    import matplotlib.pyplot as plt
+
+    from adoc_cvx.plotting import save_animation, save_figure
+
+    figures = {
+        "trajectories.png": result.plot_trajectories,
+        "time_series.png": result.plot_time_series,
+    }
+    if result.config is not None:
+        figures["fig1_scenario.png"] = result.plot_scenario
+    if result.sim.planned_pdfs:
+        figures["fig2_snapshots.png"] = result.plot_snapshots
+    for name, make in figures.items():
+        fig = make()
+        save_figure(fig, out / name)
+        plt.close(fig)
+    if animation:
+        save_animation(
+            result.positions,
+            [m for _, m in result.sim.map_snapshots],
+            out / "animation.gif",
+            map_steps=[s for s, _ in result.sim.map_snapshots],
+        )
+
+
+def run_config(config: Any, *, progress: Callable[[StepInfo], None] | None = None) -> RunResult:
+    """Simulate a validated :class:`~adoc_cvx.config.ScenarioConfig`."""
+    from adoc_cvx.config import dump_config
+
+    sim = simulate(config, progress=progress)
+    return RunResult(config=config, config_yaml=dump_config(config), sim=sim)
+
+
+def run(
+    config: Any,
+    *,
+    method: str | None = None,
+    solver: str | None = None,
+    robots: int | None = None,
+    seed: int | None = None,
+    progress: Callable[[StepInfo], None] | bool | None = None,
+) -> RunResult:
+    """Run one method on a scenario.
+
+    Parameters
+    ----------
+    config : ScenarioConfig, str, path or dict
+        A config object, a built-in scenario name, a YAML path or a parsed dict.
+    method, solver, robots, seed : optional overrides
+    progress : callable, True or None
+        A callback receiving :class:`~adoc_cvx.sim.StepInfo`; ``True`` shows a tqdm bar.
+
+    Returns
+    -------
+    RunResult
+    """
+    from adoc_cvx.config import ScenarioConfig, load_config, with_overrides
+
+    cfg = config if isinstance(config, ScenarioConfig) else load_config(config)
+    cfg = with_overrides(cfg, method=method, solver=solver, robots=robots, seed=seed)
+    if progress is True:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=cfg.time.max_steps, desc=cfg.planner.method, unit="step")
+
+        def _cb(info: StepInfo) -> None:
+            bar.update(info.step - bar.n)
+
+        try:
+            return run_config(cfg, progress=_cb)
+        finally:
+            bar.close()
+    return run_config(cfg, progress=progress or None)
+
+
+def save_result(
+    result: RunResult,
+    config: Any,
+    out_dir: str | os.PathLike,
+    *,
+    figures: bool = True,
+    animation: bool = False,
+) -> Path:
+    """Write ``result`` to ``out_dir`` (what ``adoc-cvx run`` writes)."""
+    if result.config is None:
+        result = replace(result, config=config)
+    return result.save(out_dir, figures=figures, animation=animation)
+
+
+def load_result(out_dir: str | os.PathLike) -> RunResult:
+    """Read a result directory."""
+    return RunResult.load(out_dir)
+
+
+TABLE_COLUMNS = (
+    ("method", "Approach"),
+    ("steps", "T"),
+    ("solution_time_s", "Solution time (s)"),
+    ("mean_distance_km", "D(0) (km)"),
+    ("mean_energy_j_per_kg", "E(T) (J/kg)"),
+    ("success", "Success"),
+    ("arrived_fraction", "Arrived"),
+    ("obstacle_collisions", "Collisions"),
+    ("min_separation_km", "Min separation (km)"),
+)
+
+ALL_METHODS = ("adoc", "pdf-apf", "sapf", "spp")
+
+
+@dataclass(frozen=True)
+class ComparisonResult:
+    """Several methods run on the same scenario, seed and initial robot positions."""
+
+    runs: dict
+    table_markdown: str
+    table_csv: str
+
+    def plot_trajectories(self):
+        """Fig. 3: trajectories of every method side by side."""
+        from adoc_cvx.plotting import plot_method_comparison
+
+        first = next(iter(self.runs.values()))
+        return plot_method_comparison(
+            {name: r.positions for name, r in self.runs.items()},
+            first.sim.map_snapshots[-1][1],
+        )
+
+    def save(self, out_dir: str | os.PathLike, *, figures: bool = True) -> Path:
+        """Write ``DIR/<method>/`` per method, ``table1.md``, ``table1.csv`` and Fig. 3."""
+        from adoc_cvx.results import atomic_write
+
+        out = Path(out_dir)
+        for name, r in self.runs.items():
+            r.save(out / name, figures=figures)
+        with atomic_write(out / "table1.md", "w") as fh:
+            fh.write(self.table_markdown)
+        with atomic_write(out / "table1.csv", "w") as fh:
+            fh.write(self.table_csv)
+        if figures:
+            import matplotlib.pyplot as plt
+
+            from adoc_cvx.plotting import save_figure
+
+            fig = self.plot_trajectories()
+            save_figure(fig, out / "fig3_trajectories.png")
+            plt.close(fig)
+        return out
+
+
+def _format_cell(key: str, value: Any) -> str:
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if key == "arrived_fraction":
+        return f"{value:.1%}"
+    if isinstance(value, float):
+        return f"{value:.4g}" if key == "min_separation_km" else f"{value:.2f}"
+    return str(value)
+
+
+def comparison_table(metrics: dict[str, dict]) -> tuple[str, str]:
+    """Table I from each method's metrics: (Markdown, CSV)."""
+    header = [title for _, title in TABLE_COLUMNS]
+    rows = [[_format_cell(k, m[k]) for k, _ in TABLE_COLUMNS] for m in metrics.values()]
+    md = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    md += ["| " + " | ".join(r) + " |" for r in rows]
+    csv_lines = [",".join(k for k, _ in TABLE_COLUMNS)]
+    csv_lines += [",".join(str(m[k]) for k, _ in TABLE_COLUMNS) for m in metrics.values()]
+    return "\n".join(md) + "\n", "\n".join(csv_lines) + "\n"
+
+
+def compare(
+    config: Any,
+    *,
+    methods: tuple[str, ...] | list[str] = ALL_METHODS,
+    solver: str | None = None,
+    robots: int | None = None,
+    seed: int | None = None,
+    progress: Callable[[str, StepInfo], None] | None = None,
+) -> ComparisonResult:
+    """Run several methods with the same seed (hence the same initial robot positions).
+
+    Parameters
+    ----------
+    config : ScenarioConfig, str, path or dict
+    methods : sequence of str
+        Any of ``adoc``, ``pdf-apf``, ``sapf``, ``spp``.
+    progress : callable, optional
+        ``progress(method, StepInfo)`` after every step.
+    """
+    from adoc_cvx.config import ScenarioConfig, load_config, with_overrides
+    from adoc_cvx.sim import method_names
+
+    base = config if isinstance(config, ScenarioConfig) else load_config(config)
+    unknown = [m for m in methods if m not in method_names()]
+    if unknown or not methods:
+        raise ValueError(f"methods: unknown {unknown or methods}; allowed: {method_names()}")
+    runs: dict[str, RunResult] = {}
+    for name in methods:  # a handful of methods, each a whole simulation
+        cfg = with_overrides(base, method=name, solver=solver, robots=robots, seed=seed)
+        cb = None if progress is None else (lambda info, _n=name: progress(_n, info))
+        runs[name] = run_config(cfg, progress=cb)
+    md, csv = comparison_table({n: r.metrics for n, r in runs.items()})
+    return ComparisonResult(runs=runs, table_markdown=md, table_csv=csv)

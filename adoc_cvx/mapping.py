@@ -1,0 +1,1122 @@
+r"""Online obstacle maps (Hilbert map -> OMF, eq. 1) and Gaussian-obstacle inner products.
+
+Symbols
+-------
+=====================================  ==============================================
+paper                                  code
+=====================================  ==============================================
+:math:`h(\mathbf{x}, t)` (before 1)      :meth:`Mapper.occupancy_probability`
+:math:`m(\mathbf{x}, t)` (1)             :meth:`Mapper.obstacle_map` (``h > 0.5``)
+:math:`\mathcal{S}(t)` (Section II)      :func:`adoc_cvx.world.sensed_mask`
+:math:`\hat{\mathcal{B}}_0`              ``prior`` (an :class:`~adoc_cvx.world.OccupancyGrid`)
+:math:`\langle g, m_k \rangle` (37, 42)  :func:`obstacle_mass`
+=====================================  ==============================================
+
+Mappers
+-------
+A mapper owns the obstacle map the robots know. :func:`make_mapper` builds one by name:
+
+``"hilbert"`` (default; Ramos & Ott 2016, the paper's ref. [26])
+    :math:`h(x) = \sigma(b(x) + w^\top \phi(x))` where :math:`\phi` are Gaussian RBF features
+    on a lattice of inducing points (``feature_spacing``, ``length_scale``; each feature is
+    the product of two 1-D Gaussians truncated at ``cutoff`` length scales, so the design
+    matrix is a tensor product :math:`K_y W K_x^\top` and every evaluation or gradient is two
+    small dense matrix products), and the offset :math:`b(x) = \pm` ``prior_logit`` carries
+    the prior map: with :math:`w = 0` the map is the prior, so unobserved space keeps the
+    prior's belief. The weights minimise the regularised logistic loss
+    :math:`\sum_{c\ \mathrm{observed}} \ell(y_c, b_c + \phi_c^\top w) +
+    \tfrac{\lambda}{2}\lVert w\rVert^2` over every cell observed so far, with labels
+    :math:`y_c` = the true occupancy of the cell (a noise-free range sensor, as in the
+    paper). Training is online and local: a sensing step only triggers work on *newly*
+    observed cells whose label disagrees with the current map :math:`m`; the features whose
+    support touches such cells are grouped into connected blocks (tiles of at most
+    ``max_block`` features a side), and each block is solved by damped Newton iterations
+    (Armijo backtracking) with all other weights held fixed: block coordinate descent on
+    the convex loss, using all observed data under the block's support. The block Hessian
+    is banded once the unknowns are ordered with the block's shorter side fastest; it is
+    assembled from tensor products (on every ``hessian_stride``-th cell, an accurate
+    quadrature since the features are smooth on the cell scale; loss and gradient use every
+    cell, so the optimum is exact) and factorised with LAPACK's banded Cholesky. Observed
+    cells a fit turned wrong are retrained in up to ``max_rounds`` rounds. Only the window
+    under a block's support is re-evaluated. Sensing only known cells costs one sensing
+    pass and no training.
+``"grid"``
+    A Bayesian log-odds occupancy grid: the prior sets :math:`\pm` ``prior_logit``, each
+    sensing adds ``hit_logit`` (occupied) or ``miss_logit`` (free) to every sensed cell,
+    clamped to :math:`\pm` ``clamp_logit``.
+
+``update(positions)`` returns a frozen :class:`MapUpdate` whose ``bbox`` covers every cell of
+:math:`m` that changed during that call (changes of h that leave m unchanged are not
+reported).
+
+Inner products
+--------------
+:func:`obstacle_mass` computes :math:`\langle g, m\rangle = \int_W \mathcal{N}(x; \mu, \Sigma)
+m(x)\,dx` with :math:`m` piecewise constant on the cells. Mass outside :math:`W` counts as
+free (the region boundary is not an obstacle for this term; robots are kept inside by the
+controller). Gaussians are truncated at 5 standard deviations (error < 1e-6).
+
+Fast path, for many means sharing a covariance (:class:`ObstacleField`): the grid is
+convolved (FFT) once with the exact cell-integral kernel :math:`K[d_r, d_c] =
+\int_{\mathrm{cell}(d_r, d_c)} \mathcal{N}(x; 0, \Sigma)\,dx` (erf products for diagonal
+:math:`\Sigma`; otherwise x is conditioned on y, exact erf in x and 3-point Gauss-Legendre
+in y within each row), which gives the exact inner product for a mean at any cell centre;
+other means are interpolated bilinearly, with error at most
+:math:`\tfrac{h^2}{8}\, 4\varphi(1)\,[(\Sigma^{-1})_{xx} + (\Sigma^{-1})_{yy}]`
+(about 1.2e-3 for 0.05 km cells and :math:`\Sigma = 0.5 I`; 3e-4 measured).
+
+Exact path, for covariances shared by too few means to pay for a convolution (chosen per
+covariance group by a measured cost model): per mean, the rows within 5 standard deviations,
+conditioning x on y; the row integral is exact (erf) for diagonal :math:`\Sigma` and 3-point
+Gauss-Legendre otherwise, and the x integral over each run of occupied cells in a row is
+exact (erf).
+
+Decisions about the paper are recorded in ``docs/decisions.d/mapping.md``: the prior enters
+the Hilbert map as a logit offset; training is local Newton rather than SGD; labels are the
+true occupancy of sensed cells; mass outside W is free; ``MapUpdate`` reports changes of m.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import ArrayLike
+from scipy import fft as sp_fft
+from scipy import ndimage
+from scipy.linalg import LinAlgError, cho_solve_banded, cholesky_banded
+from scipy.special import expit, ndtr
+from threadpoolctl import ThreadpoolController
+
+from adoc_cvx.world import OccupancyGrid, sensed_mask
+
+__all__ = [
+    "MapUpdate",
+    "Mapper",
+    "HilbertMapper",
+    "GridMapper",
+    "MAPPER_OPTIONS",
+    "make_mapper",
+    "obstacle_mass",
+    "smoothed_obstacle_field",
+    "ObstacleField",
+]
+
+
+@lru_cache(maxsize=1)
+def _blas_controller() -> ThreadpoolController:
+    return ThreadpoolController()
+
+
+_TRUNCATION_SIGMAS = 5.0  # Gaussian kernels and windows extend this many std devs
+_GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(3)
+# Relative costs, measured on this implementation: one exact (mean, run, quadrature node)
+# term versus one padded cell of an FFT field (kernel, two FFTs, interpolation); they
+# choose the path per covariance group in obstacle_mass.
+_EXACT_COST_PER_RUN_NODE = 3.0
+_FFT_COST_PER_CELL = 1.0
+
+
+# --------------------------------------------------------------------------------------
+# Gaussian-obstacle inner products
+# --------------------------------------------------------------------------------------
+
+
+def _as_covariance(cov: ArrayLike, name: str = "covariance") -> np.ndarray:
+    c = np.asarray(cov, dtype=float)
+    if c.shape != (2, 2):
+        raise ValueError(f"{name} must have shape (2, 2), got {c.shape}")
+    if not np.all(np.isfinite(c)):
+        raise ValueError(f"{name} contains non-finite values: {c.tolist()}")
+    if abs(c[0, 1] - c[1, 0]) > 1e-9 * max(1.0, abs(c).max()):
+        raise ValueError(f"{name} is not symmetric: {c.tolist()}")
+    if not (c[0, 0] > 0 and c[0, 0] * c[1, 1] - c[0, 1] * c[1, 0] > 0):
+        raise ValueError(f"{name} is not positive definite: {c.tolist()}")
+    return c
+
+
+def _conditional(cov: np.ndarray) -> tuple[float, float, float]:
+    """(sigma_y, beta, s) with x | y ~ N(mu_x + beta (y - mu_y), s^2)."""
+    syy = cov[1, 1]
+    beta = cov[0, 1] / syy
+    s2 = cov[0, 0] - cov[0, 1] ** 2 / syy
+    return math.sqrt(syy), beta, math.sqrt(s2)
+
+
+def _cell_kernel_half(cov: np.ndarray, res: float) -> tuple[int, int]:
+    """Kernel half-widths (hy, hx) in cells: 5 std devs plus one cell."""
+    hx = int(math.ceil(_TRUNCATION_SIGMAS * math.sqrt(cov[0, 0]) / res)) + 1
+    hy = int(math.ceil(_TRUNCATION_SIGMAS * math.sqrt(cov[1, 1]) / res)) + 1
+    return hy, hx
+
+
+def _cell_kernel(cov: np.ndarray, res: float) -> np.ndarray:
+    """K[dr + hy, dc + hx] = integral of N(0, cov) over the cell offset by (dr, dc) cells
+    from a cell centred at the origin, for |dr| <= hy, |dc| <= hx (5 std devs)."""
+    hy, hx = _cell_kernel_half(cov, res)
+    x_edges = (np.arange(-hx, hx + 2) - 0.5) * res
+    y_edges = (np.arange(-hy, hy + 2) - 0.5) * res
+    sy, beta, s = _conditional(cov)
+    if beta == 0.0:
+        ky = np.diff(ndtr(y_edges / sy))
+        kx = np.diff(ndtr(x_edges / s))
+        return ky[:, None] * kx[None, :]
+    # Gauss-Legendre in y within each row, exact erf in x given y.
+    y_lo = y_edges[:-1]
+    nodes = y_lo[:, None] + 0.5 * res * (_GL_NODES[None, :] + 1.0)  # (rows, Q)
+    w = (
+        0.5
+        * res
+        * _GL_WEIGHTS[None, :]
+        * np.exp(-0.5 * (nodes / sy) ** 2)
+        / (sy * math.sqrt(2.0 * math.pi))
+    )
+    cdf = ndtr((x_edges[None, None, :] - beta * nodes[:, :, None]) / s)  # (rows, Q, edges)
+    return np.einsum("rq,rqc->rc", w, np.diff(cdf, axis=2))
+
+
+class _GridSpectrum:
+    """rfft2 of an occupancy image, zero-padded for convolutions up to ``out_shape``; shared
+    by the covariance groups of one :func:`obstacle_mass` call."""
+
+    def __init__(self, image: np.ndarray, out_shape: tuple[int, int]) -> None:
+        self.fshape = tuple(sp_fft.next_fast_len(int(n), real=True) for n in out_shape)
+        self.spectrum = sp_fft.rfft2(np.asarray(image, dtype=np.float32), self.fshape)
+
+
+class ObstacleField:
+    r"""The smoothed obstacle field :math:`F = m * K_\Sigma` for one covariance.
+
+    ``F(mu)`` is :math:`\langle \mathcal{N}(\mu, \Sigma), m\rangle`, exact at cell centres and
+    bilinear in between. The field covers the grid padded by the kernel's half-width (5 std
+    devs), so means outside the region are handled too; beyond that it is 0. It is computed
+    and stored in float32 (FFT round-off below 1e-6, far below the bilinear error; 3x faster
+    than float64).
+
+    Parameters
+    ----------
+    grid : OccupancyGrid
+    covariance : array_like, shape (2, 2)
+    """
+
+    def __init__(
+        self, grid: OccupancyGrid, covariance: ArrayLike, *, _spectrum: _GridSpectrum | None = None
+    ) -> None:
+        self.covariance = _as_covariance(covariance)
+        self.grid = grid
+        self.kernel = _cell_kernel(self.covariance, grid.resolution).astype(np.float32)
+        self._pad = ((self.kernel.shape[0] - 1) // 2, (self.kernel.shape[1] - 1) // 2)
+        self._field = self._convolve(grid.occupied, _spectrum)
+
+    @property
+    def field(self) -> np.ndarray:
+        """F on the padded lattice, float32, shape (ny + 2 hy, nx + 2 hx); entry (i, j) is the
+        cell centre (i - hy, j - hx) of the grid. Read-only."""
+        view = self._field.view()
+        view.setflags(write=False)
+        return view
+
+    def _convolve(self, image: np.ndarray, spectrum: _GridSpectrum | None = None) -> np.ndarray:
+        """Full linear convolution of ``image`` with the kernel (FFT), clipped to [0, 1]."""
+        out_shape = (
+            image.shape[0] + self.kernel.shape[0] - 1,
+            image.shape[1] + self.kernel.shape[1] - 1,
+        )
+        if not image.any():
+            return np.zeros(out_shape, dtype=np.float32)
+        if spectrum is None or any(f < n for f, n in zip(spectrum.fshape, out_shape, strict=True)):
+            spectrum = _GridSpectrum(image, out_shape)
+        fshape = spectrum.fshape
+        spec = spectrum.spectrum * sp_fft.rfft2(self.kernel, fshape)
+        full = sp_fft.irfft2(spec, fshape)[: out_shape[0], : out_shape[1]]
+        # FFT round-off leaves ~1e-16 noise where the field is exactly 0 or 1.
+        return np.clip(full, 0.0, 1.0)
+
+    def cell_field(self) -> np.ndarray:
+        """F at the grid's cell centres, shape (ny, nx), float64."""
+        py, px = self._pad
+        ny, nx = self.grid.shape
+        return self._field[py : py + ny, px : px + nx].astype(float)
+
+    def mass(self, means: ArrayLike) -> np.ndarray:
+        """Obstacle mass of N(mean, covariance) for each mean.
+
+        Parameters
+        ----------
+        means : array_like, shape (n, 2)
+
+        Returns
+        -------
+        ndarray, shape (n,)
+        """
+        mu = _as_means(means)
+        res = self.grid.resolution
+        x0, y0 = self.grid.origin
+        py, px = self._pad
+        cols = (mu[:, 0] - x0) / res - 0.5 + px
+        rows = (mu[:, 1] - y0) / res - 0.5 + py
+        out = ndimage.map_coordinates(
+            self._field, np.vstack([rows, cols]), order=1, mode="constant", cval=0.0
+        )
+        return np.clip(out.astype(float), 0.0, 1.0)
+
+    def update(self, grid: OccupancyGrid, bbox: tuple[float, float, float, float] | None) -> None:
+        """Follow a change of the map, recomputing only around ``bbox``.
+
+        Parameters
+        ----------
+        grid : OccupancyGrid
+            The new map (same geometry).
+        bbox : tuple (x0, y0, x1, y1) or None
+            Covers every cell that changed (e.g. :attr:`MapUpdate.bbox`); None recomputes
+            everything.
+        """
+        if grid.shape != self.grid.shape or grid.resolution != self.grid.resolution:
+            raise ValueError("grid geometry differs from the field's grid")
+        if grid.origin != self.grid.origin:
+            raise ValueError("grid origin differs from the field's grid")
+        old = self.grid
+        self.grid = grid
+        if bbox is None:
+            self._field = self._convolve(grid.occupied)
+            return
+        r0, r1, c0, c1 = _bbox_to_slices(grid, bbox)
+        if r0 >= r1 or c0 >= c1:
+            return
+        delta = grid.occupied[r0:r1, c0:c1].astype(float) - old.occupied[r0:r1, c0:c1]
+        if not delta.any():
+            return
+        ky, kx = self.kernel.shape
+        out_shape = (delta.shape[0] + ky - 1, delta.shape[1] + kx - 1)
+        fshape = tuple(sp_fft.next_fast_len(n, real=True) for n in out_shape)
+        spec = sp_fft.rfft2(delta.astype(np.float32), fshape) * sp_fft.rfft2(self.kernel, fshape)
+        change = sp_fft.irfft2(spec, fshape)[: out_shape[0], : out_shape[1]]
+        # Window r0:r1 of the grid maps to rows r0:r1 + ky - 1 of the padded field.
+        field = self._field.copy()
+        window = field[r0 : r0 + out_shape[0], c0 : c0 + out_shape[1]]
+        window += change
+        np.clip(window, 0.0, 1.0, out=window)
+        self._field = field
+
+
+def _bbox_to_slices(
+    grid: OccupancyGrid, bbox: tuple[float, float, float, float]
+) -> tuple[int, int, int, int]:
+    """Rows r0:r1, cols c0:c1 of every cell meeting the closed box (one cell of margin)."""
+    x0, y0, x1, y1 = (float(v) for v in bbox)
+    res = grid.resolution
+    ox, oy = grid.origin
+    ny, nx = grid.shape
+    c0 = max(int(math.floor((x0 - ox) / res)) - 1, 0)
+    c1 = min(int(math.ceil((x1 - ox) / res)) + 1, nx)
+    r0 = max(int(math.floor((y0 - oy) / res)) - 1, 0)
+    r1 = min(int(math.ceil((y1 - oy) / res)) + 1, ny)
+    return r0, r1, c0, c1
+
+
+def _as_means(means: ArrayLike) -> np.ndarray:
+    mu = np.asarray(means, dtype=float)
+    if mu.ndim == 1 and mu.shape == (2,):
+        mu = mu[None, :]
+    if mu.ndim != 2 or mu.shape[1] != 2:
+        raise ValueError(f"means must have shape (n, 2), got {mu.shape}")
+    if not np.all(np.isfinite(mu)):
+        raise ValueError("means contain non-finite values (NaN or inf)")
+    return mu
+
+
+def smoothed_obstacle_field(grid: OccupancyGrid, covariance: ArrayLike) -> np.ndarray:
+    r"""The obstacle mass :math:`\langle \mathcal{N}(c, \Sigma), m\rangle` for a Gaussian
+    centred at each cell centre c.
+
+    Parameters
+    ----------
+    grid : OccupancyGrid
+    covariance : array_like, shape (2, 2)
+
+    Returns
+    -------
+    ndarray, shape (ny, nx)
+
+    See Also
+    --------
+    ObstacleField : the same field kept up to date after local map changes.
+    """
+    return ObstacleField(grid, covariance).cell_field()
+
+
+def _row_runs(occupied: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Runs of occupied cells per row: pointer (ny + 1,), start col, stop col (exclusive)."""
+    ny, nx = occupied.shape
+    padded = np.zeros((ny, nx + 2), dtype=np.int8)
+    padded[:, 1:-1] = occupied
+    edges = np.diff(padded, axis=1)  # +1 at a run start, -1 one past its end
+    s_rows, s_cols = np.nonzero(edges == 1)
+    _, e_cols = np.nonzero(edges == -1)
+    ptr = np.zeros(ny + 1, dtype=np.int64)
+    np.cumsum(np.bincount(s_rows, minlength=ny), out=ptr[1:])
+    return ptr, s_cols, e_cols
+
+
+_EXACT_PAIR_BATCH = 250_000
+
+
+def _exact_mass(grid: OccupancyGrid, means: np.ndarray, covs: np.ndarray) -> np.ndarray:
+    """Per-mean inner products (see the module docstring, "Exact path")."""
+    n = means.shape[0]
+    out = np.zeros(n)
+    if n == 0 or not grid.occupied.any():
+        return out
+    res = grid.resolution
+    ox, oy = grid.origin
+    ny, _ = grid.shape
+    ptr, run_c0, run_c1 = _row_runs(grid.occupied)
+    run_x0 = ox + run_c0 * res
+    run_x1 = ox + run_c1 * res
+    run_row = np.repeat(np.arange(ny), np.diff(ptr))
+    syy = covs[:, 1, 1]
+    sy = np.sqrt(syy)
+    beta = covs[:, 0, 1] / syy
+    s = np.sqrt(covs[:, 0, 0] - covs[:, 0, 1] ** 2 / syy)
+    r_lo = np.clip(np.floor((means[:, 1] - _TRUNCATION_SIGMAS * sy - oy) / res), 0, ny)
+    r_hi = np.clip(np.ceil((means[:, 1] + _TRUNCATION_SIGMAS * sy - oy) / res), 0, ny)
+    first = ptr[r_lo.astype(np.int64)]
+    count = ptr[r_hi.astype(np.int64)] - first
+    diagonal = beta == 0.0
+    # Pairs (mean, run), in batches of means so memory stays bounded.
+    bounds = np.searchsorted(np.cumsum(count), np.arange(0, count.sum(), _EXACT_PAIR_BATCH))
+    bounds = np.unique(np.concatenate([[0], bounds, [n]]))
+    for a, b in zip(bounds[:-1], bounds[1:], strict=True):
+        cnt = count[a:b]
+        total = int(cnt.sum())
+        if total == 0:
+            continue
+        k = np.repeat(np.arange(a, b), cnt)
+        start = np.repeat(first[a:b] - np.cumsum(cnt) + cnt, cnt)
+        j = start + np.arange(total)
+        row = run_row[j]
+        y_lo = oy + row * res
+        mx, my = means[k, 0], means[k, 1]
+        contrib = np.zeros(total)
+        dg = diagonal[k]
+        if dg.any():
+            kk = k[dg]
+            p_row = ndtr((y_lo[dg] + res - my[dg]) / sy[kk]) - ndtr((y_lo[dg] - my[dg]) / sy[kk])
+            p_run = ndtr((run_x1[j[dg]] - mx[dg]) / s[kk]) - ndtr((run_x0[j[dg]] - mx[dg]) / s[kk])
+            contrib[dg] = p_row * p_run
+        rot = ~dg
+        if rot.any():
+            kk = k[rot]
+            nodes = y_lo[rot][:, None] + 0.5 * res * (_GL_NODES[None, :] + 1.0)
+            z = (nodes - my[rot][:, None]) / sy[kk][:, None]
+            w = (
+                (0.5 * res * _GL_WEIGHTS)[None, :]
+                * np.exp(-0.5 * z * z)
+                / (sy[kk][:, None] * math.sqrt(2.0 * math.pi))
+            )
+            centre = mx[rot][:, None] + beta[kk][:, None] * (nodes - my[rot][:, None])
+            sk = s[kk][:, None]
+            p_run = ndtr((run_x1[j[rot]][:, None] - centre) / sk) - ndtr(
+                (run_x0[j[rot]][:, None] - centre) / sk
+            )
+            contrib[rot] = np.sum(w * p_run, axis=1)
+        out[a:b] += np.bincount(k - a, weights=contrib, minlength=b - a)
+    return np.clip(out, 0.0, 1.0)
+
+
+def obstacle_mass(grid: OccupancyGrid, means: ArrayLike, covariances: ArrayLike) -> np.ndarray:
+    r"""Obstacle mass :math:`\langle g, m\rangle = \int_W \mathcal{N}(x; \mu, \Sigma)\, m(x)\,dx`
+    of many Gaussians (eqs. 37 and 42).
+
+    Mass outside the region counts as free. Gaussians sharing a covariance use the smoothed
+    field (one FFT convolution, then bilinear interpolation at the means); covariances shared
+    by too few means for that to pay off use the exact per-mean path (module docstring).
+
+    Parameters
+    ----------
+    grid : OccupancyGrid
+        The obstacle map m (occupied cells are 1).
+    means : array_like, shape (n, 2)
+    covariances : array_like, shape (2, 2) or (n, 2, 2)
+        One shared covariance or one per mean; symmetric positive definite.
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        Values in [0, 1].
+    """
+    mu = _as_means(means)
+    n = mu.shape[0]
+    cov = np.asarray(covariances, dtype=float)
+    if cov.shape == (2, 2):
+        if n == 0:
+            return np.zeros(0)
+        return ObstacleField(grid, cov).mass(mu)
+    if cov.ndim != 3 or cov.shape[1:] != (2, 2) or cov.shape[0] != n:
+        raise ValueError(
+            f"covariances must have shape (2, 2) or ({n}, 2, 2) to match means, got {cov.shape}"
+        )
+    if n == 0:
+        return np.zeros(0)
+    flat = cov.reshape(n, 4)
+    if np.all(flat == flat[0]):
+        return ObstacleField(grid, cov[0]).mass(mu)
+    unique, first, inverse, counts = np.unique(
+        flat, axis=0, return_index=True, return_inverse=True, return_counts=True
+    )
+    inverse = inverse.ravel()
+    a, b, c, d = unique.T
+    bad = ~(
+        np.isfinite(unique).all(axis=1)
+        & (np.abs(b - c) <= 1e-9 * np.maximum(1.0, np.abs(unique).max(axis=1)))
+        & (a > 0)
+        & (a * d - b * c > 0)
+    )
+    if bad.any():
+        k = int(first[np.flatnonzero(bad)[0]])
+        _as_covariance(cov[k], name=f"covariances[{k}]")  # raises with the reason
+    out = np.zeros(n)
+    if not grid.occupied.any():
+        return out
+    # Cost model (per covariance group): exact = means x window rows x runs per row x
+    # quadrature nodes; fast = padded cells of one FFT field.
+    n_runs = int(np.count_nonzero(np.diff(grid.occupied.astype(np.int8), axis=1) == 1))
+    runs_per_row = n_runs / grid.shape[0] + 1.0
+    res = grid.resolution
+    ny, nx = grid.shape
+    sd_x, sd_y = np.sqrt(unique[:, 0]), np.sqrt(unique[:, 3])
+    nodes = np.where(unique[:, 1] == 0.0, 1.0, float(len(_GL_NODES)))
+    exact_cost = counts * (2 * _TRUNCATION_SIGMAS * sd_y / res) * runs_per_row * nodes
+    fft_cost = (ny + 2 * _TRUNCATION_SIGMAS * sd_y / res) * (
+        nx + 2 * _TRUNCATION_SIGMAS * sd_x / res
+    )
+    use_fft = exact_cost * _EXACT_COST_PER_RUN_NODE > fft_cost * _FFT_COST_PER_CELL
+    order = np.argsort(inverse, kind="stable")
+    offsets = np.concatenate([[0], np.cumsum(counts)])
+    fast = np.flatnonzero(use_fft).tolist()
+    if fast:
+        half_y = max(_cell_kernel_half(unique[k].reshape(2, 2), res)[0] for k in fast)
+        half_x = max(_cell_kernel_half(unique[k].reshape(2, 2), res)[1] for k in fast)
+        spectrum = _GridSpectrum(grid.occupied, (ny + 2 * half_y, nx + 2 * half_x))
+        for k in fast:
+            members = order[offsets[k] : offsets[k + 1]]
+            field = ObstacleField(grid, unique[k].reshape(2, 2), _spectrum=spectrum)
+            out[members] = field.mass(mu[members])
+    if not use_fft.all():
+        idx = np.flatnonzero(~use_fft[inverse])
+        out[idx] = _exact_mass(grid, mu[idx], cov[idx])
+    return out
+
+
+# --------------------------------------------------------------------------------------
+# Mappers
+# --------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class MapUpdate:
+    """What one :meth:`Mapper.update` changed in the obstacle map m.
+
+    Attributes
+    ----------
+    changed : bool
+        Whether any cell of m changed.
+    bbox : tuple (x0, y0, x1, y1) of float, or None
+        Km box covering every changed cell (cell edges); None when nothing changed.
+    n_changed_cells : int
+    """
+
+    changed: bool
+    bbox: tuple[float, float, float, float] | None
+    n_changed_cells: int
+
+
+class Mapper(Protocol):
+    """What the simulation and planner use of a mapper."""
+
+    def update(self, robot_positions: ArrayLike) -> MapUpdate: ...
+
+    def occupancy_probability(self) -> np.ndarray: ...
+
+    def obstacle_map(self) -> OccupancyGrid: ...
+
+
+MAPPER_OPTIONS: dict[str, dict[str, object]] = {
+    "hilbert": {
+        "feature_spacing": 0.25,
+        "length_scale": 0.25,
+        "cutoff": 3.0,
+        "prior_logit": 2.0,
+        "regularization": 0.5,
+        "newton_iterations": 8,
+        "newton_tol": 5.0,
+        "hessian_stride": 2,
+        "max_block": 24,
+        "max_rounds": 3,
+    },
+    "grid": {
+        "prior_logit": 2.0,
+        "hit_logit": 2.5,
+        "miss_logit": -2.5,
+        "clamp_logit": 5.0,
+    },
+}
+"""Each mapper kind's options and their defaults (:func:`make_mapper` accepts exactly these)."""
+
+
+class _BaseMapper:
+    """Sensing, bookkeeping of observed cells and the MapUpdate contract."""
+
+    kind = "base"
+
+    def __init__(
+        self,
+        truth: OccupancyGrid,
+        prior: OccupancyGrid,
+        sensor_radius: float,
+        occlusion: bool,
+    ) -> None:
+        if not isinstance(truth, OccupancyGrid) or not isinstance(prior, OccupancyGrid):
+            raise TypeError("truth and prior must be OccupancyGrid instances")
+        if (
+            truth.shape != prior.shape
+            or truth.resolution != prior.resolution
+            or truth.origin != prior.origin
+        ):
+            raise ValueError(
+                f"prior must have the geometry of truth: truth shape {truth.shape}, resolution "
+                f"{truth.resolution}, origin {truth.origin}; prior shape {prior.shape}, "
+                f"resolution {prior.resolution}, origin {prior.origin}"
+            )
+        if not (
+            isinstance(sensor_radius, numbers.Real)
+            and not isinstance(sensor_radius, bool)
+            and math.isfinite(sensor_radius)
+            and sensor_radius > 0
+        ):
+            raise ValueError(
+                f"sensor_radius must be a positive finite number, got {sensor_radius!r}"
+            )
+        self.truth = truth
+        self.prior = prior
+        self.sensor_radius = float(sensor_radius)
+        self.occlusion = bool(occlusion)
+        self._labels = truth.occupied
+        self._observed = np.zeros(truth.shape, dtype=bool)
+        self._map = prior.occupied.copy()
+        self._map_grid: OccupancyGrid | None = prior
+
+    # -- public API ----------------------------------------------------------------------
+    def update(self, robot_positions: ArrayLike) -> MapUpdate:
+        """Sense from the robots' positions and update the map.
+
+        Parameters
+        ----------
+        robot_positions : array_like, shape (n, 2)
+
+        Returns
+        -------
+        MapUpdate
+            The cells of m changed by this call.
+        """
+        sensed = sensed_mask(
+            self.truth,
+            robot_positions,
+            self.sensor_radius,
+            occlusion=self.occlusion,
+            truth=self.truth,
+        )
+        new = sensed & ~self._observed
+        self._observed |= new
+        window = self._incorporate(sensed, new)
+        if window is None:
+            return MapUpdate(False, None, 0)
+        before, (r0, r1, c0, c1) = window
+        diff = before[r0:r1, c0:c1] != self._map[r0:r1, c0:c1]
+        n_changed = int(np.count_nonzero(diff))
+        if n_changed == 0:
+            return MapUpdate(False, None, 0)
+        self._map_grid = None
+        rows = np.flatnonzero(diff.any(axis=1))
+        cols = np.flatnonzero(diff.any(axis=0))
+        res = self.truth.resolution
+        ox, oy = self.truth.origin
+        bbox = (
+            float(ox + (c0 + cols[0]) * res),
+            float(oy + (r0 + rows[0]) * res),
+            float(ox + (c0 + cols[-1] + 1) * res),
+            float(oy + (r0 + rows[-1] + 1) * res),
+        )
+        return MapUpdate(True, bbox, n_changed)
+
+    def obstacle_map(self) -> OccupancyGrid:
+        """The OMF m = (h > 0.5) as a grid with the geometry of ``truth``."""
+        if self._map_grid is None:
+            self._map_grid = OccupancyGrid(self._map, self.truth.resolution, self.truth.origin)
+        return self._map_grid
+
+    def observed_mask(self) -> np.ndarray:
+        """Cells sensed at least once, shape (ny, nx) (a copy)."""
+        return self._observed.copy()
+
+    def occupancy_probability(self) -> np.ndarray:  # pragma: no cover - overridden
+        raise NotImplementedError
+
+    # -- to implement --------------------------------------------------------------------
+    def _incorporate(
+        self, sensed: np.ndarray, new: np.ndarray
+    ) -> tuple[np.ndarray, tuple[int, int, int, int]] | None:
+        """Learn from this sensing (``sensed`` cells, of which ``new`` were never seen).
+
+        Returns (a copy of m before, window (r0, r1, c0, c1) holding every changed cell), or
+        None if m cannot have changed.
+        """
+        raise NotImplementedError
+
+
+class GridMapper(_BaseMapper):
+    """Bayesian log-odds occupancy grid (the fast alternative to the Hilbert map).
+
+    Parameters
+    ----------
+    truth, prior : OccupancyGrid
+    sensor_radius : float
+    occlusion : bool
+    prior_logit, hit_logit, miss_logit, clamp_logit : float
+        Log-odds of a prior cell (+ occupied, - free), increments per observation, clamp.
+    """
+
+    kind = "grid"
+
+    def __init__(
+        self,
+        truth: OccupancyGrid,
+        prior: OccupancyGrid,
+        sensor_radius: float,
+        occlusion: bool = False,
+        *,
+        prior_logit: float = 2.0,
+        hit_logit: float = 2.5,
+        miss_logit: float = -2.5,
+        clamp_logit: float = 5.0,
+    ) -> None:
+        super().__init__(truth, prior, sensor_radius, occlusion)
+        _positive("prior_logit", prior_logit)
+        _positive("hit_logit", hit_logit)
+        _positive("-miss_logit", -miss_logit)
+        _positive("clamp_logit", clamp_logit)
+        if prior_logit > clamp_logit:
+            raise ValueError(
+                f"prior_logit {prior_logit:g} must not exceed clamp_logit {clamp_logit:g}"
+            )
+        self.clamp_logit = float(clamp_logit)
+        self._logodds = np.where(prior.occupied, float(prior_logit), -float(prior_logit))
+        self._increment = np.where(truth.occupied, float(hit_logit), float(miss_logit))
+
+    def occupancy_probability(self) -> np.ndarray:
+        """h = sigmoid(log-odds) on the grid, shape (ny, nx)."""
+        return expit(self._logodds)
+
+    def _incorporate(
+        self, sensed: np.ndarray, new: np.ndarray
+    ) -> tuple[np.ndarray, tuple[int, int, int, int]] | None:
+        if not sensed.any():
+            return None
+        before = self._map.copy()
+        lo = self._logodds
+        np.add(lo, self._increment, out=lo, where=sensed)
+        np.clip(lo, -self.clamp_logit, self.clamp_logit, out=lo)
+        np.greater(lo, 0.0, out=self._map)
+        ny, nx = self._map.shape
+        return before, (0, ny, 0, nx)
+
+
+def _support_overlap(feature_cells: np.ndarray) -> int:
+    """Largest index gap between two features whose cell supports intersect."""
+    lo, hi = feature_cells[:, 0], feature_cells[:, 1]
+    # Feature k > i overlaps feature i when lo[k] < hi[i]; lo is non-decreasing.
+    last = np.searchsorted(lo, hi, side="left") - 1
+    return int(max((last - np.arange(len(lo))).max(), 0))
+
+
+def _positive(name: str, value: object) -> None:
+    if not (isinstance(value, numbers.Real) and not isinstance(value, bool)):
+        raise ValueError(f"{name} must be a number, got {value!r}")
+    if not (math.isfinite(value) and value > 0):
+        raise ValueError(f"{name} must be > 0, got {value!r}")
+
+
+def _positive_int(name: str, value: object) -> None:
+    """Accept an integer >= 1 (an integral float such as 3.0 from YAML counts)."""
+    integral = isinstance(value, numbers.Integral) or (
+        isinstance(value, numbers.Real) and float(value).is_integer()
+    )
+    if isinstance(value, bool) or not integral or value < 1:
+        raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+
+
+@lru_cache(maxsize=64)
+def _band_layout(n_s: int, n_f: int, q_s: int, q_f: int) -> tuple[np.ndarray, ...]:
+    """Where each entry (i, di, j, dj) of the band products goes in LAPACK upper banded
+    storage of the (n_s n_f)-square Hessian with unknown u = i * n_f + j."""
+    i, di, j, dj = np.meshgrid(
+        np.arange(n_s), np.arange(q_s + 1), np.arange(n_f), np.arange(-q_f, q_f + 1), indexing="ij"
+    )
+    keep = (i + di < n_s) & (j + dj >= 0) & (j + dj < n_f) & ((di > 0) | (dj >= 0))
+    src = np.flatnonzero(keep.ravel())
+    i, di, j, dj = i.ravel()[src], di.ravel()[src], j.ravel()[src], dj.ravel()[src]
+    v = (i + di) * n_f + (j + dj)
+    bandwidth = q_s * n_f + q_f
+    return bandwidth - (di * n_f + dj), v, src
+
+
+class HilbertMapper(_BaseMapper):
+    """Hilbert occupancy map with the prior map as logit offset (module docstring).
+
+    Parameters
+    ----------
+    truth, prior : OccupancyGrid
+    sensor_radius : float
+    occlusion : bool
+    feature_spacing : float
+        Inducing-point lattice spacing (km).
+    length_scale : float
+        RBF length scale (km).
+    cutoff : float
+        Features are truncated beyond ``cutoff * length_scale`` along each axis.
+    prior_logit : float
+        |b(x)|: logit of the prior map (+ occupied, - free).
+    regularization : float
+        lambda, the weights' Gaussian prior precision.
+    newton_iterations : int
+        Newton iterations per block and round at most.
+    newton_tol : float
+        Stop when half the Newton decrement squared falls below this (nats).
+    hessian_stride : int
+        The Newton Hessian sums over every ``hessian_stride``-th cell along each axis (scaled
+        up accordingly); the loss and gradient always use every observed cell.
+    max_block : int
+        Blocks larger than this many features a side are split into tiles.
+    max_rounds : int
+        Rounds of retraining cells a fit broke, per update.
+    """
+
+    kind = "hilbert"
+
+    def __init__(
+        self,
+        truth: OccupancyGrid,
+        prior: OccupancyGrid,
+        sensor_radius: float,
+        occlusion: bool = False,
+        *,
+        feature_spacing: float = 0.25,
+        length_scale: float = 0.25,
+        cutoff: float = 3.0,
+        prior_logit: float = 2.0,
+        regularization: float = 0.5,
+        newton_iterations: int = 8,
+        newton_tol: float = 5.0,
+        hessian_stride: int = 2,
+        max_block: int = 24,
+        max_rounds: int = 3,
+    ) -> None:
+        super().__init__(truth, prior, sensor_radius, occlusion)
+        for name, value in (
+            ("feature_spacing", feature_spacing),
+            ("length_scale", length_scale),
+            ("cutoff", cutoff),
+            ("prior_logit", prior_logit),
+            ("regularization", regularization),
+            ("newton_tol", newton_tol),
+        ):
+            _positive(name, value)
+        for name, value in (
+            ("newton_iterations", newton_iterations),
+            ("hessian_stride", hessian_stride),
+            ("max_block", max_block),
+            ("max_rounds", max_rounds),
+        ):
+            _positive_int(name, value)
+        if feature_spacing > 2.0 * cutoff * length_scale:
+            raise ValueError(
+                f"feature_spacing {feature_spacing:g} km exceeds 2 * cutoff * length_scale = "
+                f"{2.0 * cutoff * length_scale:g} km: some cells would touch no feature"
+            )
+        self.feature_spacing = float(feature_spacing)
+        self.length_scale = float(length_scale)
+        self.cutoff = float(cutoff)
+        self.prior_logit = float(prior_logit)
+        self.regularization = float(regularization)
+        self.newton_iterations = int(newton_iterations)
+        self.newton_tol = float(newton_tol)
+        self.hessian_stride = int(hessian_stride)
+        self.max_block = int(max_block)
+        self.max_rounds = int(max_rounds)
+
+        xs, ys = truth.cell_centers()
+        x_min, x_max, y_min, y_max = truth.extent
+        self._fx = self._feature_centres(x_min, x_max)
+        self._fy = self._feature_centres(y_min, y_max)
+        self._kx, self._x_support, self._x_rows = self._axis_features(xs, self._fx)
+        self._ky, self._y_support, self._y_rows = self._axis_features(ys, self._fy)
+        self._x_overlap = _support_overlap(self._x_rows)
+        self._y_overlap = _support_overlap(self._y_rows)
+        self._weights = np.zeros((self._ky.shape[1], self._kx.shape[1]))
+        self._offset = np.where(prior.occupied, self.prior_logit, -self.prior_logit)
+        self._logit = self._offset.copy()
+        self._labels_f = truth.occupied.astype(float)
+
+    def _feature_centres(self, lo: float, hi: float) -> np.ndarray:
+        """Inducing-point coordinates along one axis: lo, lo + s, ... up to hi."""
+        s = self.feature_spacing
+        return lo + s * np.arange(int(math.floor((hi - lo) / s + 1e-9)) + 1)
+
+    def _axis_kernel(self, coords: np.ndarray, f_centres: np.ndarray) -> np.ndarray:
+        """Truncated 1-D RBF values, shape (len(coords), len(f_centres))."""
+        d = coords[:, None] - f_centres[None, :]
+        reach = self.cutoff * self.length_scale
+        return np.where(np.abs(d) <= reach, np.exp(-0.5 * (d / self.length_scale) ** 2), 0.0)
+
+    def _axis_features(
+        self, centres: np.ndarray, f_centres: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """1-D feature matrix (cells, features), per-cell feature ranges, per-feature cells."""
+        k = self._axis_kernel(centres, f_centres)
+        nz = k > 0
+        cell_lo = np.argmax(nz, axis=1)
+        cell_hi = nz.shape[1] - np.argmax(nz[:, ::-1], axis=1)
+        cell_lo = np.where(nz.any(axis=1), cell_lo, 0)
+        cell_hi = np.where(nz.any(axis=1), cell_hi, 0)
+        feat_lo = np.argmax(nz, axis=0)
+        feat_hi = nz.shape[0] - np.argmax(nz[::-1, :], axis=0)
+        feat_lo = np.where(nz.any(axis=0), feat_lo, 0)
+        feat_hi = np.where(nz.any(axis=0), feat_hi, 0)
+        return k, np.stack([cell_lo, cell_hi], axis=1), np.stack([feat_lo, feat_hi], axis=1)
+
+    @property
+    def n_features(self) -> int:
+        """Number of RBF features (inducing points)."""
+        return int(self._weights.size)
+
+    def occupancy_probability(self) -> np.ndarray:
+        """h(x) at the cell centres, shape (ny, nx)."""
+        return expit(self._logit)
+
+    def probability_at(self, points: ArrayLike) -> np.ndarray:
+        """The continuous Hilbert map h(x) at arbitrary points.
+
+        The offset b(x) is the prior logit of the cell holding x (points outside the grid
+        use the nearest cell).
+
+        Parameters
+        ----------
+        points : array_like, shape (n, 2)
+
+        Returns
+        -------
+        ndarray, shape (n,)
+        """
+        p = _as_means(points)
+        rows, cols, _ = self.prior.cell_index(p)
+        logit = self._offset[rows, cols].copy()
+        for lo in range(0, p.shape[0], 4096):
+            chunk = slice(lo, lo + 4096)
+            kx = self._axis_kernel(p[chunk, 0], self._fx)  # (m, n_fx)
+            ky = self._axis_kernel(p[chunk, 1], self._fy)  # (m, n_fy)
+            logit[chunk] += np.einsum("mi,ij,mj->m", ky, self._weights, kx)
+        return expit(logit)
+
+    # -- training ------------------------------------------------------------------------
+    def _blocks(self, triggers: np.ndarray) -> list[tuple[slice, slice]]:
+        """Rectangular feature blocks covering every feature whose support holds a trigger."""
+        tr, tc = np.nonzero(triggers)
+        n_fy, n_fx = self._weights.shape
+        i_lo, i_hi = self._y_support[tr, 0], self._y_support[tr, 1]
+        j_lo, j_hi = self._x_support[tc, 0], self._x_support[tc, 1]
+        stride = n_fx + 1
+        size = (n_fy + 1) * stride
+        marks = (
+            np.bincount(i_lo * stride + j_lo, minlength=size)
+            - np.bincount(i_lo * stride + j_hi, minlength=size)
+            - np.bincount(i_hi * stride + j_lo, minlength=size)
+            + np.bincount(i_hi * stride + j_hi, minlength=size)
+        ).reshape(n_fy + 1, stride)
+        touched = np.cumsum(np.cumsum(marks, axis=0), axis=1)[:n_fy, :n_fx] > 0
+        labels, _ = ndimage.label(touched, structure=np.ones((3, 3), dtype=bool))
+        blocks = []
+        step = self.max_block
+        for sl in ndimage.find_objects(labels):
+            if sl is None:
+                continue
+            rows, cols = sl
+            for a in range(rows.start, rows.stop, step):
+                for b in range(cols.start, cols.stop, step):
+                    blocks.append(
+                        (slice(a, min(a + step, rows.stop)), slice(b, min(b + step, cols.stop)))
+                    )
+        return blocks
+
+    def _fit_block(self, fi: slice, fj: slice) -> tuple[int, int, int, int]:
+        """Newton-solve the weights of one feature block; return its cell window."""
+        r0, r1 = int(self._y_rows[fi.start, 0]), int(self._y_rows[fi.stop - 1, 1])
+        c0, c1 = int(self._x_rows[fj.start, 0]), int(self._x_rows[fj.stop - 1, 1])
+        a_y = self._ky[r0:r1, fi]
+        a_x = self._kx[c0:c1, fj]
+        obs = self._observed[r0:r1, c0:c1]
+        y = self._labels_f[r0:r1, c0:c1]
+        z0 = self._logit[r0:r1, c0:c1]
+        w0 = self._weights[fi, fj]
+        lam = self.regularization
+        # The Hessian is banded once the unknowns are ordered with the block's shorter side
+        # running fastest: work in (slow, fast) = (y, x) or, transposed, (x, y).
+        transposed = w0.shape[1] > w0.shape[0]
+        if transposed:
+            a_s, a_f, q_s, q_f = a_x, a_y, self._x_overlap, self._y_overlap
+            obs, y, z0, w0 = obs.T, y.T, z0.T, w0.T
+        else:
+            a_s, a_f, q_s, q_f = a_y, a_x, self._y_overlap, self._x_overlap
+        obs = obs.astype(float)
+        n_s, n_f = w0.shape
+        q_s, q_f = min(q_s, n_s - 1), min(q_f, n_f - 1)
+        # H[(i,j),(i+di,j+dj)] = sum_rc As[r,i] As[r,i+di] D[r,c] Af[c,j] Af[c,j+dj] (+ lam),
+        # summed over every hessian_stride-th row and column (times stride^2): the features
+        # are smooth on the cell scale, so this is an accurate quadrature of the exact
+        # Hessian; the loss and gradient stay exact, so the optimum is unchanged.
+        k = self.hessian_stride
+        a_s_h, a_f_h = a_s[k // 2 :: k], a_f[k // 2 :: k]
+        pad_s = np.pad(a_s_h, ((0, 0), (0, q_s)))
+        pair_s = a_s_h[:, :, None] * np.lib.stride_tricks.sliding_window_view(pad_s, q_s + 1, 1)
+        pair_s = pair_s.reshape(a_s_h.shape[0], n_s * (q_s + 1)) * float(k * k)
+        pad_f = np.pad(a_f_h, ((0, 0), (q_f, q_f)))
+        pair_f = a_f_h[:, :, None] * np.lib.stride_tricks.sliding_window_view(pad_f, 2 * q_f + 1, 1)
+        pair_f = pair_f.reshape(a_f_h.shape[0], n_f * (2 * q_f + 1))
+        ab_rows, ab_cols, src = _band_layout(n_s, n_f, q_s, q_f)
+        bandwidth = q_s * n_f + q_f
+
+        def objective(delta: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+            z = z0 + a_s @ delta @ a_f.T
+            e = np.exp(-np.abs(z))
+            # log(1 + exp(z)) - y z, and the probability sigmoid(z), from one exponential.
+            loss = float(np.sum(obs * (np.maximum(z, 0.0) + np.log1p(e) - y * z)))
+            p = np.where(z >= 0.0, 1.0, e) / (1.0 + e)
+            w = w0 + delta
+            return loss + 0.5 * lam * float(np.sum(w * w)), z, p
+
+        delta = np.zeros_like(w0)
+        f, z, p = objective(delta)
+        for _ in range(self.newton_iterations):
+            grad = a_s.T @ (obs * (p - y)) @ a_f + lam * (w0 + delta)
+            d = (obs * p * (1.0 - p))[k // 2 :: k, k // 2 :: k]
+            band = (pair_s.T @ (d @ pair_f)).ravel()
+            ab = np.zeros((bandwidth + 1, n_s * n_f))
+            ab[ab_rows, ab_cols] = band[src]
+            ab[bandwidth] += lam
+            try:
+                factor = cholesky_banded(ab, lower=False, check_finite=False)
+                step = -cho_solve_banded((factor, False), grad.ravel(), check_finite=False)
+            except LinAlgError:  # pragma: no cover - H is SPD (lam > 0); numerical guard
+                step = -grad.ravel() / ab[bandwidth]
+            step = step.reshape(n_s, n_f)
+            decrement = -float(np.sum(grad * step))
+            if decrement <= 0.0:  # no descent direction left (round-off): converged
+                break
+            t = 1.0
+            while True:  # backtracking (Armijo) line search
+                f_new, z_new, p_new = objective(delta + t * step)
+                if f_new <= f - 0.25 * t * decrement or t < 1e-4:
+                    break
+                t *= 0.5
+            delta = delta + t * step
+            f, z, p = f_new, z_new, p_new
+            if 0.5 * decrement < self.newton_tol:
+                break
+        w_new = w0 + delta
+        if transposed:
+            w_new, z = w_new.T, z.T
+        self._weights[fi, fj] = w_new
+        self._logit[r0:r1, c0:c1] = z
+        np.greater(z, 0.0, out=self._map[r0:r1, c0:c1])
+        return r0, r1, c0, c1
+
+    def _incorporate(
+        self, sensed: np.ndarray, new: np.ndarray
+    ) -> tuple[np.ndarray, tuple[int, int, int, int]] | None:
+        triggers = new & (self._map != self._labels)
+        if not triggers.any():
+            return None
+        # The Newton blocks are small dense problems: BLAS threads only add synchronisation
+        # (measured 2-10x slower on a loaded 2-core machine), so use one thread here.
+        with _blas_controller().limit(limits=1, user_api="blas"):
+            return self._train(triggers, self._map.copy())
+
+    def _train(
+        self, triggers: np.ndarray, before: np.ndarray
+    ) -> tuple[np.ndarray, tuple[int, int, int, int]]:
+        ny, nx = self._map.shape
+        box = [ny, 0, nx, 0]
+        for _ in range(self.max_rounds):
+            wrong_before = self._map != self._labels
+            touched = np.zeros_like(triggers)
+            for fi, fj in self._blocks(triggers):
+                r0, r1, c0, c1 = self._fit_block(fi, fj)
+                touched[r0:r1, c0:c1] = True
+                box = [min(box[0], r0), max(box[1], r1), min(box[2], c0), max(box[3], c1)]
+            # Observed cells a fit turned wrong are retrained in the next round.
+            triggers = touched & self._observed & ~wrong_before & (self._map != self._labels)
+            if not triggers.any():
+                break
+        return before, (box[0], box[1], box[2], box[3])
+
+
+_MAPPERS: dict[str, type[_BaseMapper]] = {"hilbert": HilbertMapper, "grid": GridMapper}
+
+
+def make_mapper(
+    kind: str,
+    *,
+    truth: OccupancyGrid,
+    prior: OccupancyGrid,
+    sensor_radius: float,
+    occlusion: bool = False,
+    **options: object,
+) -> HilbertMapper | GridMapper:
+    """Build a mapper by name.
+
+    Parameters
+    ----------
+    kind : {"hilbert", "grid"}
+    truth : OccupancyGrid
+        The true obstacles (what the sensors measure).
+    prior : OccupancyGrid
+        The prior map B_0, same geometry as ``truth``.
+    sensor_radius : float
+        Range r of the sensors (km).
+    occlusion : bool
+        Line-of-sight sensing (see :func:`adoc_cvx.world.sensed_mask`).
+    **options
+        The kind's options, listed with defaults in :data:`MAPPER_OPTIONS`.
+
+    Returns
+    -------
+    HilbertMapper or GridMapper
+
+    Raises
+    ------
+    ValueError
+        Unknown kind (lists the kinds) or option (lists the kind's options).
+    """
+    if kind not in _MAPPERS:
+        raise ValueError(f"unknown mapper kind {kind!r}; expected one of {', '.join(_MAPPERS)}")
+    allowed = MAPPER_OPTIONS[kind]
+    unknown = sorted(set(options) - set(allowed))
+    if unknown:
+        raise ValueError(
+            f"unknown option(s) {', '.join(map(repr, unknown))} for mapper {kind!r}; "
+            f"allowed: {', '.join(allowed)}"
+        )
+    return _MAPPERS[kind](truth, prior, sensor_radius, occlusion, **options)  # type: ignore[arg-type]

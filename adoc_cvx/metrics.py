@@ -1,0 +1,417 @@
+r"""Performance metrics of a run: the paper's eqs. (63)–(64), Table I, and a success rule.
+
+A trajectory is an array of shape (T + 1, N, 2): the positions of N robots (km) at
+t = 0, dt, ..., T dt (h).
+
+Symbols
+-------
+===========================================  =============================================
+paper                                        code
+===========================================  =============================================
+:math:`\bar D(0)` (63), km                   :func:`mean_distance_km`
+:math:`\bar E(T)` (64), J/kg                 :func:`mean_energy_j_per_kg`
+:math:`\eta` (unit conversion)               ``eta = (1000 / 3600) ** 2`` ((km/h)^2 -> (m/s)^2)
+:math:`T` (Table I)                          ``summarize(...)["steps"]``
+===========================================  =============================================
+
+Decisions (also in ``docs/decisions.d/metrics.md``)
+----------------------------------------------------
+1. **Units of (64).** Velocities are in km/h (km per step / dt in h) and
+   :math:`\eta = (1000/3600)^2` turns :math:`v^2` into (m/s)^2, so
+   :math:`\frac{\eta}{2}v^2` is a kinetic energy per kg in J/kg. At the paper's constant
+   5 km/h one moving step adds 0.05 km to :math:`\bar D` and 0.96451 J/kg to
+   :math:`\bar E`; :func:`step_equivalents` turns a (D, E) pair into the two step counts,
+   which agree exactly when every moving step is at full speed.
+2. **Table I consistency** (checked in the tests). PDF-APF (99.95 km, 1928.0478 J/kg) is
+   exactly 1999 full-speed steps by both measures; SPP (41.9044 km, 808.1635 J/kg) gives
+   838.09 vs 837.90 steps (constant speed to 0.02 %); ADOC (28.5623 km, 545.1525 J/kg) gives
+   571.25 vs 565.22 (1 % gap: some ADOC steps are slower than 5 km/h, as sliding along
+   obstacles or stopping mid-step would make them); SAPF (100.8671 km, 3747.0543 J/kg) gives
+   2017.3 distance-steps in T = 2000 steps (mean speed 5.04 km/h) and an RMS speed of
+   6.97 km/h, so its robots did not obey the stated :math:`\|u_i\| = 5` km/h.
+3. **Success rule** (one for all methods): a robot has *arrived* if it lies inside the
+   ``mahalanobis2`` ellipse of some goal component; a robot inside several is assigned to
+   the component with the smallest Mahalanobis distance. Success requires at least
+   ``fraction`` of all robots arrived and, for every component, the fraction of all N robots
+   assigned to it within ``weight_tolerance`` of its weight. The default ellipse is the 99 %
+   one (chi-square quantile 9.2103), not the 95 % one (5.991): with the 95 % ellipse and
+   ``fraction = 0.95`` a swarm distributed *exactly* as the goal succeeds only about half of
+   the time (its expected arrived fraction is 0.95 itself).
+4. **Collisions** are counted in robot-steps against the *true* map: the number of pairs
+   (t, i), t = 1..T, with robot i at time t in an occupied truth cell or outside the region
+   (``OccupancyGrid.is_occupied``). The initial positions (t = 0) are the scenario's and are
+   not counted; :func:`summarize` also reports how many distinct robots ever collided.
+5. **Minimum separation** is the smallest nearest-neighbour distance over all robots and
+   frames t = 0..T, by one ``cKDTree`` query per frame (no N x N matrix);
+   ``frame_stride > 1`` examines every k-th frame (and always the last) for long runs.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+from scipy.spatial import cKDTree
+
+from adoc_cvx.gmm import GMM
+from adoc_cvx.world import OccupancyGrid
+
+__all__ = [
+    "ETA_KMH_TO_MS_SQUARED",
+    "SuccessCheck",
+    "mean_distance_km",
+    "mean_energy_j_per_kg",
+    "step_equivalents",
+    "success_rule",
+    "obstacle_collisions",
+    "min_separation_km",
+    "summarize",
+    "compute_metrics",
+]
+
+ETA_KMH_TO_MS_SQUARED = (1000.0 / 3600.0) ** 2
+"""(km/h)^2 -> (m/s)^2, the paper's eta in (64)."""
+
+CHI2_2DOF_95 = 5.991464547107979
+CHI2_2DOF_99 = 9.210340371976182
+
+
+def _as_trajectory(trajectory: ArrayLike) -> np.ndarray:
+    traj = np.asarray(trajectory, dtype=float)
+    if traj.ndim != 3 or traj.shape[2] != 2 or traj.shape[0] < 1:
+        raise ValueError(f"trajectory must have shape (T + 1, N, 2), got {traj.shape}")
+    if traj.shape[1] == 0:
+        raise ValueError("trajectory holds no robots (N = 0)")
+    if not np.all(np.isfinite(traj)):
+        raise ValueError("trajectory contains non-finite positions")
+    return traj
+
+
+def _step_lengths(traj: np.ndarray) -> np.ndarray:
+    """(T, N) distances travelled by each robot in each step, km."""
+    return np.linalg.norm(np.diff(traj, axis=0), axis=2)
+
+
+def mean_distance_km(trajectory: ArrayLike) -> float:
+    r"""Average distance travelled, :math:`\bar D(0)` of (63).
+
+    :math:`\bar D(0) = \frac1N\sum_i\sum_{\tau=0}^{T-1}\|x_i((\tau+1)\Delta t) -
+    x_i(\tau\Delta t)\|`.
+
+    Parameters
+    ----------
+    trajectory : array_like, shape (T + 1, N, 2)
+        Positions in km.
+
+    Returns
+    -------
+    float
+        km.
+    """
+    traj = _as_trajectory(trajectory)
+    return float(_step_lengths(traj).sum(axis=0).mean())
+
+
+def mean_energy_j_per_kg(
+    trajectory: ArrayLike, dt: float, *, eta: float = ETA_KMH_TO_MS_SQUARED
+) -> float:
+    r"""Average kinetic energy per kg, :math:`\bar E(T)` of (64).
+
+    :math:`\bar E(T) = \frac{\eta}{2N}\sum_i\sum_{\tau=1}^{T}
+    [\|x_i(\tau\Delta t) - x_i((\tau-1)\Delta t)\| / \Delta t]^2`, velocities in km/h.
+
+    Parameters
+    ----------
+    trajectory : array_like, shape (T + 1, N, 2)
+        Positions in km.
+    dt : float
+        Time step in hours.
+    eta : float, keyword-only
+        Unit conversion of the squared speed; the default turns (km/h)^2 into (m/s)^2 so
+        the result is in J/kg.
+
+    Returns
+    -------
+    float
+        J/kg with the default ``eta``.
+    """
+    if not (math.isfinite(dt) and dt > 0):
+        raise ValueError(f"dt must be a positive number of hours, got {dt!r}")
+    if not (math.isfinite(eta) and eta > 0):
+        raise ValueError(f"eta must be a positive number, got {eta!r}")
+    traj = _as_trajectory(trajectory)
+    speed_sq = (_step_lengths(traj) / dt) ** 2
+    return float(0.5 * eta * speed_sq.sum(axis=0).mean())
+
+
+def step_equivalents(
+    mean_distance: float,
+    mean_energy: float,
+    *,
+    speed: float = 5.0,
+    dt: float = 0.01,
+    eta: float = ETA_KMH_TO_MS_SQUARED,
+) -> tuple[float, float]:
+    """Full-speed step counts implied by :math:`\\bar D` and by :math:`\\bar E`.
+
+    Under a constant speed ``speed`` while moving, both equal the mean number of moving
+    steps per robot; a moving step slower than ``speed`` lowers the energy count more than
+    the distance count, a faster one raises it more.
+
+    Parameters
+    ----------
+    mean_distance : float
+        :math:`\\bar D(0)`, km.
+    mean_energy : float
+        :math:`\\bar E(T)`, J/kg.
+    speed : float
+        km/h.
+    dt : float
+        h.
+    eta : float
+
+    Returns
+    -------
+    from_distance, from_energy : float
+    """
+    return (
+        float(mean_distance / (speed * dt)),
+        float(mean_energy / (0.5 * eta * speed**2)),
+    )
+
+
+@dataclass(frozen=True)
+class SuccessCheck:
+    """Outcome of :func:`success_rule`.
+
+    Attributes
+    ----------
+    success : bool
+    arrived_fraction : float
+        Fraction of robots inside some goal component's ellipse.
+    fraction_per_component : ndarray, shape (L,)
+        Fraction of all robots assigned to each goal component.
+    weight_error : float
+        Largest ``|fraction_per_component - goal.weights|``.
+    status : str
+        ``"success"``, ``"too_few_arrived"`` or ``"weights_mismatch"``.
+
+    Unpacking gives ``(success, arrived_fraction)``, the pair the architecture notes name.
+    """
+
+    success: bool
+    arrived_fraction: float
+    fraction_per_component: np.ndarray
+    weight_error: float
+    status: str
+
+    def __iter__(self):
+        return iter((self.success, self.arrived_fraction))
+
+
+def _mahalanobis2(points: np.ndarray, goal: GMM) -> np.ndarray:
+    """(N, L) squared Mahalanobis distances."""
+    prec = np.linalg.inv(goal.covariances)
+    diff = points[:, None, :] - goal.means[None, :, :]
+    return np.einsum("nli,lij,nlj->nl", diff, prec, diff)
+
+
+def success_rule(
+    positions: ArrayLike,
+    goal: GMM,
+    *,
+    fraction: float = 0.95,
+    mahalanobis2: float = CHI2_2DOF_99,
+    weight_tolerance: float = 0.05,
+) -> SuccessCheck:
+    """Whether the swarm has reached the goal mixture (module notes, decision 3).
+
+    Parameters
+    ----------
+    positions : array_like, shape (N, 2)
+    goal : GMM
+        Two-dimensional goal mixture with L components.
+    fraction : float
+        Required fraction of arrived robots, in (0, 1].
+    mahalanobis2 : float
+        Squared Mahalanobis radius of a component's ellipse (9.2103: 99 %; 5.991: 95 %).
+    weight_tolerance : float
+        Allowed ``|fraction assigned to component l - weight_l|``, >= 0.
+
+    Returns
+    -------
+    SuccessCheck
+    """
+    p = np.asarray(positions, dtype=float)
+    if p.ndim != 2 or p.shape[1] != 2 or p.shape[0] == 0:
+        raise ValueError(f"positions must have shape (N, 2) with N >= 1, got {p.shape}")
+    if goal.dim != 2:
+        raise ValueError(f"goal must be two-dimensional, got dim {goal.dim}")
+    if not 0.0 < fraction <= 1.0:
+        raise ValueError(f"fraction must lie in (0, 1], got {fraction!r}")
+    if not (math.isfinite(mahalanobis2) and mahalanobis2 > 0):
+        raise ValueError(f"mahalanobis2 must be positive, got {mahalanobis2!r}")
+    if not (math.isfinite(weight_tolerance) and weight_tolerance >= 0):
+        raise ValueError(f"weight_tolerance must be >= 0, got {weight_tolerance!r}")
+    n = p.shape[0]
+    maha = _mahalanobis2(p, goal)
+    nearest = np.argmin(maha, axis=1)
+    arrived = maha[np.arange(n), nearest] <= mahalanobis2
+    counts = np.bincount(nearest[arrived], minlength=goal.n_components)
+    per_component = counts / n
+    arrived_fraction = float(arrived.mean())
+    weight_error = float(np.abs(per_component - goal.weights).max())
+    if arrived_fraction < fraction:
+        status = "too_few_arrived"
+    elif weight_error > weight_tolerance:
+        status = "weights_mismatch"
+    else:
+        status = "success"
+    per_component.setflags(write=False)
+    return SuccessCheck(status == "success", arrived_fraction, per_component, weight_error, status)
+
+
+def obstacle_collisions(
+    trajectory: ArrayLike, truth: OccupancyGrid, *, per_robot: bool = False
+) -> int | np.ndarray:
+    """Robot-steps spent in occupied cells of the true map (module notes, decision 4).
+
+    Parameters
+    ----------
+    trajectory : array_like, shape (T + 1, N, 2)
+    truth : OccupancyGrid
+        The true obstacle map; points outside it count as collisions.
+    per_robot : bool, keyword-only
+        Return the count per robot, shape (N,), instead of the total.
+
+    Returns
+    -------
+    int, or ndarray of int, shape (N,)
+    """
+    traj = _as_trajectory(trajectory)
+    n_frames, n = traj.shape[0], traj.shape[1]
+    counts = np.zeros(n, dtype=np.int64)
+    chunk = max(1, 2_000_000 // n)  # frames per chunk, bounds the memory of the lookup
+    for start in range(1, n_frames, chunk):
+        frames = traj[start : start + chunk].reshape(-1, 2)
+        hit = truth.is_occupied(frames).reshape(-1, n)
+        counts += hit.sum(axis=0)
+    return counts if per_robot else int(counts.sum())
+
+
+def min_separation_km(trajectory: ArrayLike, *, frame_stride: int = 1) -> float:
+    """Smallest distance between two robots over the run (module notes, decision 5).
+
+    Parameters
+    ----------
+    trajectory : array_like, shape (T + 1, N, 2)
+    frame_stride : int, keyword-only
+        Examine frames 0, k, 2k, ... and the last one.
+
+    Returns
+    -------
+    float
+        km; ``inf`` for a single robot.
+    """
+    if isinstance(frame_stride, bool) or not isinstance(frame_stride, int | np.integer):
+        raise ValueError(f"frame_stride must be a positive int, got {frame_stride!r}")
+    if frame_stride < 1:
+        raise ValueError(f"frame_stride must be a positive int, got {frame_stride!r}")
+    traj = _as_trajectory(trajectory)
+    if traj.shape[1] < 2:
+        return math.inf
+    frames = sorted(set(range(0, traj.shape[0], int(frame_stride))) | {traj.shape[0] - 1})
+    best = math.inf
+    for t in frames:  # one tree per frame: O(N log N) each, never N x N
+        dist, _ = cKDTree(traj[t]).query(traj[t], k=2)
+        best = min(best, float(dist[:, 1].min()))
+    return best
+
+
+def summarize(
+    trajectory: ArrayLike,
+    *,
+    dt: float,
+    truth: OccupancyGrid,
+    goal: GMM,
+    speed: float | None = None,
+    eta: float = ETA_KMH_TO_MS_SQUARED,
+    success_fraction: float = 0.95,
+    mahalanobis2: float = CHI2_2DOF_99,
+    weight_tolerance: float = 0.05,
+    frame_stride: int = 1,
+) -> dict:
+    """The metrics of one run.
+
+    Parameters
+    ----------
+    trajectory : array_like, shape (T + 1, N, 2)
+    dt : float
+        Time step, h.
+    truth : OccupancyGrid
+        True obstacle map.
+    goal : GMM
+        Goal mixture :math:`\\wp_f`.
+    speed : float, optional
+        Nominal speed (km/h); when given, the two step counts of :func:`step_equivalents`
+        are added.
+    eta : float
+        Unit conversion of (64).
+    success_fraction, mahalanobis2, weight_tolerance : float
+        Passed to :func:`success_rule` (``fraction=success_fraction``) on the final frame.
+    frame_stride : int
+        Passed to :func:`min_separation_km`.
+
+    Returns
+    -------
+    dict
+        ``steps`` (T), ``n_robots``, ``mean_distance_km``, ``mean_energy_j_per_kg``,
+        ``success``, ``success_status``, ``arrived_fraction``, ``fraction_per_component``
+        (list), ``obstacle_collisions`` (robot-steps), ``robots_collided``,
+        ``min_separation_km``, and with ``speed`` ``moving_steps_from_distance`` and
+        ``moving_steps_from_energy``.
+    """
+    traj = _as_trajectory(trajectory)
+    distance = mean_distance_km(traj)
+    energy = mean_energy_j_per_kg(traj, dt, eta=eta)
+    check = success_rule(
+        traj[-1],
+        goal,
+        fraction=success_fraction,
+        mahalanobis2=mahalanobis2,
+        weight_tolerance=weight_tolerance,
+    )
+    collisions = obstacle_collisions(traj, truth, per_robot=True)
+    out = {
+        "steps": int(traj.shape[0] - 1),
+        "n_robots": int(traj.shape[1]),
+        "mean_distance_km": distance,
+        "mean_energy_j_per_kg": energy,
+        "success": bool(check.success),
+        "success_status": check.status,
+        "arrived_fraction": check.arrived_fraction,
+        "fraction_per_component": [float(f) for f in check.fraction_per_component],
+        "obstacle_collisions": int(collisions.sum()),
+        "robots_collided": int(np.count_nonzero(collisions)),
+        "min_separation_km": min_separation_km(traj, frame_stride=frame_stride),
+    }
+    if speed is not None:
+        from_d, from_e = step_equivalents(distance, energy, speed=speed, dt=dt, eta=eta)
+        out["moving_steps_from_distance"] = from_d
+        out["moving_steps_from_energy"] = from_e
+    return out
+
+
+def compute_metrics(
+    trajectory: ArrayLike,
+    *,
+    dt: float,
+    truth: OccupancyGrid,
+    goal: GMM,
+    speed: float | None = None,
+    **options,
+) -> dict:
+    """Alias of :func:`summarize` under the name used in ``docs/architecture.md``."""
+    return summarize(trajectory, dt=dt, truth=truth, goal=goal, speed=speed, **options)

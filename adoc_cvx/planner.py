@@ -1,0 +1,696 @@
+r"""The ADOC macroscopic planner: Algorithm 1, lines 3--14.
+
+At a replan (step k) the planner
+
+1. brings the roadmap's edge costs up to the map :math:`m_k` (only near the change);
+2. computes the stage costs :math:`\mathcal{L}_k^{\iota, j}` (37) from every component of
+   the current PDF :math:`\varphi_k` to the components :math:`j \in \mathcal{I}_k^\iota`
+   (47), ``inf`` elsewhere;
+3. takes the cost to go :math:`\tilde{\mathcal{L}}_k^{j, \jmath}` (30) from the roadmap's
+   shortest paths;
+4. solves the LP (48) with :func:`adoc_cvx.transport.solve_transport_lp`;
+5. forms :math:`\hat\varphi^*_{k+T_k}` by (44) from the LP's coupling, pruned;
+6. sets :math:`T_k = \lceil d(\varphi_k, \hat\varphi^*_{k+T_k}) / D\rceil` and returns, one
+   step at a time, the displacement interpolants
+   :math:`\varphi_{k+l} = \sum_{\iota, j} \pi(\iota, j)\, g_{\iota j}(l / T_k)` (52), a
+   mixture with one component per coupled pair; at :math:`l = T_k` the pairs that share a
+   target are merged back into :math:`\hat\varphi^*_{k+T_k}` of (44).
+
+A replan happens at the first step, when the segment is used up (:math:`l = T_k`), and --
+with ``replan_on_map_change`` -- as soon as a map change raises the obstacle cost of the
+rest of the segment being followed. Once the planned PDF has reached :math:`\varphi_f`
+(all mass on goal components, WG distance at most ``goal_tolerance``) the planner returns
+:math:`\varphi_f` for ever (the absorbing state :math:`\varphi_T` of Section III).
+
+Symbols
+-------
+=============================================  ===========================================
+paper                                          code
+=============================================  ===========================================
+:math:`\varphi_k`, :math:`N_k`                 the current planned (or measured) PDF
+:math:`\mathcal{I}_k^\iota`, (47)              ``TransportCosts.active`` rows
+:math:`\mathcal{I}_k`, (51)                    columns of the LP; ``n_active_nodes``
+:math:`\mathcal{L}_k^{\iota, j}`, (37)         ``stage_cost`` (from ``Roadmap.transport_costs``)
+:math:`\tilde{\mathcal{L}}_k^{j, \jmath}`, (30)  ``Roadmap.cost_to_go``
+:math:`\hat\pi_k^*`, (48)                      ``StepLPResult.plan``
+:math:`\tilde{\mathcal{V}}_k`, (31)            ``ReplanRecord.value_bound``
+:math:`\hat\varphi^*_{k+T_k}`, (44)            the segment's target
+:math:`T_k`, :math:`D`, (52)                   ``ReplanRecord.n_steps``, ``step_length``
+=============================================  ===========================================
+
+Decisions
+---------
+* **Stage costs follow the edge-cost rule.** (37) prices a move by :math:`W_2^2 + \langle
+  g^j, m_k\rangle`, but the move takes :math:`T_k` steps through interpolated PDFs, exactly
+  like an edge of the roadmap; we add the interpolated obstacle terms (and the hard-wall
+  rule) of the modified (42), so the LP cannot buy a cheap jump across a wall that the
+  roadmap would charge for. A component identical to a roadmap node gets that node's edge
+  costs (:meth:`adoc_cvx.roadmap.Roadmap.transport_costs`). Under
+  ``goal_edge_rule="paper"`` a move into a goal costs (37) literally.
+* **Staying is not free.** In free space staying at a node and moving one hop along its
+  shortest path cost the same (:math:`\langle g, m\rangle = 0`, and the path's cost to go
+  drops by exactly the hop's cost), so the LP may legitimately plan to stand still for
+  ever. A stay on a collocation node costs an extra ``stay_penalty`` (default
+  :math:`D^2`, the energy of one step); staying on a goal node is free.
+* **Pruning keeps the source marginal exact.** Coupling entries below ``prune`` and
+  target components whose weight falls below ``prune`` are dropped; each source row is then
+  rescaled over its remaining entries, so the interpolation starts exactly at
+  :math:`\varphi_k` and the target weights are the column sums of the coupling actually
+  interpolated (a row with nothing left keeps its largest entry). ``pruned_mass`` records
+  how much mass was moved by this. If pruning undid every move the LP made, the coupling is
+  pruned again at ``prune * 1e-3``; if the plan still stands still,
+  :class:`~adoc_cvx.exceptions.SolverError` (``status="stalled"``) is raised, never a loop.
+* **T_k from the LP's coupling.** :math:`d(\varphi_k, \hat\varphi^*)` is computed from
+  the pruned LP coupling, :math:`\tilde d^2 = \sum \pi(\iota, j) W_2^2(g^\iota_k, g^j)`
+  (the :math:`\tilde d` of (22), which (38) equates with the WG metric): it is the distance
+  the interpolated PDFs actually travel, and the LP chose that coupling to avoid
+  obstacles, whereas the optimal WG coupling could pair components across a wall. With
+  ``pace="max_pair"`` :math:`T_k` is set instead so that no component moves more than
+  :math:`D` per step (beyond the paper: under the WG rule a light component can move much
+  faster than :math:`D` per step).
+* **Obstacle bound.** Every planned per-step PDF's obstacle mass is evaluated under
+  :math:`m_k`; if its maximum exceeds ``obstacle_mass_bound`` (default 0.05: a
+  collocation Gaussian, :math:`\sigma = 0.71` km, centred 1.5 km from a wall carries about
+  0.02) the record is flagged and a warning is logged on ``"adoc_cvx.planner"``.
+* **Map-change trigger.** "Raises the cost of the segment" means: the summed obstacle mass
+  of the remaining planned PDFs under the new map exceeds that under the map of the plan by
+  more than ``replan_tolerance``, or a remaining planned mean now lies in an occupied cell.
+* **Unreachable goals** raise :class:`~adoc_cvx.exceptions.UnreachableGoalError` naming the
+  goal components (index and mean) that no admissible move followed by a roadmap path
+  reaches, instead of returning a plan or looping.
+* **Finishing.** A target counts as :math:`\varphi_f` when all its components are goal
+  components and either its exact WG distance to :math:`\varphi_f`
+  (``wg_distance(..., solver="emd")``) is at most ``goal_tolerance`` or every goal weight is
+  within ``prune`` of its target (a correction would be pruned away: an interior-point
+  solver leaves ~1e-4 of mismatch that no later plan can fix).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import numpy as np
+
+from adoc_cvx.exceptions import SolverError, UnreachableGoalError
+from adoc_cvx.gmm import GMM, interpolate
+from adoc_cvx.mapping import MapUpdate
+from adoc_cvx.roadmap import Roadmap, changed_bbox
+from adoc_cvx.transport import EMD, check_solver, solve_transport_lp, wg_distance
+from adoc_cvx.world import OccupancyGrid
+
+__all__ = ["ADOCPlanner", "ReplanRecord", "REPLAN_REASONS", "PACE_RULES"]
+
+logger = logging.getLogger("adoc_cvx.planner")
+
+REPLAN_REASONS = ("initial", "scheduled", "map_change")
+PACE_RULES = ("wg", "max_pair")
+_STEP_MARGIN = 1e-9
+
+
+@dataclass(frozen=True)
+class ReplanRecord:
+    r"""One replan of :class:`ADOCPlanner` (Algorithm 1, lines 4--11).
+
+    Attributes
+    ----------
+    step : int
+        k at which the plan was made.
+    reason : {"initial", "scheduled", "map_change"}
+    n_active_nodes : int
+        :math:`|\mathcal{I}_k|` of (51).
+    n_components : int
+        :math:`N_k`, components of the PDF planned from.
+    n_target_components : int
+        Components of :math:`\hat\varphi^*_{k+T_k}` after pruning.
+    n_steps : int
+        :math:`T_k`.
+    distance : float
+        :math:`\tilde d(\varphi_k, \hat\varphi^*_{k+T_k})` from the pruned coupling, km.
+    objective : float
+        Optimal value of LP (48): stage cost plus :math:`\tilde{\mathcal{V}}_k`.
+    stage_cost : float
+        :math:`\sum \mathcal{L}_k^{\iota j} \hat\pi_k(\iota, j)`.
+    value_bound : float
+        :math:`\tilde{\mathcal{V}}_k = \sum \tilde{\mathcal{L}}^{j\jmath}\tilde\pi_k(j,
+        \jmath)`, the upper bound (31) of Theorem 1 (the predicted cost to go).
+    solver, status : str
+        As reported by :func:`~adoc_cvx.transport.solve_transport_lp`.
+    obstacle_mass : float
+        :math:`\langle \hat\varphi^*_{k+T_k}, m_k\rangle`.
+    max_obstacle_mass : float
+        Largest :math:`\langle \varphi_{k+l}, m_k\rangle` over the planned steps.
+    obstacle_bound_exceeded : bool
+        ``max_obstacle_mass > obstacle_mass_bound``: the plan could not avoid known
+        obstacles (also logged as a warning).
+    pruned_mass : float
+        Coupling mass moved by pruning.
+    reaches_goal : bool
+        The target is :math:`\varphi_f` within ``goal_tolerance``.
+    time_edge_costs_s, time_stage_costs_s, time_shortest_paths_s, time_lp_s, time_total_s : float
+        Wall times: roadmap cost update, stage costs (37), cost to go (30), LP (48), all.
+    """
+
+    step: int
+    reason: str
+    n_active_nodes: int
+    n_components: int
+    n_target_components: int
+    n_steps: int
+    distance: float
+    objective: float
+    stage_cost: float
+    value_bound: float
+    solver: str
+    status: str
+    obstacle_mass: float
+    max_obstacle_mass: float
+    obstacle_bound_exceeded: bool
+    pruned_mass: float
+    reaches_goal: bool
+    time_edge_costs_s: float
+    time_stage_costs_s: float
+    time_shortest_paths_s: float
+    time_lp_s: float
+    time_total_s: float
+
+
+@dataclass
+class _Segment:
+    """The plan being followed: pairs (source component, target node) interpolated."""
+
+    start_step: int
+    n_steps: int
+    weights: np.ndarray  # (P,)
+    nodes: np.ndarray  # (P,) target node of each pair
+    means: np.ndarray  # (T, P, 2) planned means at l = 1..T
+    covariances: np.ndarray  # (T, P, 2, 2)
+    masses: np.ndarray  # (T, P) obstacle masses under obstacle_map
+    target: GMM
+    reaches_goal: bool
+    obstacle_map: OccupancyGrid
+
+
+class ADOCPlanner:
+    r"""ADOC's macroscopic planner (Algorithm 1, lines 3--14) over a :class:`Roadmap`.
+
+    Parameters
+    ----------
+    roadmap : Roadmap
+    goal : GMM
+        :math:`\varphi_f`; its components must be the roadmap's goal components (its
+        weights are the ones planned for).
+    step_length : float, keyword-only, optional
+        D of (52), km (default: the roadmap's).
+    prune : float, keyword-only
+        Weights below this are dropped (Section VI, after (44)); 0 drops only zeros.
+    solver : str, keyword-only
+        Solver of LP (48), a name from :func:`adoc_cvx.transport.available_solvers`.
+    solver_options : mapping, keyword-only, optional
+        Passed to the solver.
+    fallback_solvers : sequence of str, keyword-only
+        Tried in order if ``solver`` fails.
+    replan_on_map_change : bool, keyword-only
+        Replan as soon as a map change raises the cost of the segment being followed.
+    obstacle_mass_bound : float, keyword-only
+        Bound on :math:`\langle\varphi_{k+l}, m_k\rangle` of the planned PDFs; exceeding it
+        is flagged and logged.
+    d_th : float, keyword-only, optional
+        Threshold of the active sets (47) (default: the roadmap's ``d_th``).
+    goal_tolerance : float, keyword-only, optional
+        WG distance (km) under which a target on the goal components counts as
+        :math:`\varphi_f` (default: ``step_length``).
+    stay_penalty : float, keyword-only, optional
+        Extra cost of staying on a collocation node (default: ``step_length ** 2``).
+    replan_tolerance : float, keyword-only
+        Increase of the remaining segment's summed obstacle mass that triggers a
+        ``"map_change"`` replan.
+    pace : {"wg", "max_pair"}, keyword-only
+        Rule for :math:`T_k` (module notes).
+
+    Attributes
+    ----------
+    records : list of ReplanRecord
+    finished : bool
+        The planned PDF has reached :math:`\varphi_f`.
+    step : int
+        k, the number of targets returned since :meth:`reset`.
+    """
+
+    def __init__(
+        self,
+        roadmap: Roadmap,
+        goal: GMM,
+        *,
+        step_length: float | None = None,
+        prune: float = 1e-3,
+        solver: str = "CLARABEL",
+        solver_options: Mapping[str, Any] | None = None,
+        fallback_solvers: Sequence[str] = (),
+        replan_on_map_change: bool = True,
+        obstacle_mass_bound: float = 0.05,
+        d_th: float | None = None,
+        goal_tolerance: float | None = None,
+        stay_penalty: float | None = None,
+        replan_tolerance: float = 1e-3,
+        pace: Literal["wg", "max_pair"] = "wg",
+    ) -> None:
+        if not isinstance(roadmap, Roadmap):
+            raise TypeError(f"roadmap must be a Roadmap, got {type(roadmap).__name__}")
+        if not isinstance(goal, GMM):
+            raise TypeError(f"goal must be a GMM, got {type(goal).__name__}")
+        if (
+            goal.n_components != roadmap.n_goal
+            or not np.allclose(goal.means, roadmap.goal.means, rtol=0, atol=1e-12)
+            or not np.allclose(goal.covariances, roadmap.goal.covariances, rtol=0, atol=1e-12)
+        ):
+            raise ValueError(
+                "goal components differ from the roadmap's goal components "
+                f"({goal.n_components} vs {roadmap.n_goal}); build the roadmap with this goal"
+            )
+        self.solver = check_solver(solver)
+        self.fallback_solvers = tuple(check_solver(s) for s in fallback_solvers)
+        self.solver_options = dict(solver_options) if solver_options is not None else None
+        step = roadmap.step_length if step_length is None else step_length
+        threshold = roadmap.d_th if d_th is None else d_th
+        for name, value in (("step_length", step), ("d_th", threshold)):
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a positive finite number, got {value!r}")
+        if not (isinstance(prune, int | float) and 0 <= prune < 1):
+            raise ValueError(f"prune must lie in [0, 1), got {prune!r}")
+        if not (math.isfinite(obstacle_mass_bound) and obstacle_mass_bound >= 0):
+            raise ValueError(f"obstacle_mass_bound must be >= 0, got {obstacle_mass_bound!r}")
+        if not (math.isfinite(replan_tolerance) and replan_tolerance >= 0):
+            raise ValueError(f"replan_tolerance must be >= 0, got {replan_tolerance!r}")
+        if pace not in PACE_RULES:
+            raise ValueError(f"pace must be one of {PACE_RULES}, got {pace!r}")
+        self.roadmap = roadmap
+        self.goal = goal
+        self.step_length = float(step)
+        self.d_th = float(threshold)
+        self.prune = float(prune)
+        self.replan_on_map_change = bool(replan_on_map_change)
+        self.obstacle_mass_bound = float(obstacle_mass_bound)
+        self.goal_tolerance = self.step_length if goal_tolerance is None else float(goal_tolerance)
+        self.stay_penalty = self.step_length**2 if stay_penalty is None else float(stay_penalty)
+        if self.goal_tolerance < 0 or self.stay_penalty < 0:
+            raise ValueError("goal_tolerance and stay_penalty must be >= 0")
+        self.replan_tolerance = float(replan_tolerance)
+        self.pace = pace
+        self.records: list[ReplanRecord] = []
+        self.finished = False
+        self.step = 0
+        self._initial: GMM | None = None
+        self._current: GMM | None = None
+        self._segment: _Segment | None = None
+        self._offset = 0  # l of Algorithm 1
+        self._check: tuple[OccupancyGrid, int, bool] | None = None
+
+    # ------------------------------------------------------------------ public API
+
+    def reset(self, initial: GMM, obstacle_map: OccupancyGrid) -> None:
+        """Start a new run from :math:`\\varphi_0` = ``initial`` (k = 0).
+
+        Parameters
+        ----------
+        initial : GMM
+        obstacle_map : OccupancyGrid
+            :math:`m_0` (the costs are brought up to it at the first replan).
+        """
+        if not isinstance(initial, GMM) or initial.dim != 2:
+            raise TypeError("initial must be a two-dimensional GMM")
+        if not isinstance(obstacle_map, OccupancyGrid):
+            raise TypeError(
+                f"obstacle_map must be an OccupancyGrid, got {type(obstacle_map).__name__}"
+            )
+        self._initial = initial
+        self._current = initial
+        self._segment = None
+        self._offset = 0
+        self._check = None
+        self.records = []
+        self.finished = False
+        self.step = 0
+
+    @property
+    def segment_steps(self) -> int:
+        """:math:`T_k` of the segment being followed (0 before the first plan)."""
+        return 0 if self._segment is None else self._segment.n_steps
+
+    @property
+    def target(self) -> GMM | None:
+        """:math:`\\hat\\varphi^*_{k+T_k}` of the segment being followed."""
+        return None if self._segment is None else self._segment.target
+
+    def replan_due(self, obstacle_map: OccupancyGrid, map_update: MapUpdate | None = None) -> bool:
+        """Whether the next :meth:`next_target` call with these arguments replans.
+
+        Lets a caller build a measured PDF only when it will be used.
+        """
+        return self._replan_reason(obstacle_map, map_update) is not None
+
+    def next_target(
+        self,
+        obstacle_map: OccupancyGrid,
+        map_update: MapUpdate | None = None,
+        measured: GMM | None = None,
+    ) -> GMM:
+        r"""The planned PDF :math:`\hat\varphi^*_{k+1}` for the current step k (then k += 1).
+
+        Parameters
+        ----------
+        obstacle_map : OccupancyGrid
+            :math:`m_k`.
+        map_update : MapUpdate, optional
+            What the last sensing step changed. Accepted for the simulator's interface but
+            not needed: the planner compares grids itself, so changes made between replans
+            accumulate correctly.
+        measured : GMM, optional
+            The robots' actual distribution; used instead of the planned :math:`\varphi_k`
+            if this call replans.
+
+        Returns
+        -------
+        GMM
+
+        Raises
+        ------
+        UnreachableGoalError
+            If goal components cannot be reached (named in the message).
+        SolverError
+            If LP (48) fails for another reason.
+        """
+        if self._initial is None:
+            raise RuntimeError("call reset(initial, obstacle_map) before next_target")
+        if measured is not None and not isinstance(measured, GMM):
+            raise TypeError(f"measured must be a GMM or None, got {type(measured).__name__}")
+        if not self.finished:
+            reason = self._replan_reason(obstacle_map, map_update)
+            if reason is not None:
+                start = measured if measured is not None else self._current
+                self._replan(start, obstacle_map, reason)
+        self.step += 1
+        self._check = None
+        if self.finished:
+            self._current = self.goal
+            return self.goal
+        seg = self._segment
+        self._offset += 1
+        if self._offset >= seg.n_steps:
+            pdf = seg.target
+            if seg.reaches_goal:
+                self.finished = True
+                pdf = self.goal
+        else:
+            i = self._offset - 1
+            pdf = GMM(seg.weights, seg.means[i], seg.covariances[i], normalize=True)
+        self._current = pdf
+        return pdf
+
+    # ------------------------------------------------------------------ replanning
+
+    def _replan_reason(
+        self, obstacle_map: OccupancyGrid, map_update: MapUpdate | None
+    ) -> str | None:
+        if self._initial is None:
+            raise RuntimeError("call reset(initial, obstacle_map) first")
+        if not isinstance(obstacle_map, OccupancyGrid):
+            raise TypeError(
+                f"obstacle_map must be an OccupancyGrid, got {type(obstacle_map).__name__}"
+            )
+        if self.finished:
+            return None
+        if self._segment is None:
+            return "initial"
+        if self._offset >= self._segment.n_steps:
+            return "scheduled"
+        if self.replan_on_map_change and self._segment_cost_raised(obstacle_map):
+            return "map_change"
+        return None
+
+    def _segment_cost_raised(self, obstacle_map: OccupancyGrid) -> bool:
+        """Does ``obstacle_map`` raise the obstacle cost of the rest of the segment?"""
+        seg = self._segment
+        if obstacle_map is seg.obstacle_map:
+            return False
+        if self._check is not None and self._check[0] is obstacle_map:
+            return self._check[2]
+        old = seg.obstacle_map
+        if (old.shape, old.resolution, old.origin) != (
+            obstacle_map.shape,
+            obstacle_map.resolution,
+            obstacle_map.origin,
+        ):
+            raised = True  # another grid: the old masses say nothing
+        else:
+            raised = self._remaining_cost_increase(seg, obstacle_map)
+        self._check = (obstacle_map, self.step, raised)
+        return raised
+
+    def _remaining_cost_increase(self, seg: _Segment, obstacle_map: OccupancyGrid) -> bool:
+        bbox = changed_bbox(seg.obstacle_map, obstacle_map)
+        if bbox is None:
+            return False
+        rest = slice(self._offset, seg.n_steps)
+        means = seg.means[rest].reshape(-1, 2)
+        covs = seg.covariances[rest].reshape(-1, 2, 2)
+        old = seg.masses[rest].reshape(-1)
+        weights = np.tile(seg.weights, seg.n_steps - self._offset)
+        reach = (
+            self.roadmap.support_sigmas * np.sqrt(np.linalg.eigvalsh(covs)[:, -1])
+            + 3.0 * obstacle_map.resolution
+        )
+        x0, y0, x1, y1 = bbox
+        near = (
+            (means[:, 0] >= x0 - reach)
+            & (means[:, 0] <= x1 + reach)
+            & (means[:, 1] >= y0 - reach)
+            & (means[:, 1] <= y1 + reach)
+        )
+        if not near.any():
+            return False
+        if self.roadmap.block_occupied_paths:
+            now = obstacle_map.is_occupied(means[near])
+            before = seg.obstacle_map.is_occupied(means[near])
+            if np.any(now & ~before):
+                return True
+        new = self.roadmap.obstacle_masses(means[near], covs[near], obstacle_map)
+        increase = float(np.dot(weights[near], new - old[near]))
+        return increase > self.replan_tolerance
+
+    def _replan(self, start: GMM, obstacle_map: OccupancyGrid, reason: str) -> None:
+        t_start = time.perf_counter()
+        roadmap = self.roadmap
+        roadmap.update_costs(obstacle_map)
+        t_edges = time.perf_counter()
+
+        if self._at_goal(start):
+            self.finished = True
+            return
+
+        costs = roadmap.transport_costs(start.means, start.covariances, d_th=self.d_th)
+        stage = costs.cost
+        match = costs.node_match
+        stays = np.flatnonzero((match >= 0) & ~roadmap.node_is_goal[np.maximum(match, 0)])
+        stage[stays, match[stays]] += self.stay_penalty
+        n_active = int(costs.active.any(axis=0).sum())
+        cols = np.flatnonzero(np.isfinite(stage).any(axis=0))
+        t_stage = time.perf_counter()
+
+        ctg = roadmap.cost_to_go(cols)
+        t_paths = time.perf_counter()
+
+        self._check_reachable(start, stage[:, cols], ctg)
+        useful = np.isfinite(ctg).any(axis=1)
+        cols, ctg = cols[useful], ctg[useful]
+        stage = stage[:, cols]
+        try:
+            result = solve_transport_lp(
+                start.weights,
+                self.goal.weights,
+                stage,
+                ctg,
+                solver=self.solver,
+                solver_options=self.solver_options,
+                fallback_solvers=self.fallback_solvers,
+            )
+        except SolverError as exc:
+            if exc.status == "infeasible":
+                everything = range(self.goal.n_components)
+                raise UnreachableGoalError(
+                    "the goal mixture cannot be reached from the current PDF: LP (48) is "
+                    f"infeasible ({exc}); goal components {self._goal_list(everything)}",
+                    goal_indices=tuple(everything),
+                ) from exc
+            raise
+        t_lp = time.perf_counter()
+
+        plan, pruned_mass = self._prune(result.plan, start.weights, self.prune)
+        if self._stalled(plan, match, cols):
+            # pruning undid every move the LP made; keep the small moves this time
+            plan, pruned_mass = self._prune(result.plan, start.weights, self.prune * 1e-3)
+            if self._stalled(plan, match, cols):
+                raise SolverError(
+                    f"step {self.step}: the planned PDF does not move (LP objective "
+                    f"{result.objective:.6g}) and is not the goal PDF; the plan stalls",
+                    status="stalled",
+                    solver=result.solver,
+                )
+        rows, pick = np.nonzero(plan)
+        weights = plan[rows, pick]
+        nodes = cols[pick]
+        w2sq = costs.w2_squared[rows, nodes]
+        distance = math.sqrt(float(np.dot(weights, w2sq)))
+        if self.pace == "wg":
+            length = distance
+        else:
+            length = math.sqrt(float(w2sq.max()))
+        n_steps = max(1, math.ceil(length / self.step_length - _STEP_MARGIN))
+
+        times = np.arange(1, n_steps + 1) / n_steps
+        means, covs = interpolate(
+            start.means[rows],
+            start.covariances[rows],
+            roadmap.node_means[nodes],
+            roadmap.node_covariances[nodes],
+            times,
+        )
+        means[-1] = roadmap.node_means[nodes]
+        covs[-1] = roadmap.node_covariances[nodes]
+        masses = roadmap.obstacle_masses(means.reshape(-1, 2), covs.reshape(-1, 2, 2))
+        masses = masses.reshape(n_steps, -1)
+        target_nodes, inverse = np.unique(nodes, return_inverse=True)
+        target_weights = np.bincount(inverse.reshape(-1), weights=weights)
+        target = GMM(
+            target_weights,
+            roadmap.node_means[target_nodes],
+            roadmap.node_covariances[target_nodes],
+            normalize=True,
+        )
+        step_mass = masses @ weights
+        max_mass = float(step_mass.max())
+        exceeded = max_mass > self.obstacle_mass_bound
+        if exceeded:
+            logger.warning(
+                "step %d: the plan cannot avoid known obstacles: a planned PDF has obstacle "
+                "mass %.3g > bound %.3g (at planned step %d of %d)",
+                self.step,
+                max_mass,
+                self.obstacle_mass_bound,
+                int(step_mass.argmax()) + 1,
+                n_steps,
+            )
+        reaches_goal = self._at_goal(target)
+        self._segment = _Segment(
+            start_step=self.step,
+            n_steps=n_steps,
+            weights=weights,
+            nodes=nodes,
+            means=means,
+            covariances=covs,
+            masses=masses,
+            target=target,
+            reaches_goal=reaches_goal,
+            obstacle_map=obstacle_map,
+        )
+        self._offset = 0
+        stage_cost = float(np.sum(result.plan[result.plan > 0] * stage[result.plan > 0]))
+        to_goal = result.plan_to_goal > 0
+        value_bound = float(np.sum(result.plan_to_goal[to_goal] * ctg[to_goal]))
+        t_end = time.perf_counter()
+        record = ReplanRecord(
+            step=self.step,
+            reason=reason,
+            n_active_nodes=n_active,
+            n_components=start.n_components,
+            n_target_components=target.n_components,
+            n_steps=n_steps,
+            distance=distance,
+            objective=float(result.objective),
+            stage_cost=stage_cost,
+            value_bound=value_bound,
+            solver=result.solver,
+            status=result.status,
+            obstacle_mass=float(step_mass[-1]),
+            max_obstacle_mass=max_mass,
+            obstacle_bound_exceeded=bool(exceeded),
+            pruned_mass=pruned_mass,
+            reaches_goal=reaches_goal,
+            time_edge_costs_s=t_edges - t_start,
+            time_stage_costs_s=t_stage - t_edges,
+            time_shortest_paths_s=t_paths - t_stage,
+            time_lp_s=t_lp - t_paths,
+            time_total_s=t_end - t_start,
+        )
+        self.records.append(record)
+        logger.debug("replan %s", record)
+
+    def _goal_list(self, indices: Sequence[int] | range) -> str:
+        return ", ".join(f"{i} (mean {self.goal.means[i].tolist()})" for i in indices)
+
+    def _check_reachable(self, start: GMM, stage: np.ndarray, ctg: np.ndarray) -> None:
+        """Raise UnreachableGoalError if some goal (or some source) has no admissible route."""
+        allowed = np.isfinite(stage)  # (N_k, J)
+        reach = np.isfinite(ctg)  # (J, L)
+        carrying = start.weights > 0
+        # goal l is reachable from source i iff some j with finite stage and finite ctg
+        source_goal = (allowed.astype(np.int64) @ reach.astype(np.int64)) > 0  # (N_k, L)
+        orphan = np.flatnonzero((self.goal.weights > 0) & ~source_goal[carrying].any(axis=0))
+        if orphan.size:
+            raise UnreachableGoalError(
+                f"goal component(s) {self._goal_list(orphan.tolist())} cannot be reached: "
+                "no admissible move from the current PDF leads to a roadmap path to them "
+                "(enclosed by known obstacles, or farther than d_th from every node)",
+                goal_indices=tuple(int(i) for i in orphan),
+            )
+        stuck = np.flatnonzero(carrying & ~source_goal.any(axis=1))
+        if stuck.size:
+            where = ", ".join(f"{i} (mean {start.means[i].tolist()})" for i in stuck.tolist())
+            raise UnreachableGoalError(
+                f"component(s) {where} of the current PDF reach no goal component "
+                f"({self._goal_list(range(self.goal.n_components))})",
+                goal_indices=tuple(range(self.goal.n_components)),
+            )
+
+    @staticmethod
+    def _stalled(plan: np.ndarray, match: np.ndarray, cols: np.ndarray) -> bool:
+        """Every kept pair is a stay (source identical to its target node)."""
+        rows, pick = np.nonzero(plan)
+        return bool(np.all(match[rows] == cols[pick]))
+
+    @staticmethod
+    def _prune(
+        plan: np.ndarray, source_weights: np.ndarray, threshold: float
+    ) -> tuple[np.ndarray, float]:
+        """Drop small entries and small targets; rescale rows to the source weights."""
+        keep = plan > 0
+        if threshold > 0:
+            keep &= plan >= threshold
+            column = np.where(keep, plan, 0.0).sum(axis=0)
+            keep &= (column >= threshold)[None, :]
+        empty = np.flatnonzero(~keep.any(axis=1))
+        keep[empty, np.argmax(plan[empty], axis=1)] = True
+        kept = np.where(keep, plan, 0.0)
+        row = kept.sum(axis=1)
+        scale = np.divide(source_weights, row, out=np.zeros_like(row), where=row > 0)
+        pruned = kept * scale[:, None]
+        return pruned, float(plan.sum() - kept.sum())
+
+    def _at_goal(self, pdf: GMM) -> bool:
+        """All components are goal components, and d(pdf, goal) <= goal_tolerance or every
+        goal weight is within ``prune`` of its target."""
+        match = self.roadmap.match_nodes(pdf.means, pdf.covariances)
+        if np.any(match < 0) or not self.roadmap.node_is_goal[match].all():
+            return False
+        weights = np.bincount(
+            match - self.roadmap.n_collocation,
+            weights=pdf.weights,
+            minlength=self.goal.n_components,
+        )
+        if np.abs(weights - self.goal.weights).max() <= self.prune:
+            return True  # within the pruning tolerance: a correction would be pruned away
+        return wg_distance(pdf, self.goal, solver=EMD).distance <= self.goal_tolerance

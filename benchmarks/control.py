@@ -1,0 +1,110 @@
+"""Per-step time of the APF controller versus the number of robots.
+
+The paper's region (20 x 16 km) with a 400 x 320 obstacle map (0.05 km cells, a few
+rectangular obstacles) and a three-component goal PDF as the target. Robots are spread
+uniformly over the free space, so the number of robot pairs closer than the repulsion
+radius grows like N^2 / area (about 10 neighbours each at N = 100,000); it is printed. Each
+configuration is timed over several consecutive steps in one process; medians are printed
+(and written as JSON with ``--json``).
+
+Usage::
+
+    python benchmarks/control.py [--quick] [--json PATH]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import time
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from adoc_cvx.control import APFController, APFParams
+from adoc_cvx.gmm import GMM
+from adoc_cvx.world import OccupancyGrid
+
+
+def paper_like_map(resolution: float = 0.05) -> OccupancyGrid:
+    """A 400 x 320 map of the 20 x 16 km region with rectangular obstacles."""
+    ny, nx = round(16 / resolution), round(20 / resolution)
+    occupied = np.zeros((ny, nx), dtype=bool)
+    for x0, x1, y0, y1 in [(6, 8, 2, 9), (11, 13, 7, 14), (15, 17, 1, 6), (3, 5, 11, 13)]:
+        occupied[
+            round(y0 / resolution) : round(y1 / resolution),
+            round(x0 / resolution) : round(x1 / resolution),
+        ] = True
+    return OccupancyGrid(occupied, resolution)
+
+
+def goal_pdf() -> GMM:
+    cov = np.array([[[0.8, 0.2], [0.2, 0.6]], 0.7 * np.eye(2), 0.5 * np.eye(2)])
+    return GMM([0.4, 0.35, 0.25], [[17, 12], [14, 3], [9, 13]], cov)
+
+
+def time_steps(n_robots: int, n_steps: int, seed: int = 0) -> dict:
+    grid = paper_like_map()
+    rng = np.random.default_rng(seed)
+    positions = rng.uniform((0, 0), (20, 16), size=(2 * n_robots, 2))
+    positions = positions[~grid.is_occupied(positions)][:n_robots]
+    target = goal_pdf()
+    pairs = cKDTree(positions).query_pairs(0.1, output_type="ndarray").shape[0]
+    controller = APFController(APFParams(), region_grid=grid)
+    controller.step(positions, grid, target_pdf=target)  # warm-up (target sampled on grid)
+    times, moving, backtracks = [], [], []
+    for _ in range(n_steps):
+        t0 = time.perf_counter()
+        out = controller.step(positions, grid, target_pdf=target)
+        times.append(time.perf_counter() - t0)
+        moving.append(float(out.moving.mean()))
+        backtracks.append(out.n_backtracks)
+        positions = out.new_positions
+    return {
+        "n_robots": int(positions.shape[0]),
+        "steps": n_steps,
+        "median_step_s": float(np.median(times)),
+        "min_step_s": float(np.min(times)),
+        "median_moving_fraction": float(np.median(moving)),
+        "median_backtracks": float(np.median(backtracks)),
+        "pairs_within_rho_robot": int(pairs),
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="fewer robots and steps")
+    parser.add_argument("--json", metavar="PATH", help="write the results as JSON")
+    args = parser.parse_args()
+    sizes = [500, 10_000, 100_000]
+    n_steps = 3 if args.quick else 10
+    if args.quick:
+        sizes = [500, 10_000]
+    rows = [time_steps(n, n_steps) for n in sizes]
+    base = rows[0]
+    print(
+        f"{'N':>8} {'pairs':>8} {'median step (s)':>16} {'per robot (us)':>15} "
+        f"{'us/(robot+pair)':>15} {'moving':>7} {'backtracks':>10}"
+    )
+    for row in rows:
+        per_robot = 1e6 * row["median_step_s"] / row["n_robots"]
+        per_item = 1e6 * row["median_step_s"] / (row["n_robots"] + row["pairs_within_rho_robot"])
+        print(
+            f"{row['n_robots']:>8} {row['pairs_within_rho_robot']:>8} "
+            f"{row['median_step_s']:>16.4f} {per_robot:>15.2f} {per_item:>15.2f} "
+            f"{row['median_moving_fraction']:>7.2f} {row['median_backtracks']:>10.1f}"
+        )
+    if len(rows) > 1:
+        last = rows[-1]
+        ratio = (last["median_step_s"] - base["median_step_s"]) / (
+            last["n_robots"] - base["n_robots"]
+        )
+        print(f"marginal cost {1e6 * ratio:.2f} us per robot per step")
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump({"machine": platform.platform(), "results": rows}, fh, indent=2)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,108 @@
+"""Tests for the baselines' assignment and grid shortest paths (no simulator needed)."""
+
+from __future__ import annotations
+
+import itertools
+
+import networkx as nx
+import numpy as np
+import pytest
+
+from adoc_cvx.baselines import GridPathPlanner, _grid_graph, assign_goals
+from adoc_cvx.world import OccupancyGrid
+
+
+def test_assignment_is_optimal_permutation_against_brute_force() -> None:
+    rng = np.random.default_rng(0)
+    starts, goals = rng.uniform(0, 5, (6, 2)), rng.uniform(0, 5, (6, 2))
+    perm = assign_goals(starts, goals)
+    assert sorted(perm.tolist()) == list(range(6))
+    cost = np.linalg.norm(starts - goals[perm], axis=1).sum()
+    best = min(
+        np.linalg.norm(starts - goals[list(p)], axis=1).sum()
+        for p in itertools.permutations(range(6))
+    )
+    assert cost == pytest.approx(best)
+
+
+def test_blocked_assignment_is_a_permutation_and_beats_random() -> None:
+    rng = np.random.default_rng(1)
+    starts, goals = rng.uniform(0, 10, (300, 2)), rng.uniform(0, 10, (300, 2))
+    perm = assign_goals(starts, goals, exact_max=64)
+    assert np.array_equal(np.sort(perm), np.arange(300))
+    blocked_cost = np.linalg.norm(starts - goals[perm], axis=1).sum()
+    exact_cost = np.linalg.norm(starts - goals[assign_goals(starts, goals)], axis=1).sum()
+    random_cost = np.linalg.norm(starts - goals[rng.permutation(300)], axis=1).sum()
+    assert exact_cost <= blocked_cost < random_cost
+
+
+def test_assignment_rejects_size_mismatch() -> None:
+    with pytest.raises(ValueError, match="3 starts but 2 goals"):
+        assign_goals(np.zeros((3, 2)), np.zeros((2, 2)))
+
+
+def _wall_map() -> OccupancyGrid:
+    # 6 x 4 km at 0.05 km; a wall at x in [2.5, 3) with a gap at y in [3, 3.5)
+    occ = np.zeros((80, 120), dtype=bool)
+    occ[:60, 50:60] = True
+    occ[70:, 50:60] = True
+    return OccupancyGrid(occ, 0.05)
+
+
+def test_grid_graph_distances_match_networkx() -> None:
+    blocked = np.zeros((5, 6), dtype=bool)
+    blocked[1:4, 2] = True
+    graph = _grid_graph(blocked, 0.5)
+    g = nx.Graph()
+    cy, cx = blocked.shape
+    for r, c in itertools.product(range(cy), range(cx)):
+        if blocked[r, c]:
+            continue
+        for dr, dc in ((0, 1), (1, 0), (1, 1), (1, -1)):
+            r2, c2 = r + dr, c + dc
+            if not (0 <= r2 < cy and 0 <= c2 < cx) or blocked[r2, c2]:
+                continue
+            if dr and dc and (blocked[r + dr, c] or blocked[r, c + dc]):
+                continue
+            g.add_edge(r * cx + c, r2 * cx + c2, weight=0.5 * np.hypot(dr, dc))
+    from scipy.sparse import csgraph
+
+    dist = csgraph.dijkstra(graph, directed=False, indices=[0])[0]
+    ref = nx.single_source_dijkstra_path_length(g, 0)
+    for node, d in ref.items():
+        assert dist[node] == pytest.approx(d)
+    assert np.isinf(dist[[r * cx + 2 for r in range(1, 4)]]).all()
+
+
+def test_following_waypoints_goes_through_the_gap_and_reaches_goal() -> None:
+    grid = _wall_map()
+    start = np.array([[1.0, 0.5], [0.5, 1.5]])
+    goal = np.array([[5.0, 0.5], [5.5, 1.0]])
+    planner = GridPathPlanner(goal, resolution=0.25)
+    assert planner.update(grid)
+    assert not planner.update(grid)  # unchanged map: no recomputation
+    pos = start.copy()
+    crossed_y = []
+    for _ in range(400):
+        way = planner.waypoints(pos)
+        step = way - pos
+        norm = np.linalg.norm(step, axis=1, keepdims=True)
+        new = pos + np.where(norm > 0.05, 0.05 * step / np.maximum(norm, 1e-12), step)
+        crossing = (pos[:, 0] < 2.75) & (new[:, 0] >= 2.75)
+        crossed_y.extend(new[crossing, 1].tolist())
+        assert not grid.is_occupied(new).any()
+        pos = new
+    np.testing.assert_allclose(pos, goal, atol=1e-9)
+    assert crossed_y and all(3.0 <= y <= 3.5 for y in crossed_y)
+
+
+def test_map_change_triggers_recomputation() -> None:
+    grid = _wall_map()
+    planner = GridPathPlanner(np.array([[5.0, 0.5]]), resolution=0.25)
+    planner.update(grid)
+    occ = grid.occupied.copy()
+    occ[60:70, 50:60] = True  # close the gap
+    closed = OccupancyGrid(occ, 0.05)
+    assert planner.update(closed)
+    way = planner.waypoints(np.array([[1.0, 0.5]]))
+    np.testing.assert_allclose(way, [[5.0, 0.5]])  # no route left: head straight for the goal

@@ -1,0 +1,102 @@
+"""Tests for adoc_cvx.benchmarking: the paper-size instance generator and the solver-swap
+benchmark's output (table, JSON written atomically, gaps to the exact method)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import ot
+import pytest
+
+from adoc_cvx.benchmarking import make_step_instance, run_solver_benchmark
+from adoc_cvx.gmm import w2_squared
+
+
+def test_instance_has_paper_geometry_and_threshold() -> None:
+    inst = make_step_instance(6, seed=1)
+    assert inst.stage_cost.shape == (6, 323) and inst.cost_to_go.shape == (323, 3)
+    # collocation means (xi - 0.5, zeta - 0.5) on the 20 x 16 km grid, covariance 0.5 I (62)
+    coll = inst.node_means[:320]
+    assert set(map(tuple, coll)) == {(x - 0.5, y - 0.5) for x in range(1, 21) for y in range(1, 17)}
+    np.testing.assert_array_equal(
+        inst.node_covariances[:320], np.tile(0.5 * np.eye(2), (320, 1, 1))
+    )
+    np.testing.assert_array_equal(inst.node_means[320:], inst.goal.means)
+    # a pair is allowed exactly when W2 < d_th = 4 (checked with POT's Bures-Wasserstein)
+    rng = np.random.default_rng(0)
+    for i, j in zip(rng.integers(0, 6, 200), rng.integers(0, 323, 200), strict=True):
+        w2 = float(
+            ot.gaussian.bures_wasserstein_distance(
+                inst.current.means[i],
+                inst.node_means[j],
+                inst.current.covariances[i],
+                inst.node_covariances[j],
+            )
+        )
+        if abs(w2 - 4.0) > 1e-6:
+            assert np.isfinite(inst.stage_cost[i, j]) == (w2 < 4.0)
+
+
+def test_cost_to_go_satisfies_bellman_equations() -> None:
+    inst = make_step_instance(60, seed=3)
+    means, covs = inst.node_means, inst.node_covariances
+    n = means.shape[0]
+    w2 = w2_squared(means, covs, means, covs)
+    is_goal = np.arange(n) >= 320
+    # recompute the edge costs (42) from the stage costs: the obstacle term of node i is
+    # stage - W2^2 for any current component that may move to i
+    diff = inst.stage_cost - w2_squared(
+        inst.current.means, inst.current.covariances, means, covs
+    )  # inf where the move is forbidden
+    obstacle = diff.min(axis=0)
+    edge_ok = (w2 < 16.0) & ~np.eye(n, dtype=bool)
+    known = np.isfinite(obstacle)
+    assert known.sum() > 100
+    for goal in range(3):
+        ctg = inst.cost_to_go[:, goal]
+        assert ctg[320 + goal] == 0.0
+        via = np.where(
+            edge_ok, w2 + np.where(is_goal[None, :], 0.0, obstacle[:, None]) + ctg[None, :], np.inf
+        )
+        best = via.min(axis=1)
+        rows = known & (np.arange(n) != 320 + goal)  # nodes whose obstacle term we know
+        np.testing.assert_allclose(ctg[rows], best[rows], rtol=1e-12)
+
+
+def test_quick_benchmark_writes_json_and_table(tmp_path) -> None:
+    lines: list[str] = []
+    path = tmp_path / "out" / "bench.json"
+    result = run_solver_benchmark(
+        quick=True,
+        json_path=str(path),
+        repeats=1,
+        echo=lines.append,
+        sizes=(4,),
+        solvers=("CLARABEL",),
+    )
+    on_disk = json.loads(path.read_text())
+    assert on_disk == json.loads(json.dumps(result))
+    assert [p.name for p in path.parent.iterdir()] == ["bench.json"]  # no temp file left
+    lp = {row["solver"]: row for row in result["lp48"]}
+    assert set(lp) == {"CLARABEL", "emd"}
+    assert lp["CLARABEL"]["status"] == "optimal" and lp["CLARABEL"]["max_rel_gap"] < 1e-6
+    assert lp["emd"]["max_rel_gap"] == 0.0
+    assert all(row["n_now"] == 4 and row["n_nodes"] == 323 for row in result["lp48"])
+    wg = result["wg17"]
+    assert {(r["n_a"], r["solver"]) for r in wg} == {
+        (n, s) for n in (4, 50) for s in ("CLARABEL", "emd")
+    }
+    assert all(r["max_rel_gap"] < 1e-6 for r in wg)
+    assert result["w2_squared"]["pairs"] == "323x323" and result["w2_squared"]["median_ms"] > 0
+    text = "\n".join(lines)
+    assert "LP (48)" in text and "WG metric (17)" in text and "CLARABEL" in text
+
+
+def test_benchmark_rejects_bad_arguments() -> None:
+    with pytest.raises(ValueError, match="repeats must be at least 1"):
+        run_solver_benchmark(quick=True, json_path=None, repeats=0, echo=lambda s: None)
+    with pytest.raises(ValueError, match="installed solvers"):
+        run_solver_benchmark(
+            quick=True, json_path=None, repeats=1, echo=lambda s: None, solvers=("NOPE",)
+        )

@@ -1,0 +1,224 @@
+"""Tests for adoc_cvx.metrics: closed forms of (63)-(64), Table I consistency, the success
+rule on planted swarms, collisions and separations against brute force."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from adoc_cvx.gmm import GMM
+from adoc_cvx.metrics import (
+    CHI2_2DOF_95,
+    ETA_KMH_TO_MS_SQUARED,
+    compute_metrics,
+    mean_distance_km,
+    mean_energy_j_per_kg,
+    min_separation_km,
+    obstacle_collisions,
+    step_equivalents,
+    success_rule,
+    summarize,
+)
+from adoc_cvx.world import OccupancyGrid
+
+FULL_STEP_ENERGY = 0.5 * (1000 / 3600) ** 2 * 25.0  # J/kg added by one 5 km/h step
+
+
+def constant_speed_trajectory(
+    n_robots: int, moving_steps: np.ndarray, total_steps: int, *, speed=5.0, dt=0.01, seed=0
+) -> np.ndarray:
+    """Robot i moves at ``speed`` for its first moving_steps[i] steps, then waits."""
+    rng = np.random.default_rng(seed)
+    heading = rng.uniform(0, 2 * np.pi, n_robots)
+    direction = np.column_stack([np.cos(heading), np.sin(heading)])
+    t = np.arange(total_steps + 1)[:, None]
+    travelled = np.minimum(t, moving_steps[None, :]) * speed * dt  # (T+1, N) km
+    start = rng.uniform(0, 5, size=(n_robots, 2))
+    return start[None] + travelled[..., None] * direction[None]
+
+
+def test_eta_and_full_step_energy() -> None:
+    assert ETA_KMH_TO_MS_SQUARED == pytest.approx(1 / 12.96)
+    assert FULL_STEP_ENERGY == pytest.approx(0.964506, rel=1e-6)
+
+
+def test_straight_constant_speed_closed_forms() -> None:
+    moving = np.array([0, 10, 25, 40])
+    traj = constant_speed_trajectory(4, moving, 40)
+    assert mean_distance_km(traj) == pytest.approx(moving.mean() * 0.05, rel=1e-12)
+    assert mean_energy_j_per_kg(traj, 0.01) == pytest.approx(
+        moving.mean() * FULL_STEP_ENERGY, rel=1e-12
+    )
+    # half the speed: distance halves, energy quarters
+    slow = constant_speed_trajectory(4, moving, 40, speed=2.5)
+    assert mean_distance_km(slow) == pytest.approx(0.5 * mean_distance_km(traj))
+    assert mean_energy_j_per_kg(slow, 0.01) == pytest.approx(
+        0.25 * mean_energy_j_per_kg(traj, 0.01)
+    )
+    from_d, from_e = step_equivalents(mean_distance_km(traj), mean_energy_j_per_kg(traj, 0.01))
+    assert from_d == pytest.approx(moving.mean()) and from_e == pytest.approx(moving.mean())
+
+
+def test_table_i_pdf_apf_row_is_1999_full_speed_steps() -> None:
+    traj = constant_speed_trajectory(3, np.full(3, 1999), 2000)
+    assert mean_distance_km(traj) == pytest.approx(99.95, rel=1e-12)
+    assert mean_energy_j_per_kg(traj, 0.01) == pytest.approx(1928.0478, abs=5e-4)
+
+
+@pytest.mark.parametrize(
+    ("row", "distance", "energy", "steps", "verdict"),
+    [
+        ("ADOC", 28.5623, 545.1525, 701, "slower"),
+        ("PDF-APF", 99.95, 1928.0478, 2000, "constant"),
+        ("SAPF", 100.8671, 3747.0543, 2000, "faster"),
+        ("SPP", 41.9044, 808.1635, 1414, "constant"),
+    ],
+)
+def test_table_i_consistency_with_constant_speed(row, distance, energy, steps, verdict) -> None:
+    from_d, from_e = step_equivalents(distance, energy)
+    gap = from_d - from_e
+    assert from_d <= steps or verdict == "faster"
+    if verdict == "constant":
+        assert abs(gap) < 0.25  # the two counts agree: every moving step at 5 km/h
+    elif verdict == "slower":
+        assert gap == pytest.approx(6.03, abs=0.01)  # 571.25 vs 565.22: some slow steps
+    else:
+        assert from_d > steps  # more distance than T full-speed steps can cover
+        rms_speed = 5.0 * np.sqrt(from_e / steps)
+        assert rms_speed == pytest.approx(6.97, abs=0.01)
+
+
+def test_energy_of_uneven_speeds_exceeds_constant_speed_of_same_distance() -> None:
+    # Cauchy-Schwarz: for the same distance, varying speeds cost more energy
+    traj = np.zeros((3, 1, 2))
+    traj[1, 0] = [0.02, 0.0]
+    traj[2, 0] = [0.10, 0.0]  # steps of 0.02 and 0.08 km
+    even = np.zeros((3, 1, 2))
+    even[1, 0] = [0.05, 0.0]
+    even[2, 0] = [0.10, 0.0]
+    assert mean_distance_km(traj) == pytest.approx(mean_distance_km(even))
+    assert mean_energy_j_per_kg(traj, 0.01) > mean_energy_j_per_kg(even, 0.01)
+    ref = 0.5 * ETA_KMH_TO_MS_SQUARED * (2.0**2 + 8.0**2)
+    assert mean_energy_j_per_kg(traj, 0.01) == pytest.approx(ref)
+
+
+def three_component_goal() -> GMM:
+    return GMM(
+        [0.5, 0.3, 0.2],
+        [[4.0, 4.0], [10.0, 4.0], [7.0, 10.0]],
+        [0.5 * np.eye(2), [[0.6, 0.2], [0.2, 0.4]], 0.3 * np.eye(2)],
+    )
+
+
+def test_samples_from_the_goal_succeed() -> None:
+    goal = three_component_goal()
+    for seed in range(5):
+        check = success_rule(goal.sample(2000, seed), goal)
+        assert check.success, check
+        assert check.status == "success"
+        assert check.arrived_fraction > 0.97
+        np.testing.assert_allclose(check.fraction_per_component, goal.weights, atol=0.05)
+        success, arrived = check  # unpacks as (success, arrived_fraction)
+        assert success and arrived == check.arrived_fraction
+
+
+def test_the_95_percent_ellipse_makes_exact_goal_samples_borderline() -> None:
+    goal = three_component_goal()
+    fractions = [
+        success_rule(goal.sample(2000, seed), goal, mahalanobis2=CHI2_2DOF_95).arrived_fraction
+        for seed in range(10)
+    ]
+    assert np.mean(fractions) == pytest.approx(0.95, abs=0.01)
+
+
+def test_all_robots_in_one_component_fail_the_weight_check() -> None:
+    goal = three_component_goal()
+    one = GMM([1.0], goal.means[:1], goal.covariances[:1]).sample(1000, 1)
+    check = success_rule(one, goal)
+    assert not check.success
+    assert check.status == "weights_mismatch"
+    assert check.arrived_fraction > 0.97
+    assert check.fraction_per_component[1] == 0.0
+    assert check.weight_error == pytest.approx(check.fraction_per_component[0] - 0.5)
+
+
+def test_robots_far_away_have_not_arrived() -> None:
+    goal = three_component_goal()
+    far = goal.sample(1000, 2)
+    far[:100] += 30.0  # 10 % moved far away
+    check = success_rule(far, goal)
+    assert check.status == "too_few_arrived"
+    assert check.arrived_fraction == pytest.approx(0.9, abs=0.02)
+    assert check.fraction_per_component.sum() == pytest.approx(check.arrived_fraction)
+
+
+def test_robot_in_two_ellipses_goes_to_the_nearer_component() -> None:
+    goal = GMM([0.5, 0.5], [[0.0, 0.0], [1.0, 0.0]], [np.eye(2), np.eye(2)])
+    positions = np.array([[0.2, 0.0], [0.9, 0.0], [0.4, 0.0], [0.6, 0.0]])
+    check = success_rule(positions, goal)
+    np.testing.assert_allclose(check.fraction_per_component, [0.5, 0.5])
+    check = success_rule(positions[[0, 2, 3]], goal)
+    np.testing.assert_allclose(check.fraction_per_component, [2 / 3, 1 / 3])
+
+
+def test_success_rule_validation() -> None:
+    goal = three_component_goal()
+    with pytest.raises(ValueError, match="fraction must lie in"):
+        success_rule(np.zeros((3, 2)), goal, fraction=1.5)
+    with pytest.raises(ValueError, match=r"positions must have shape \(N, 2\)"):
+        success_rule(np.zeros((3, 3)), goal)
+    with pytest.raises(ValueError, match="weight_tolerance"):
+        success_rule(np.zeros((3, 2)), goal, weight_tolerance=-0.1)
+
+
+def test_obstacle_collisions_count_robot_steps_against_the_truth() -> None:
+    occupied = np.zeros((20, 20), bool)
+    occupied[5:10, 5:10] = True  # [0.25, 0.5) x [0.25, 0.5) km
+    truth = OccupancyGrid(occupied, 0.05)
+    traj = np.full((6, 3, 2), 0.9)
+    traj[0, 0] = [0.3, 0.3]  # in the obstacle at t = 0: not counted
+    traj[2:5, 0] = [0.3, 0.3]  # three robot-steps in the obstacle
+    traj[3, 1] = [1.2, 0.5]  # one step outside the region
+    assert obstacle_collisions(traj, truth) == 4
+    np.testing.assert_array_equal(obstacle_collisions(traj, truth, per_robot=True), [3, 1, 0])
+
+
+def test_min_separation_matches_brute_force() -> None:
+    rng = np.random.default_rng(3)
+    traj = rng.uniform(0, 2, size=(7, 40, 2))
+    diff = traj[:, :, None, :] - traj[:, None, :, :]
+    dist = np.linalg.norm(diff, axis=3)
+    dist[:, np.arange(40), np.arange(40)] = np.inf
+    assert min_separation_km(traj) == pytest.approx(dist.min())
+    # stride 3 looks at frames 0, 3, 6 only
+    assert min_separation_km(traj, frame_stride=3) == pytest.approx(dist[[0, 3, 6]].min())
+    assert min_separation_km(traj[:, :1]) == np.inf
+    with pytest.raises(ValueError, match="frame_stride"):
+        min_separation_km(traj, frame_stride=0)
+
+
+def test_summarize_collects_the_metrics() -> None:
+    goal = GMM([1.0], [[2.0, 2.0]], [0.2 * np.eye(2)])
+    truth = OccupancyGrid(np.zeros((80, 80), bool), 0.05)
+    end = goal.sample(300, 4)
+    start = end - [0.5, 0.0]
+    traj = np.linspace(start, end, 11)  # 10 steps of 0.05 km: 5 km/h
+    out = summarize(traj, dt=0.01, truth=truth, goal=goal, speed=5.0)
+    assert out["steps"] == 10 and out["n_robots"] == 300
+    assert out["mean_distance_km"] == pytest.approx(0.5)
+    assert out["mean_energy_j_per_kg"] == pytest.approx(10 * FULL_STEP_ENERGY)
+    assert out["success"] is True and out["arrived_fraction"] > 0.97
+    assert out["obstacle_collisions"] == 0 and out["robots_collided"] == 0
+    assert out["min_separation_km"] == pytest.approx(min_separation_km(traj))
+    assert out["moving_steps_from_distance"] == pytest.approx(10.0)
+    assert out["moving_steps_from_energy"] == pytest.approx(10.0)
+    assert compute_metrics(traj, dt=0.01, truth=truth, goal=goal, speed=5.0) == out
+
+
+def test_trajectory_validation() -> None:
+    with pytest.raises(ValueError, match=r"trajectory must have shape \(T \+ 1, N, 2\)"):
+        mean_distance_km(np.zeros((5, 2)))
+    with pytest.raises(ValueError, match="dt must be a positive"):
+        mean_energy_j_per_kg(np.zeros((2, 3, 2)), 0.0)
+    with pytest.raises(ValueError, match="non-finite"):
+        mean_distance_km(np.full((2, 3, 2), np.nan))

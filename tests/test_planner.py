@@ -1,0 +1,318 @@
+"""Tests of adoc_cvx.planner (ADOC Algorithm 1, lines 3-14) on small maps."""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+import pytest
+
+from adoc_cvx.exceptions import UnreachableGoalError
+from adoc_cvx.gmm import GMM
+from adoc_cvx.mapping import obstacle_mass
+from adoc_cvx.planner import ADOCPlanner
+from adoc_cvx.roadmap import Roadmap, collocation_components
+from adoc_cvx.transport import solve_transport_lp, wg_distance
+from adoc_cvx.world import OccupancyGrid, Rect, Region, rasterize
+
+REGION = Region(10.0, 8.0)
+RES = 0.1
+D_TH = 2.5
+STEP = 0.1
+GOAL = GMM(
+    [0.5, 0.5],
+    [[8.5, 1.5], [8.5, 6.5]],
+    [[[0.4, 0.0], [0.0, 0.4]], [[0.45, 0.1], [0.1, 0.35]]],
+)
+INITIAL = GMM(
+    [0.6, 0.4],
+    [[1.2, 2.0], [1.0, 5.8]],
+    [[[0.6, 0.1], [0.1, 0.5]], [[0.5, 0.0], [0.0, 0.5]]],
+)
+# a wall at x in [4.8, 5.2] with one gap, y in [3, 6]
+WALL_BAND = (4.8, 5.2)
+GAP = (3.0, 6.0)
+WALLS = (Rect(4.8, 0.0, 5.2, 3.0), Rect(4.8, 6.0, 5.2, 8.0))
+
+
+def _grid(*rects: Rect) -> OccupancyGrid:
+    return rasterize(list(rects), REGION, RES)
+
+
+def _roadmap(**kwargs) -> Roadmap:
+    means, covs = collocation_components(REGION.width, REGION.height)
+    return Roadmap(means, covs, GOAL, d_th=D_TH, step_length=STEP, **kwargs)
+
+
+def _planner(roadmap: Roadmap | None = None, **kwargs) -> ADOCPlanner:
+    options = {"solver": "emd"}
+    options.update(kwargs)
+    return ADOCPlanner(_roadmap() if roadmap is None else roadmap, GOAL, **options)
+
+
+def _run(planner: ADOCPlanner, grid: OccupancyGrid, max_steps: int = 400) -> list[GMM]:
+    planner.reset(INITIAL, grid)
+    pdfs = []
+    for _ in range(max_steps):
+        pdfs.append(planner.next_target(grid, None))
+        if planner.finished:
+            break
+    return pdfs
+
+
+def _pdf_obstacle_mass(pdf: GMM, grid: OccupancyGrid) -> float:
+    return float(pdf.weights @ obstacle_mass(grid, pdf.means, pdf.covariances))
+
+
+# ----------------------------------------------------------------------------- free space
+
+
+def test_obstacle_free_run_reaches_the_goal_and_stays_in_the_region():
+    grid = _grid()
+    planner = _planner()
+    pdfs = _run(planner, grid)
+    assert planner.finished
+    last = pdfs[-1]
+    assert last is planner.goal
+    assert wg_distance(last, GOAL, solver="emd").distance == 0.0
+    # the target of the final segment is phi_f within the pruning tolerance
+    assert planner.records[-1].reaches_goal
+    assert wg_distance(planner.target, GOAL, solver="emd").distance <= planner.goal_tolerance
+    for pdf in pdfs:
+        assert np.all(REGION.contains(pdf.means))
+    # absorbing: phi_f is returned for ever
+    assert planner.next_target(grid, None) is planner.goal
+    # the planned PDFs move at most about D per step in WG distance (eq. 52)
+    for a, b in zip(pdfs[:-1], pdfs[1:], strict=True):
+        assert wg_distance(a, b, solver="emd").distance <= STEP * 1.5
+    assert [r.reason for r in planner.records][0] == "initial"
+    assert {r.reason for r in planner.records[1:]} == {"scheduled"}
+
+
+# ----------------------------------------------------------------------------- walls
+
+
+def test_planned_mass_passes_through_the_gap():
+    grid = _grid(*WALLS)
+    planner = _planner()
+    pdfs = _run(planner, grid)
+    assert planner.finished
+    crossed = False
+    for pdf in pdfs:
+        x, y = pdf.means[:, 0], pdf.means[:, 1]
+        in_band = (x >= WALL_BAND[0]) & (x <= WALL_BAND[1])
+        assert np.all((y[in_band] >= GAP[0]) & (y[in_band] <= GAP[1]))
+        crossed |= bool(in_band.any())
+        assert not grid.is_occupied(pdf.means).any()
+        assert _pdf_obstacle_mass(pdf, grid) <= planner.obstacle_mass_bound
+    assert crossed
+    assert not any(r.obstacle_bound_exceeded for r in planner.records)
+    assert max(r.max_obstacle_mass for r in planner.records) <= planner.obstacle_mass_bound
+
+
+def test_paper_goal_rule_reproduces_the_jump_across_the_wall():
+    # goal 0 sits right behind a solid wall, within d_th of nodes in front of it
+    goal = GMM([0.5, 0.5], [[6.2, 1.5], [8.5, 6.5]], GOAL.covariances)
+    wall = (Rect(4.8, 0.0, 5.2, 5.0),)
+    grid = _grid(*wall)
+    means, covs = collocation_components(REGION.width, REGION.height)
+    start = GMM([1.0], [[3.5, 1.5]], [0.5 * np.eye(2)])
+
+    def plan(rule: str) -> list[GMM]:
+        roadmap = Roadmap(means, covs, goal, d_th=D_TH, step_length=STEP, goal_edge_rule=rule)
+        planner = ADOCPlanner(roadmap, goal, solver="emd")
+        planner.reset(start, grid)
+        out = []
+        for _ in range(300):
+            out.append(planner.next_target(grid, None))
+            if planner.finished:
+                break
+        assert planner.finished
+        return out
+
+    def through_wall(pdfs: list[GMM]) -> bool:
+        return any(grid.is_occupied(p.means).any() for p in pdfs)
+
+    assert through_wall(plan("paper"))
+    assert not through_wall(plan("interpolated"))
+
+
+def test_map_change_triggers_a_replan_that_avoids_the_new_wall():
+    grid = _grid(*WALLS)
+    planner = _planner()
+    planner.reset(INITIAL, grid)
+    for _ in range(30):
+        planner.next_target(grid, None)
+    assert not planner.finished
+    n_before = len(planner.records)
+    # close the gap: the segment being followed now runs into a wall
+    closed = _grid(*WALLS, Rect(4.8, 3.0, 5.2, 5.0))
+    assert planner.replan_due(closed, None) is planner.replan_on_map_change
+    pdf = planner.next_target(closed, None)
+    assert len(planner.records) == n_before + 1
+    assert planner.records[-1].reason == "map_change"
+    assert planner.records[-1].step == 30
+    for _ in range(400):
+        assert not closed.is_occupied(pdf.means).any()
+        if planner.finished:
+            break
+        pdf = planner.next_target(closed, None)
+    assert planner.finished
+    # a change far from the segment does not trigger a replan
+    planner2 = _planner()
+    planner2.reset(INITIAL, grid)
+    for _ in range(2):
+        planner2.next_target(grid, None)
+    assert planner2.segment_steps > 3
+    far = _grid(*WALLS, Rect(9.5, 7.5, 9.9, 7.9))
+    assert not planner2.replan_due(far, None)
+    n = len(planner2.records)
+    planner2.next_target(far, None)
+    assert len(planner2.records) == n
+
+
+def test_replan_due_predicts_every_replan():
+    grid = _grid(*WALLS)
+    planner = _planner()
+    planner.reset(INITIAL, grid)
+    for _ in range(120):
+        due = planner.replan_due(grid, None)
+        n = len(planner.records)
+        planner.next_target(grid, None)
+        assert (len(planner.records) == n + 1) == due
+        if planner.finished:
+            break
+
+
+# ----------------------------------------------------------------------------- optimality
+
+
+def test_predicted_cost_to_go_never_increases_on_a_static_map():
+    """Corollary 2.1 / Theorem 1 on a static map.
+
+    At replan r the LP value is V_r = S_r + C_r (stage cost plus the predicted cost to go
+    C_r = value_bound). Following the shortest paths behind C_r from the target reached is
+    feasible at replan r + 1 and costs C_r, plus the obstacle term of mass that already
+    sits on its goal and stays, plus what pruning moved. Hence
+    V_{r+1} <= C_r + max_l <g_f^l, m> + pruned_mass * max finite cost to go:
+    the value never exceeds the cost to go predicted one replan earlier, and C decreases.
+    """
+    grid = _grid(*WALLS)
+    roadmap = _roadmap()
+    planner = _planner(roadmap)
+    _run(planner, grid)
+    assert planner.finished
+    records = planner.records
+    goal_mass = roadmap.node_obstacle_mass[roadmap.goal_nodes].max()
+    max_ctg = roadmap.cost_to_go()[np.isfinite(roadmap.cost_to_go())].max()
+    assert len(records) > 5
+    for prev, nxt in zip(records[:-1], records[1:], strict=True):
+        slack = goal_mass + prev.pruned_mass * max_ctg + 1e-9
+        assert nxt.objective <= prev.value_bound + slack
+        assert nxt.value_bound <= prev.value_bound + slack
+        assert prev.objective == pytest.approx(prev.stage_cost + prev.value_bound, rel=1e-9)
+    assert records[-1].value_bound < 1e-9  # the last segment lands on phi_f
+
+
+def test_emd_and_clarabel_plans_have_equal_objectives():
+    grid = _grid(*WALLS)
+    for start in (INITIAL, GMM([0.3, 0.7], [[3.5, 2.5], [2.5, 4.5]], [0.5 * np.eye(2)] * 2)):
+        objectives = {}
+        for solver in ("emd", "CLARABEL"):
+            planner = _planner(solver=solver)
+            planner.reset(start, grid)
+            planner.next_target(grid, None)
+            objectives[solver] = planner.records[0].objective
+            assert planner.records[0].solver == solver
+        assert objectives["CLARABEL"] == pytest.approx(objectives["emd"], rel=1e-6, abs=1e-7)
+
+
+def test_clarabel_run_reaches_the_goal():
+    planner = _planner(solver="CLARABEL")
+    _run(planner, _grid(*WALLS))
+    assert planner.finished
+
+
+# ----------------------------------------------------------------------------- failures
+
+
+def test_enclosed_goal_is_reported_unreachable():
+    ring = (
+        Rect(7.2, 5.2, 9.8, 5.4),
+        Rect(7.2, 7.6, 9.8, 7.8),
+        Rect(7.2, 5.2, 7.4, 7.8),
+        Rect(9.6, 5.2, 9.8, 7.8),
+    )
+    grid = _grid(*ring)
+    planner = _planner()
+    planner.reset(INITIAL, grid)
+    with pytest.raises(UnreachableGoalError, match=r"1 \(mean \[8.5, 6.5\]\)") as info:
+        planner.next_target(grid, None)
+    assert info.value.goal_indices == (1,)
+    assert planner.records == []
+    with pytest.raises(UnreachableGoalError):  # still raises, never loops
+        planner.next_target(grid, None)
+
+
+def test_obstacle_bound_violation_is_flagged_and_logged(caplog):
+    grid = _grid(*WALLS)
+    start = GMM([1.0], [[4.5, 1.5]], [0.5 * np.eye(2)])  # right next to the wall
+    planner = _planner()
+    planner.reset(start, grid)
+    with caplog.at_level(logging.WARNING, logger="adoc_cvx.planner"):
+        planner.next_target(grid, None)
+    record = planner.records[0]
+    assert record.obstacle_bound_exceeded
+    assert record.max_obstacle_mass > planner.obstacle_mass_bound
+    assert any("cannot avoid known obstacles" in m for m in caplog.messages)
+
+
+def test_measured_pdf_replaces_the_planned_one_at_a_replan():
+    grid = _grid()
+    planner = _planner()
+    planner.reset(INITIAL, grid)
+    measured = GMM([0.5, 0.25, 0.25], [[2.0, 2.0], [2.5, 4.0], [1.5, 6.0]], [0.5 * np.eye(2)] * 3)
+    first = planner.next_target(grid, None, measured=measured)
+    assert planner.records[0].n_components == 3
+    # the first planned PDF is one interpolation step away from the measured one
+    assert wg_distance(first, measured, solver="emd").distance <= STEP * 1.01
+    assert wg_distance(first, INITIAL, solver="emd").distance > STEP
+
+
+# ----------------------------------------------------------------------------- internals
+
+
+def test_pruning_keeps_the_source_marginal_exact():
+    plan = np.array(
+        [
+            [0.30, 0.0004, 0.10, 0.0],
+            [0.0, 0.0003, 0.0, 0.2993],
+            [0.0, 0.0002, 0.0, 0.0],  # a row whose only mass is in a dropped column
+        ]
+    )
+    source = plan.sum(axis=1)
+    pruned, moved = ADOCPlanner._prune(plan, source, 1e-3)
+    np.testing.assert_allclose(pruned.sum(axis=1), source, rtol=1e-12)
+    assert pruned[0, 1] == 0.0 and pruned[1, 1] == 0.0
+    assert pruned[2, 1] == pytest.approx(0.0002)  # kept: nowhere else to go
+    assert moved == pytest.approx(0.0007)
+    lp = solve_transport_lp(
+        [0.5, 0.5], [1.0], [[1.0, np.inf], [np.inf, 1.0]], [[1.0], [2.0]], solver="emd"
+    )
+    kept, _ = ADOCPlanner._prune(lp.plan, np.array([0.5, 0.5]), 1e-3)
+    np.testing.assert_allclose(kept, lp.plan)
+
+
+def test_rejects_bad_configuration():
+    roadmap = _roadmap()
+    with pytest.raises(ValueError, match="installed solvers"):
+        ADOCPlanner(roadmap, GOAL, solver="NOPE")
+    other = GMM([1.0], [[5.0, 5.0]], [np.eye(2)])
+    with pytest.raises(ValueError, match="goal components differ"):
+        ADOCPlanner(roadmap, other)
+    with pytest.raises(ValueError, match="prune"):
+        ADOCPlanner(roadmap, GOAL, prune=1.5)
+    with pytest.raises(ValueError, match="pace"):
+        ADOCPlanner(roadmap, GOAL, pace="fast")
+    with pytest.raises(RuntimeError, match="reset"):
+        ADOCPlanner(roadmap, GOAL).next_target(_grid(), None)

@@ -1,0 +1,353 @@
+"""Tests for adoc_cvx.world: shapes and their validation, rasterization, range sensing."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from adoc_cvx import world
+from adoc_cvx.exceptions import ConfigError
+from adoc_cvx.world import (
+    Circle,
+    OccupancyGrid,
+    Polygon,
+    Rect,
+    Region,
+    parse_obstacles,
+    rasterize,
+    sensed_mask,
+)
+
+REGION = Region(20.0, 16.0)
+
+
+def cell_centre_points(grid: OccupancyGrid) -> np.ndarray:
+    xs, ys = grid.cell_centers()
+    gx, gy = np.meshgrid(xs, ys)
+    return np.column_stack([gx.ravel(), gy.ravel()])
+
+
+def brute_disks(grid: OccupancyGrid, positions: np.ndarray, radius: float) -> np.ndarray:
+    """Cells whose centre is within radius of some robot, robot by robot."""
+    xs, ys = grid.cell_centers()
+    out = np.zeros(grid.shape, dtype=bool)
+    for px, py in positions:
+        dx = xs[None, :] - px
+        dy = ys[:, None] - py
+        out |= dx * dx + dy * dy <= radius * radius
+    return out
+
+
+# --------------------------------------------------------------------------------------
+# Region and shapes
+# --------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "width, height", [(0.0, 1.0), (1.0, -2.0), (math.nan, 1.0), (1.0, math.inf)]
+)
+def test_region_rejects_bad_sizes(width: float, height: float) -> None:
+    with pytest.raises(ValueError, match="Region (width|height)"):
+        Region(width, height)
+
+
+def test_region_contains_is_closed() -> None:
+    pts = [[0.0, 0.0], [20.0, 16.0], [10.0, 8.0], [-1e-9, 5.0], [5.0, 16.000001]]
+    np.testing.assert_array_equal(REGION.contains(pts), [True, True, True, False, False])
+
+
+def test_rect_and_circle_contains_closed_forms() -> None:
+    rect = Rect(1.0, 2.0, 3.0, 5.0)
+    pts = np.array([[1.0, 2.0], [3.0, 5.0], [2.0, 3.0], [0.999, 3.0], [2.0, 5.001]])
+    np.testing.assert_array_equal(rect.contains(pts), [True, True, True, False, False])
+    assert rect.kind == "rect" and rect.area == pytest.approx(6.0)
+    circle = Circle(0.0, 0.0, 0.5)  # boundary points exactly representable
+    pts = np.array([[0.5, 0.0], [0.0, -0.5], [0.3, 0.3], [0.36, 0.36]])
+    np.testing.assert_array_equal(circle.contains(pts), [True, True, True, False])
+    assert circle.kind == "circle" and circle.area == pytest.approx(math.pi * 0.25)
+
+
+def test_polygon_contains_matches_triangle_barycentric() -> None:
+    a, b, c = np.array([1.0, 1.0]), np.array([4.0, 1.5]), np.array([2.0, 3.5])
+    tri = Polygon((tuple(a), tuple(b), tuple(c)))
+    rng = np.random.default_rng(0)
+    pts = rng.uniform(0.0, 5.0, size=(4000, 2))
+    # Barycentric coordinates; skip points within 1e-6 of an edge.
+    m = np.column_stack([b - a, c - a])
+    lam = np.linalg.solve(m, (pts - a).T).T
+    l0 = 1.0 - lam.sum(axis=1)
+    inside = (lam[:, 0] > 0) & (lam[:, 1] > 0) & (l0 > 0)
+    clear = np.minimum(np.minimum(np.abs(lam[:, 0]), np.abs(lam[:, 1])), np.abs(l0)) > 1e-6
+    np.testing.assert_array_equal(tri.contains(pts)[clear], inside[clear])
+    assert tri.kind == "polygon"
+    assert tri.area == pytest.approx(0.5 * abs(np.linalg.det(m)))
+
+
+def test_polygon_square_agrees_with_rect_and_accepts_closed_ring() -> None:
+    square = Polygon(((1, 1), (3, 1), (3, 4), (1, 4), (1, 1)))
+    assert len(square.vertices) == 4
+    rect = Rect(1, 1, 3, 4)
+    pts = np.random.default_rng(1).uniform(0, 5, size=(2000, 2))
+    on_edge = np.isclose(pts, [1, 1]).any(axis=1) | np.isclose(pts, [3, 4]).any(axis=1)
+    np.testing.assert_array_equal(square.contains(pts)[~on_edge], rect.contains(pts)[~on_edge])
+    assert square.bounds == rect.bounds
+    assert square.area == pytest.approx(rect.area)
+
+
+# --------------------------------------------------------------------------------------
+# parse_obstacles
+# --------------------------------------------------------------------------------------
+
+
+def test_parse_obstacles_builds_each_kind() -> None:
+    shapes = parse_obstacles(
+        [
+            {"rect": [7, 0, 8, 2.5]},
+            {"circle": [10, 8, 0.8]},
+            {"polygon": [[1, 1], [3, 1], [2, 3]]},
+        ],
+        REGION,
+    )
+    assert shapes == (
+        Rect(7.0, 0.0, 8.0, 2.5),
+        Circle(10.0, 8.0, 0.8),
+        Polygon(((1.0, 1.0), (3.0, 1.0), (2.0, 3.0))),
+    )
+    assert [s.kind for s in shapes] == ["rect", "circle", "polygon"]
+
+
+@pytest.mark.parametrize(
+    "item, message",
+    [
+        ({"circle": [1, 1, 0]}, r"obstacles\.truth\[1\] \(circle\): radius must be > 0, got 0"),
+        ({"rect": [3, 1, 3, 2]}, r"obstacles\.truth\[1\] \(rect\): x1 must be > x0"),
+        ({"rect": [3, 2, 4, 1]}, r"obstacles\.truth\[1\] \(rect\): y1 must be > y0"),
+        ({"rect": [1, 2, 3]}, r"obstacles\.truth\[1\] \(rect\): expected 4 numbers"),
+        ({"circle": [1, 2, 3, 4]}, r"obstacles\.truth\[1\] \(circle\): expected 3 numbers"),
+        ({"circle": [math.nan, 2, 1]}, r"obstacles\.truth\[1\] \(circle\): .*must be finite"),
+        ({"rect": [1, 2, "x", 4]}, r"obstacles\.truth\[1\] \(rect\): expected 4 numbers"),
+        ({"square": [1, 2, 3]}, r"obstacles\.truth\[1\]: unknown obstacle kind 'square'.*rect"),
+        ({"rect": [1, 1, 2, 2], "circle": [1, 1, 1]}, r"obstacles\.truth\[1\]: expected a mapping"),
+        ([1, 2, 3, 4], r"obstacles\.truth\[1\]: expected a mapping"),
+        ({"rect": [19, 1, 21, 2]}, r"obstacles\.truth\[1\] \(rect\): must lie inside the region"),
+        ({"circle": [0.5, 8, 0.6]}, r"obstacles\.truth\[1\] \(circle\): must lie inside"),
+        (
+            {"polygon": [[1, 1], [3, 3], [3, 1], [1, 3]]},
+            r"obstacles\.truth\[1\] \(polygon\): polygon self-intersects",
+        ),
+        (
+            {"polygon": [[1, 1], [2, 2], [3, 3]]},
+            r"obstacles\.truth\[1\] \(polygon\): polygon has zero area",
+        ),
+        ({"polygon": [[1, 1], [2, 2]]}, r"obstacles\.truth\[1\] \(polygon\): .*at least 3"),
+        ({"polygon": [[1, 1], [2], [3, 1]]}, r"obstacles\.truth\[1\] \(polygon\): vertex 1"),
+        (
+            {"polygon": [[1, 1], [1, 1], [3, 1], [2, 2]]},
+            r"obstacles\.truth\[1\] \(polygon\): .*repeated vertex",
+        ),
+    ],
+)
+def test_parse_obstacles_names_the_bad_item(item: object, message: str) -> None:
+    items = [{"rect": [7, 0, 8, 2.5]}, item]
+    with pytest.raises(ConfigError, match=message) as info:
+        parse_obstacles(items, REGION, label="obstacles.truth")
+    assert isinstance(info.value, ValueError)
+
+
+def test_polygon_touching_nonadjacent_edges_is_self_intersecting() -> None:
+    # Vertex (2, 0) touches the non-adjacent edge (0, 0)-(4, 0): a pinched polygon.
+    with pytest.raises(ValueError, match="self-intersects"):
+        Polygon(((0, 0), (4, 0), (4, 2), (2, 0), (0, 2)))
+
+
+def test_parse_obstacles_rejects_non_list() -> None:
+    with pytest.raises(ConfigError, match="obstacles: expected a list"):
+        parse_obstacles({"rect": [1, 1, 2, 2]}, REGION)  # type: ignore[arg-type]
+
+
+# --------------------------------------------------------------------------------------
+# rasterize
+# --------------------------------------------------------------------------------------
+
+
+def test_rasterize_marks_exactly_the_cells_whose_centre_is_inside() -> None:
+    shapes = parse_obstacles(
+        [
+            {"rect": [7, 0, 8, 2.5]},
+            {"circle": [10, 8, 0.8]},
+            {"polygon": [[1, 1], [4, 1.5], [2, 3.5]]},
+            {"polygon": [[14, 2], [18, 2], [18, 6], [16, 3.5], [14, 6]]},  # non-convex
+        ],
+        REGION,
+    )
+    grid = rasterize(shapes, REGION, 0.05)
+    assert grid.shape == (320, 400) and grid.resolution == 0.05 and grid.origin == (0.0, 0.0)
+    centres = cell_centre_points(grid)
+    expected = np.zeros(len(centres), dtype=bool)
+    for shape in shapes:
+        expected |= shape.contains(centres)
+    np.testing.assert_array_equal(grid.occupied.ravel(), expected)
+
+
+@pytest.mark.parametrize(
+    "shape",
+    [
+        Rect(2.13, 3.07, 5.91, 4.44),
+        Circle(9.3, 7.7, 1.37),
+        Polygon(((11.0, 1.0), (17.5, 2.2), (13.1, 9.9))),
+    ],
+)
+@pytest.mark.parametrize("resolution", [0.05, 0.1])
+def test_rasterized_area_within_a_perimeter_of_cells(shape, resolution: float) -> None:
+    grid = rasterize([shape], REGION, resolution)
+    area = grid.occupied.sum() * resolution**2
+    x0, y0, x1, y1 = shape.bounds
+    if isinstance(shape, Rect):
+        perimeter = 2 * (x1 - x0 + y1 - y0)
+    elif isinstance(shape, Circle):
+        perimeter = 2 * math.pi * shape.r
+    else:
+        v = np.asarray(shape.vertices)
+        perimeter = float(np.linalg.norm(v - np.roll(v, -1, axis=0), axis=1).sum())
+    assert abs(area - shape.area) <= perimeter * resolution
+
+
+def test_rasterize_rejects_resolution_not_dividing_region() -> None:
+    with pytest.raises(ValueError, match="width 20 km is not a whole number of 0.3 km cells"):
+        rasterize([], REGION, 0.3)
+    with pytest.raises(ValueError, match="resolution must be a positive"):
+        rasterize([], REGION, 0.0)
+
+
+# --------------------------------------------------------------------------------------
+# Sensing
+# --------------------------------------------------------------------------------------
+
+SMALL = Region(4.0, 3.0)
+
+
+@pytest.mark.parametrize("n_robots", [1, 9, 40])
+def test_sensed_mask_equals_union_of_disks(n_robots: int) -> None:
+    grid = rasterize([], SMALL, 0.05)
+    rng = np.random.default_rng(n_robots)
+    pos = rng.uniform([-0.8, -0.8], [4.8, 3.8], size=(n_robots, 2))  # some outside W
+    got = sensed_mask(grid, pos, 0.7)
+    np.testing.assert_array_equal(got, brute_disks(grid, pos, 0.7))
+
+
+def test_sensed_mask_dense_and_interval_methods_agree_with_brute_force() -> None:
+    grid = rasterize([], SMALL, 0.05)
+    rng = np.random.default_rng(7)
+    # A clustered swarm leaves holes and a ragged frontier for the dense method's band.
+    pos = np.vstack(
+        [
+            rng.normal([1.0, 1.0], 0.3, size=(1500, 2)),
+            rng.uniform([2.5, 0.0], [4.5, 3.5], size=(200, 2)),
+        ]
+    )
+    truth = brute_disks(grid, pos, 0.5)
+    np.testing.assert_array_equal(world._disk_union_dense(grid, pos, 0.5), truth)
+    np.testing.assert_array_equal(world._disk_union_intervals(grid, pos, 0.5), truth)
+    np.testing.assert_array_equal(sensed_mask(grid, pos, 0.5), truth)  # picks dense here
+
+
+def test_sensed_mask_disk_is_closed() -> None:
+    # Binary-exact geometry: cells of 0.25 km, robot at a cell centre, r = 4 cells.
+    grid = OccupancyGrid(np.zeros((20, 20), dtype=bool), 0.25)
+    got = sensed_mask(grid, [[2.625, 2.625]], 1.0)  # centre of cell (10, 10)
+    assert got[10, 14] and got[10, 6] and got[14, 10] and got[6, 10]
+    assert not got[10, 15] and not got[13, 13]  # (3, 3) cells away: 0.75 * sqrt(2) > 1
+    assert got.sum() == int(np.sum(brute_disks(grid, np.array([[2.625, 2.625]]), 1.0)))
+
+
+def test_sensed_mask_empty_and_invalid_inputs() -> None:
+    grid = rasterize([], SMALL, 0.1)
+    assert not sensed_mask(grid, np.zeros((0, 2)), 1.0).any()
+    with pytest.raises(ValueError, match="radius must be a positive"):
+        sensed_mask(grid, [[1.0, 1.0]], 0.0)
+    with pytest.raises(ValueError, match="positions contain non-finite"):
+        sensed_mask(grid, [[math.nan, 1.0]], 1.0)
+    with pytest.raises(ValueError, match=r"positions must have shape \(n, 2\)"):
+        sensed_mask(grid, np.zeros((3, 3)), 1.0)
+    other = rasterize([], Region(4.0, 3.0), 0.05)
+    with pytest.raises(ValueError, match="truth must have the geometry of grid"):
+        sensed_mask(grid, [[1.0, 1.0]], 1.0, occlusion=True, truth=other)
+
+
+def test_occlusion_hides_cells_behind_a_wall() -> None:
+    truth = rasterize([Rect(2.0, 0.5, 2.2, 2.5)], SMALL, 0.05)
+    robot = np.array([[1.2, 1.5]])
+    seen = sensed_mask(truth, robot, 1.5, occlusion=True)
+    plain = sensed_mask(truth, robot, 1.5)
+    rows, cols, _ = truth.cell_index([[2.5, 1.5], [1.6, 1.5], [2.025, 1.5], [1.2, 2.9]])
+    behind, front, wall_face, side = zip(rows, cols, strict=True)
+    assert plain[behind] and not seen[behind]  # in range but behind the wall
+    assert seen[front] and seen[wall_face] and seen[side]
+    assert not (seen & ~plain).any()  # occlusion only removes cells
+    # No occupied cell within reach: occlusion changes nothing.
+    free = rasterize([], SMALL, 0.05)
+    np.testing.assert_array_equal(sensed_mask(free, robot, 1.5, occlusion=True), plain)
+
+
+def _segment_distances(p: np.ndarray, q: np.ndarray, centres: np.ndarray) -> np.ndarray:
+    d = q - p
+    t = np.clip(((centres - p) @ d) / max(float(d @ d), 1e-300), 0.0, 1.0)
+    return np.linalg.norm(p + t[:, None] * d - centres, axis=1)
+
+
+def test_occlusion_agrees_with_segment_geometry() -> None:
+    """A cell whose sight line stays clear of every occupied cell square is seen; one whose
+    sight line passes within res / 4 of an occupied cell's centre is hidden."""
+    shapes = [Rect(1.0, 1.0, 1.3, 2.4), Circle(2.8, 1.0, 0.35), Rect(2.0, 2.2, 3.4, 2.35)]
+    truth = rasterize(shapes, SMALL, 0.05)
+    res = truth.resolution
+    xs, ys = truth.cell_centers()
+    occ_r, occ_c = np.nonzero(truth.occupied)
+    occ_centres = np.column_stack([xs[occ_c], ys[occ_r]])
+    robots = np.array([[0.6, 1.7], [2.2, 1.6], [3.6, 2.8]])
+    seen = sensed_mask(truth, robots, 1.2, occlusion=True)
+    for robot in robots:
+        rr, rc, _ = truth.cell_index(robot[None, :])
+        disk = brute_disks(truth, robot[None, :], 1.2)
+        for r, c in zip(*np.nonzero(disk), strict=True):
+            keep = ~(((occ_r == r) & (occ_c == c)) | ((occ_r == rr[0]) & (occ_c == rc[0])))
+            dist = _segment_distances(robot, np.array([xs[c], ys[r]]), occ_centres[keep])
+            if dist.size == 0 or dist.min() > res * math.sqrt(2) / 2 + 1e-12:
+                assert seen[r, c], (robot, r, c)
+            elif dist.min() < res / 4 and not _seen_by_other(robots, robot, truth, r, c, seen):
+                assert not seen[r, c], (robot, r, c)
+
+
+def _seen_by_other(robots, robot, truth, r, c, seen) -> bool:
+    """Whether another robot could have revealed cell (r, c) (then skip the hidden check)."""
+    others = robots[~np.all(robots == robot, axis=1)]
+    xs, ys = truth.cell_centers()
+    return bool(np.any(np.hypot(others[:, 0] - xs[c], others[:, 1] - ys[r]) <= 1.2))
+
+
+def test_occlusion_equals_the_sampled_segment_rule_brute_force() -> None:
+    """The documented rule, cell by cell: seen iff no sample point t = k / S (0 < k < S,
+    S = ceil(3 r / res) + 1) of the segment robot -> cell centre lies in an occupied cell
+    other than the target cell and the robot's cell."""
+    shapes = [Rect(1.0, 0.4, 1.2, 2.0), Circle(2.6, 1.9, 0.4), Rect(2.9, 0.2, 3.6, 0.5)]
+    truth = rasterize(shapes, SMALL, 0.05)
+    res, (ny, nx) = truth.resolution, truth.shape
+    xs, ys = truth.cell_centers()
+    radius = 0.9
+    n_samples = math.ceil(3 * radius / res) + 1
+    t = np.arange(1, n_samples) / n_samples
+    robots = np.array([[0.55, 1.25], [1.9, 1.1], [3.3, 1.05], [2.55, 2.85], [0.3, 2.9]])
+    expected = np.zeros(truth.shape, dtype=bool)
+    for px, py in robots:
+        rr, rc = int(py // res), int(px // res)
+        for r, c in zip(*np.nonzero(brute_disks(truth, np.array([[px, py]]), radius)), strict=True):
+            sc = np.floor((px + t * (xs[c] - px)) / res).astype(int)
+            sr = np.floor((py + t * (ys[r] - py)) / res).astype(int)
+            ok = (sr >= 0) & (sr < ny) & (sc >= 0) & (sc < nx)
+            hit = np.zeros(t.size, dtype=bool)
+            hit[ok] = truth.occupied[sr[ok], sc[ok]]
+            hit &= ~((sr == r) & (sc == c)) & ~((sr == rr) & (sc == rc))
+            expected[r, c] |= not hit.any()
+    np.testing.assert_array_equal(sensed_mask(truth, robots, radius, occlusion=True), expected)

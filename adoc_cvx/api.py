@@ -9,6 +9,8 @@
 
 from __future__ import annotations
 
+import contextlib
+import io
 import os
 from collections.abc import Callable
 from dataclasses import dataclass, replace
@@ -17,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from adoc_cvx.exceptions import ConfigError
 from adoc_cvx.results import load_run, save_run
 from adoc_cvx.sim import SimulationResult, StepInfo, simulate
 
@@ -135,11 +138,19 @@ class RunResult:
     def save(
         self, out_dir: str | os.PathLike, *, figures: bool = True, animation: bool = False
     ) -> Path:
-        """Write the run as the CLI does; returns the directory."""
+        """Write the run as the CLI does; returns the directory.
+
+        The data files (see :mod:`adoc_cvx.results`) are written first, all or none; then
+        the figures, each atomically. Figures of an earlier run in the same directory that
+        this run does not draw are removed, so the directory describes one run.
+        """
         out = Path(out_dir)
         save_run(self.sim, self.config_yaml, out)
-        if figures:
-            _write_figures(self, out, animation=animation)
+        written = _write_figures(self, out, animation=animation) if figures else set()
+        for name in FIGURE_FILES:
+            if name not in written:
+                with contextlib.suppress(FileNotFoundError):
+                    (out / name).unlink()
         return out
 
     @classmethod
@@ -166,23 +177,37 @@ class RunResult:
         return cls(config=None, config_yaml=data["config_yaml"], sim=sim)
 
 
-def _write_figures(result: RunResult, out: Path, *, animation: bool) -> None:
+#: Figure files :meth:`RunResult.save` may write.
+FIGURE_FILES = (
+    "trajectories.png",
+    "time_series.png",
+    "fig1_scenario.png",
+    "fig2_snapshots.png",
+    "animation.gif",
+)
+
+
+def _write_figures(result: RunResult, out: Path, *, animation: bool) -> set[str]:
+    """Draw and save the run's figures; returns the names written."""
     import matplotlib.pyplot as plt
 
     from adoc_cvx.plotting import save_animation, save_figure
 
-    figures = {
-        "trajectories.png": result.plot_trajectories,
-        "time_series.png": result.plot_time_series,
-    }
+    figures = {"trajectories.png": result.plot_trajectories}
+    if result.sim.series_steps.size:  # empty when interrupted before the first step
+        figures["time_series.png"] = result.plot_time_series
     if result.config is not None:
         figures["fig1_scenario.png"] = result.plot_scenario
     if result.sim.planned_pdfs:
         figures["fig2_snapshots.png"] = result.plot_snapshots
+    written = set()
     for name, make in figures.items():
         fig = make()
-        save_figure(fig, out / name)
-        plt.close(fig)
+        try:
+            save_figure(fig, out / name)
+        finally:
+            plt.close(fig)
+        written.add(name)
     if animation:
         save_animation(
             result.positions,
@@ -190,6 +215,8 @@ def _write_figures(result: RunResult, out: Path, *, animation: bool) -> None:
             out / "animation.gif",
             map_steps=[s for s, _ in result.sim.map_snapshots],
         )
+        written.add("animation.gif")
+    return written
 
 
 def run_config(config: Any, *, progress: Callable[[StepInfo], None] | None = None) -> RunResult:
@@ -268,6 +295,7 @@ TABLE_COLUMNS = (
     ("mean_distance_km", "D(0) (km)"),
     ("mean_energy_j_per_kg", "E(T) (J/kg)"),
     ("success", "Success"),
+    ("status", "Status"),
     ("arrived_fraction", "Arrived"),
     ("obstacle_collisions", "Collisions"),
     ("min_separation_km", "Min separation (km)"),
@@ -278,11 +306,23 @@ ALL_METHODS = ("adoc", "pdf-apf", "sapf", "spp")
 
 @dataclass(frozen=True)
 class ComparisonResult:
-    """Several methods run on the same scenario, seed and initial robot positions."""
+    """Several methods run on the same scenario, seed and initial robot positions.
+
+    Attributes
+    ----------
+    runs : dict of str to RunResult
+        In the order run; when ``interrupted``, only the methods started before Ctrl-C
+        (the last one possibly with ``status == "interrupted"``).
+    table_markdown, table_csv : str
+        Table I of the runs.
+    interrupted : bool
+        Whether Ctrl-C stopped the comparison before every method had run.
+    """
 
     runs: dict
     table_markdown: str
     table_csv: str
+    interrupted: bool = False
 
     def plot_trajectories(self):
         """Fig. 3: trajectories of every method side by side."""
@@ -299,24 +339,28 @@ class ComparisonResult:
         from adoc_cvx.results import atomic_write
 
         out = Path(out_dir)
-        for name, r in self.runs.items():
+        for name, r in self.runs.items():  # a handful of methods
             r.save(out / name, figures=figures)
         with atomic_write(out / "table1.md", "w") as fh:
             fh.write(self.table_markdown)
         with atomic_write(out / "table1.csv", "w") as fh:
             fh.write(self.table_csv)
-        if figures:
+        if figures and self.runs:
             import matplotlib.pyplot as plt
 
             from adoc_cvx.plotting import save_figure
 
             fig = self.plot_trajectories()
-            save_figure(fig, out / "fig3_trajectories.png")
-            plt.close(fig)
+            try:
+                save_figure(fig, out / "fig3_trajectories.png")
+            finally:
+                plt.close(fig)
         return out
 
 
 def _format_cell(key: str, value: Any) -> str:
+    if value is None:  # a non-finite value read back from metrics.json
+        return "-"
     if isinstance(value, bool):
         return "yes" if value else "no"
     if key == "arrived_fraction":
@@ -328,13 +372,18 @@ def _format_cell(key: str, value: Any) -> str:
 
 def comparison_table(metrics: dict[str, dict]) -> tuple[str, str]:
     """Table I from each method's metrics: (Markdown, CSV)."""
+    import csv
+
     header = [title for _, title in TABLE_COLUMNS]
-    rows = [[_format_cell(k, m[k]) for k, _ in TABLE_COLUMNS] for m in metrics.values()]
+    rows = [[_format_cell(k, m.get(k)) for k, _ in TABLE_COLUMNS] for m in metrics.values()]
     md = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     md += ["| " + " | ".join(r) + " |" for r in rows]
-    csv_lines = [",".join(k for k, _ in TABLE_COLUMNS)]
-    csv_lines += [",".join(str(m[k]) for k, _ in TABLE_COLUMNS) for m in metrics.values()]
-    return "\n".join(md) + "\n", "\n".join(csv_lines) + "\n"
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow([k for k, _ in TABLE_COLUMNS])
+    for m in metrics.values():
+        writer.writerow(["" if m.get(k) is None else m[k] for k, _ in TABLE_COLUMNS])
+    return "\n".join(md) + "\n", buffer.getvalue()
 
 
 def compare(
@@ -355,18 +404,46 @@ def compare(
         Any of ``adoc``, ``pdf-apf``, ``sapf``, ``spp``.
     progress : callable, optional
         ``progress(method, StepInfo)`` after every step.
+
+    Returns
+    -------
+    ComparisonResult
+        ``interrupted`` is True when Ctrl-C stopped it (the runs done so far are kept).
+
+    Raises
+    ------
+    ConfigError
+        For an empty, unknown or repeated method name, or an invalid override.
     """
     from adoc_cvx.config import ScenarioConfig, load_config, with_overrides
     from adoc_cvx.sim import method_names
 
     base = config if isinstance(config, ScenarioConfig) else load_config(config)
-    unknown = [m for m in methods if m not in method_names()]
-    if unknown or not methods:
-        raise ValueError(f"methods: unknown {unknown or methods}; allowed: {method_names()}")
+    methods = tuple(methods)
+    allowed = method_names()
+    if not methods:
+        raise ConfigError(f"methods: give at least one method; allowed: {allowed}")
+    unknown = [m for m in methods if m not in allowed]
+    if unknown:
+        raise ConfigError(f"methods: unknown {unknown}; allowed: {allowed}")
+    duplicates = sorted({m for m in methods if methods.count(m) > 1})
+    if duplicates:
+        raise ConfigError(f"methods: {duplicates} given more than once")
+    configs = {
+        name: with_overrides(base, method=name, solver=solver, robots=robots, seed=seed)
+        for name in methods
+    }
     runs: dict[str, RunResult] = {}
-    for name in methods:  # a handful of methods, each a whole simulation
-        cfg = with_overrides(base, method=name, solver=solver, robots=robots, seed=seed)
+    interrupted = False
+    for name, cfg in configs.items():  # a handful of methods, each a whole simulation
         cb = None if progress is None else (lambda info, _n=name: progress(_n, info))
-        runs[name] = run_config(cfg, progress=cb)
+        try:
+            runs[name] = run_config(cfg, progress=cb)
+        except KeyboardInterrupt:  # Ctrl-C outside a simulation's step loop
+            interrupted = True
+            break
+        if runs[name].status == "interrupted":  # Ctrl-C inside the loop: stop here too
+            interrupted = True
+            break
     md, csv = comparison_table({n: r.metrics for n, r in runs.items()})
-    return ComparisonResult(runs=runs, table_markdown=md, table_csv=csv)
+    return ComparisonResult(runs=runs, table_markdown=md, table_csv=csv, interrupted=interrupted)

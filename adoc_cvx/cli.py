@@ -1,80 +1,303 @@
 """Command-line interface: ``adoc-cvx``.
 
-A thin layer over the package's Python API. Every subcommand validates its input at the
-edge; bad input prints one clear message and exits with code 2 (never a traceback).
+A thin layer over the package's Python API (:mod:`adoc_cvx.api`)::
+
+    adoc-cvx run CONFIG [--method M] [--solver S] [--robots N] [--seed K] [--out DIR]
+    adoc-cvx compare CONFIG [--methods M ...] [--out DIR]
+    adoc-cvx scenarios
+    adoc-cvx bench solvers [--quick] [--json PATH] [--repeats R]
+
+``CONFIG`` is a YAML file or a built-in scenario name (``adoc-cvx scenarios`` lists them).
+
+Exit codes
+----------
+=====  ==================================================================================
+0      the run succeeded (``compare``: every method ran to its end, success or not)
+1      the run ended without success (goal unreachable, step budget used up, solver
+       failure; ``compare``: a method ended ``unreachable`` or ``solver_failed``), or an
+       unexpected error (one line; ``--verbose`` adds the traceback)
+2      usage or configuration error: unknown option, scenario, method or solver, missing
+       or malformed YAML, unknown key, ``--robots 0``, a negative seed, an output path
+       that is a file ...; nothing is run
+130    interrupted (Ctrl-C); what was recorded is written with ``"status": "interrupted"``
+=====  ==================================================================================
+
+Every error is one message on stderr, never a traceback. Log records of the package (e.g.
+the planner's warnings) and Python warnings raised during a command go to stderr one line
+each, ``adoc-cvx: warning: ...``, through :mod:`logging`; they are written above the
+progress bar, which is shown on an interactive stderr only. ``--quiet`` hides the bar and
+the warnings (errors are still shown); ``--verbose`` adds informational records, ``-vv``
+debug records. The handler, levels and warning hook are installed for the duration of one
+:func:`main` call and restored afterwards, so calling :func:`main` in-process (tests,
+notebooks) leaves the logging configuration as it was.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import logging
+import os
 import sys
-from collections.abc import Sequence
+import traceback
+import warnings
+from collections.abc import Callable, Iterator, Sequence
+from pathlib import Path
+from typing import Any
 
 from adoc_cvx import __version__
 from adoc_cvx.exceptions import ConfigError
 
-__all__ = ["main", "build_parser"]
+__all__ = ["main", "build_parser", "METHODS", "EXIT_INTERRUPTED"]
 
 EXIT_OK = 0
 EXIT_FAILURE = 1
 EXIT_USAGE = 2
+EXIT_INTERRUPTED = 130
+
+#: The methods the CLI accepts (checked against :func:`adoc_cvx.sim.method_names` in the
+#: tests; kept literal so that ``--help`` does not import the simulator).
+METHODS: tuple[str, ...] = ("adoc", "pdf-apf", "sapf", "spp")
+
+_PROG = "adoc-cvx"
+_LOGGER_NAME = "adoc_cvx"
+
+
+class UsageError(Exception):
+    """A bad command line: reported in one line, exit code 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ``ArgumentParser`` whose errors raise :class:`UsageError` instead of exiting."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        raise UsageError(f"{message} (see '{self.prog} --help')")
+
+
+# --- argument types ----------------------------------------------------------------------
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {value}")
+    return value
+
+
+def _seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be a non-negative integer, got {value}")
+    return value
+
+
+# --- parser ------------------------------------------------------------------------------
+
+
+def _verbosity_parent() -> argparse.ArgumentParser:
+    """``-v/--verbose`` and ``-q/--quiet``, accepted before and after the subcommand.
+
+    The defaults are suppressed so that an option given at one level is not overwritten
+    by the other level's default.
+    """
+    parent = argparse.ArgumentParser(add_help=False)
+    group = parent.add_argument_group("output")
+    group.add_argument(
+        "-v",
+        "--verbose",
+        action="count",
+        default=argparse.SUPPRESS,
+        help="more log output (-vv: debug); tracebacks of unexpected errors",
+    )
+    group.add_argument(
+        "-q",
+        "--quiet",
+        action="store_true",
+        default=argparse.SUPPRESS,
+        help="no progress bar and no warnings (errors are still shown)",
+    )
+    return parent
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The argument parser with every subcommand that exists."""
-    parser = argparse.ArgumentParser(
-        prog="adoc-cvx",
+    """The argument parser with every subcommand."""
+    verbosity = _verbosity_parent()
+    parser = _Parser(
+        prog=_PROG,
         description="ADOC: adaptive distributed optimal control of robot swarms.",
+        epilog="Exit codes: 0 success, 1 run failed or error, 2 usage/configuration error, "
+        "130 interrupted. 'adoc-cvx COMMAND --help' describes a command.",
+        parents=[verbosity],
     )
-    parser.add_argument("--version", action="version", version=f"adoc-cvx {__version__}")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    parser.add_argument("--version", action="version", version=f"{_PROG} {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", title="commands")
 
-    run = sub.add_parser("run", help="simulate one method on a scenario and write its results")
-    run.add_argument("config", help="a YAML file or a built-in scenario name (e.g. 'paper')")
+    run = sub.add_parser(
+        "run",
+        help="simulate one method on a scenario and write its results",
+        description="Simulate one method on a scenario and write metrics.json, "
+        "trajectories.npz, config.yaml, replans.json and figures to the output directory. "
+        "Exit code 0 on success, 1 when the run ends without success, 130 when interrupted.",
+        parents=[verbosity],
+    )
+    run.add_argument("config", help="a YAML file or a built-in scenario name (e.g. 'small')")
+    run.add_argument(
+        "--method", choices=METHODS, help="planning method (default: the config's planner.method)"
+    )
     _add_run_options(run)
-    run.add_argument("--method", help="adoc | pdf-apf | sapf | spp (default: the config's)")
     run.set_defaults(handler=_cmd_run)
 
-    cmp_ = sub.add_parser("compare", help="run several methods side by side (Table I, Fig. 3)")
+    cmp_ = sub.add_parser(
+        "compare",
+        help="run several methods side by side (Table I, Fig. 3)",
+        description="Run several methods with the same seed (hence the same initial robot "
+        "positions); write DIR/<method>/ per method, table1.md, table1.csv and "
+        "fig3_trajectories.png.",
+        parents=[verbosity],
+    )
     cmp_.add_argument("config", help="a YAML file or a built-in scenario name")
     cmp_.add_argument(
         "--methods",
         nargs="+",
-        default=["adoc", "pdf-apf", "sapf", "spp"],
-        help="methods to compare (default: adoc pdf-apf sapf spp)",
+        choices=METHODS,
+        default=list(METHODS),
+        metavar="METHOD",
+        help=f"methods to compare, among {', '.join(METHODS)} (default: all)",
     )
     _add_run_options(cmp_)
     cmp_.set_defaults(handler=_cmd_compare)
 
-    bench = sub.add_parser("bench", help="run a benchmark (solvers)")
-    bench_sub = bench.add_subparsers(dest="bench_name", metavar="NAME")
+    scen = sub.add_parser(
+        "scenarios",
+        help="list the built-in scenarios",
+        description="List the built-in scenarios usable as CONFIG.",
+        parents=[verbosity],
+    )
+    scen.set_defaults(handler=_cmd_scenarios)
+
+    bench = sub.add_parser(
+        "bench",
+        help="run a benchmark (solvers)",
+        description="Benchmarks.",
+        parents=[verbosity],
+    )
+    bench_sub = bench.add_subparsers(dest="bench_name", metavar="NAME", title="benchmarks")
+    bench.set_defaults(handler=_missing_subcommand(bench))
     solvers = bench_sub.add_parser(
-        "solvers", help="LP (48) and WG metric across every installed solver and 'emd'"
+        "solvers",
+        help="LP (48) and WG metric across every installed solver and 'emd'",
+        description="Time LP (48) and the WG metric (17) across every installed solver and "
+        "'emd'; print medians.",
+        parents=[verbosity],
     )
     solvers.add_argument("--quick", action="store_true", help="small sizes, under a minute")
     solvers.add_argument("--json", metavar="PATH", help="write the results as JSON")
-    solvers.add_argument("--repeats", type=int, default=None, help="solves per case")
+    solvers.add_argument(
+        "--repeats", type=_positive_int, default=None, help="solves per case (>= 1)"
+    )
     solvers.set_defaults(handler=_cmd_bench_solvers)
     return parser
 
 
 def _add_run_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--solver", help="CVXPY solver name or 'emd' for the transport LP")
-    parser.add_argument("--robots", type=int, help="number of robots N")
-    parser.add_argument("--seed", type=int, help="random seed")
-    parser.add_argument("--out", help="output directory (default: the config's output.dir)")
+    parser.add_argument("--robots", type=_positive_int, metavar="N", help="number of robots")
+    parser.add_argument("--seed", type=_seed, metavar="K", help="random seed (>= 0)")
+    parser.add_argument("--out", metavar="DIR", help="output directory (default: output.dir)")
     parser.add_argument("--no-figures", action="store_true", help="do not write figures")
     parser.add_argument("--animation", action="store_true", help="also write an animated GIF")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def _missing_subcommand(parser: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]:
+    def handler(args: argparse.Namespace) -> int:
+        raise UsageError(f"missing NAME (see '{parser.prog} --help')")
+
+    return handler
+
+
+# --- logging -----------------------------------------------------------------------------
+
+
+class _OneLineFormatter(logging.Formatter):
+    """``adoc-cvx: warning: message`` with any line breaks of the message folded."""
+
+    def format(self, record: logging.LogRecord) -> str:
+        message = " ".join(line.strip() for line in record.getMessage().splitlines())
+        return f"{_PROG}: {record.levelname.lower()}: {message}"
+
+
+class _StderrHandler(logging.Handler):
+    """Writes to the *current* ``sys.stderr`` through ``tqdm.write`` (above any bar)."""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        try:
+            line = self.format(record)
+            from tqdm import tqdm
+
+            tqdm.write(line, file=sys.stderr)
+        except Exception:  # pragma: no cover - logging must never raise
+            self.handleError(record)
+
+
+def _log_level(verbose: int, quiet: bool) -> int:
+    if quiet:
+        return logging.ERROR
+    if verbose >= 2:
+        return logging.DEBUG
+    if verbose == 1:
+        return logging.INFO
+    return logging.WARNING
+
+
+@contextlib.contextmanager
+def _cli_logging(level: int) -> Iterator[logging.Logger]:
+    """Route the package's log records and Python warnings to stderr for one command."""
+    logger = logging.getLogger(_LOGGER_NAME)
+    saved = (logger.level, logger.propagate, list(logger.handlers))
+    handler = _StderrHandler()
+    handler.setFormatter(_OneLineFormatter())
+    logger.handlers = [handler]
+    logger.setLevel(level)
+    logger.propagate = False
+
+    def show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+        logger.warning("%s: %s", category.__name__, message)
+
+    try:
+        with warnings.catch_warnings():
+            warnings.showwarning = show_warning
+            yield logger
+    finally:
+        logger.setLevel(saved[0])
+        logger.propagate = saved[1]
+        logger.handlers = saved[2]
+
+
+# --- helpers -----------------------------------------------------------------------------
 
 
 def _progress_bar(total: int, *, label: str, quiet: bool):
-    """A tqdm bar and the callback that feeds it (a no-op pair when quiet)."""
+    """A tqdm bar on stderr (hidden when quiet or stderr is not a terminal) and the
+    callback that feeds it; ``(None, None)`` when quiet."""
     if quiet:
         return None, None
     from tqdm import tqdm
 
-    bar = tqdm(total=total, desc=label, unit="step", file=sys.stderr, dynamic_ncols=True)
+    bar = tqdm(
+        total=total,
+        desc=label,
+        unit="step",
+        file=sys.stderr,
+        dynamic_ncols=True,
+        disable=None,  # off when stderr is not a TTY
+        leave=False,
+    )
 
     def callback(info) -> None:
         bar.update(info.step - bar.n)
@@ -88,9 +311,36 @@ def _progress_bar(total: int, *, label: str, quiet: bool):
     return bar, callback
 
 
+def _check_solver(name: str | None) -> None:
+    if name is None:
+        return
+    from adoc_cvx.transport import check_solver
+
+    try:
+        check_solver(name)
+    except ValueError as exc:
+        raise UsageError(f"argument --solver: {exc}") from None
+
+
+def _check_out_dir(path: str | os.PathLike) -> Path:
+    """Fail before any work if results could not be written under ``path``."""
+    out = Path(path)
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"output directory {str(out)!r} exists and is not a directory")
+    parent = out
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise UsageError(f"cannot create output directory {str(out)!r}: {str(parent)!r} is a file")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise UsageError(f"output directory {str(out)!r}: {str(parent)!r} is not writable")
+    return out
+
+
 def _resolve_config(args: argparse.Namespace, *, method: str | None = None):
     from adoc_cvx.config import load_config, with_overrides
 
+    _check_solver(args.solver)
     config = load_config(args.config)
     return with_overrides(
         config,
@@ -102,10 +352,28 @@ def _resolve_config(args: argparse.Namespace, *, method: str | None = None):
     )
 
 
+def _summary(result: Any, out: Path | None) -> str:
+    m = result.metrics
+    lines = [
+        f"{result.method}: {result.status} - {result.message}",
+        f"  steps {m['steps']}, solution time {m['solution_time_s']:.1f} s, "
+        f"D(0) {m['mean_distance_km']:.2f} km, E(T) {m['mean_energy_j_per_kg']:.1f} J/kg, "
+        f"arrived {m['arrived_fraction']:.1%}, collisions {m['obstacle_collisions']}, "
+        f"replans {m['replans']}",
+    ]
+    if out is not None:
+        lines.append(f"  results in {out}")
+    return "\n".join(lines)
+
+
+# --- commands ----------------------------------------------------------------------------
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     from adoc_cvx.api import run_config, save_result
 
     config = _resolve_config(args)
+    out = _check_out_dir(config.output.dir)
     bar, callback = _progress_bar(
         config.time.max_steps, label=config.planner.method, quiet=args.quiet
     )
@@ -114,54 +382,82 @@ def _cmd_run(args: argparse.Namespace) -> int:
     finally:
         if bar is not None:
             bar.close()
-    out = save_result(
+    save_result(
         result,
         config,
-        config.output.dir,
+        out,
         figures=config.output.figures and not args.no_figures,
         animation=config.output.animation or args.animation,
     )
-    m = result.metrics
-    print(
-        f"{result.method}: {result.status} — {result.message}\n"
-        f"  steps {m['steps']}, solution time {m['solution_time_s']:.1f} s, "
-        f"D(0) {m['mean_distance_km']:.2f} km, E(T) {m['mean_energy_j_per_kg']:.1f} J/kg, "
-        f"arrived {m['arrived_fraction']:.1%}, collisions {m['obstacle_collisions']}, "
-        f"replans {m['replans']}\n  results in {out}"
-    )
+    print(_summary(result, out))
     if result.status == "interrupted":
-        return 130
-    return EXIT_OK if result.success else EXIT_FAILURE
+        print(f"{_PROG}: interrupted; partial results written to {out}", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    if not result.success:
+        print(
+            f"{_PROG}: {result.method} did not reach the goal ({result.status}): {result.message}",
+            file=sys.stderr,
+        )
+        return EXIT_FAILURE
+    return EXIT_OK
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
     from adoc_cvx.api import compare
-    from adoc_cvx.sim import method_names
 
-    unknown = [m for m in args.methods if m not in method_names()]
-    if unknown:
-        raise ConfigError(f"--methods: unknown {unknown}; allowed: {method_names()}")
-    config = _resolve_config(args, method=args.methods[0])
-    bars: dict = {}
+    methods = list(args.methods)
+    duplicates = sorted({m for m in methods if methods.count(m) > 1})
+    if duplicates:
+        raise UsageError(f"argument --methods: {', '.join(duplicates)} given more than once")
+    config = _resolve_config(args, method=methods[0])
+    out = _check_out_dir(config.output.dir)
+    bars: dict[str, Any] = {}
 
-    def callback(name, info) -> None:
+    def callback(name: str, info: Any) -> None:
         if args.quiet:
             return
         if name not in bars:
             for previous, _ in bars.values():
-                previous.close()
+                if previous is not None:
+                    previous.close()
             bars[name] = _progress_bar(info.max_steps, label=name, quiet=False)
-        bar, cb = bars[name]
-        cb(info)
+        bars[name][1](info)
 
     try:
-        result = compare(config, methods=tuple(args.methods), progress=callback)
+        result = compare(config, methods=tuple(methods), progress=callback)
     finally:
         for bar, _ in bars.values():
-            bar.close()
-    out = result.save(config.output.dir, figures=config.output.figures and not args.no_figures)
-    print(result.table_markdown)
+            if bar is not None:
+                bar.close()
+    result.save(out, figures=config.output.figures and not args.no_figures)
+    print(result.table_markdown, end="")
     print(f"results in {out}")
+    if result.interrupted:
+        done = ", ".join(result.runs) or "none"
+        print(f"{_PROG}: interrupted; results written for: {done}", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    failed = {n: r for n, r in result.runs.items() if r.status in ("unreachable", "solver_failed")}
+    for name, r in failed.items():
+        print(f"{_PROG}: {name} failed ({r.status}): {r.message}", file=sys.stderr)
+    return EXIT_FAILURE if failed else EXIT_OK
+
+
+def _cmd_scenarios(args: argparse.Namespace) -> int:
+    from importlib import resources
+
+    from adoc_cvx.config import builtin_scenarios, load_config
+
+    for name in builtin_scenarios():
+        cfg = load_config(name)
+        text = resources.files("adoc_cvx").joinpath("scenarios", f"{name}.yaml").read_text()
+        first = next((ln for ln in text.splitlines() if ln.startswith("#")), "")
+        description = first.lstrip("#").strip()
+        print(
+            f"{name:<10} {cfg.region.width:g} x {cfg.region.height:g} km, "
+            f"{cfg.robots.count} robots, {cfg.goal.n_components} goal components, "
+            f"{len(cfg.obstacles.truth)} obstacles, max {cfg.time.max_steps} steps"
+            + (f"  - {description}" if description else "")
+        )
     return EXIT_OK
 
 
@@ -172,22 +468,68 @@ def _cmd_bench_solvers(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+# --- entry point -------------------------------------------------------------------------
+
+
+def _error(message: str) -> None:
+    print(f"{_PROG}: {message}", file=sys.stderr)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``adoc-cvx`` console script; returns the exit code."""
+    """Entry point of the ``adoc-cvx`` console script; returns the exit code.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        The arguments (default ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        0, 1, 2 or 130 (see the module docstring).
+    """
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except UsageError as exc:
+        _error(f"error: {exc}")
+        return EXIT_USAGE
+    except SystemExit as exc:  # --help and --version print and exit 0
+        return int(exc.code or 0)
+    verbose = int(getattr(args, "verbose", 0) or 0)
+    args.quiet = bool(getattr(args, "quiet", False))
+    args.verbose = verbose
+    if args.quiet and verbose:
+        _error("error: --quiet and --verbose exclude each other (see 'adoc-cvx --help')")
+        return EXIT_USAGE
     handler = getattr(args, "handler", None)
     if handler is None:
-        parser.print_help()
+        parser.print_help(sys.stderr)
         return EXIT_USAGE
-    try:
-        return int(handler(args))
-    except ConfigError as exc:
-        print(f"adoc-cvx: configuration error: {exc}", file=sys.stderr)
-        return EXIT_USAGE
-    except KeyboardInterrupt:
-        print("adoc-cvx: interrupted", file=sys.stderr)
-        return 130
+    with _cli_logging(_log_level(verbose, args.quiet)):
+        try:
+            return int(handler(args))
+        except UsageError as exc:
+            _error(f"error: {exc}")
+            return EXIT_USAGE
+        except ConfigError as exc:
+            _error(f"configuration error: {exc}")
+            return EXIT_USAGE
+        except KeyboardInterrupt:
+            _error("interrupted")
+            return EXIT_INTERRUPTED
+        except OSError as exc:
+            where = f" ({exc.filename})" if getattr(exc, "filename", None) else ""
+            _error(f"error: {exc.strerror or exc}{where}")
+            if verbose:
+                traceback.print_exc(file=sys.stderr)
+            return EXIT_FAILURE
+        except Exception as exc:  # the last line of defence: one line, no traceback
+            hint = "" if verbose else " (run with --verbose for the traceback)"
+            _error(f"error: {type(exc).__name__}: {exc}{hint}")
+            if verbose:
+                traceback.print_exc(file=sys.stderr)
+            return EXIT_FAILURE
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -280,6 +280,11 @@ class PlannerConfig(_ConfigBase):
     goal_edge_rule: str
     replan_on_map_change: bool
     shortest_path_backend: str
+    pace: str = "max_pair"
+    fallback_solvers: tuple[str, ...] = ()
+    obstacle_mass_bound: float = 0.05
+    spp_resolution: float = 0.25
+    assignment_exact_max: int = 4000
 
     def __post_init__(self) -> None:
         cov = np.array(self.collocation_covariance, dtype=float, copy=True)
@@ -441,6 +446,11 @@ class _PlannerModel(_Model):
     goal_edge_rule: Literal["interpolated", "paper"] = "interpolated"
     replan_on_map_change: _Bool = True
     shortest_path_backend: Literal["networkx", "scipy"] = "networkx"
+    pace: Literal["wg", "max_pair"] = "max_pair"
+    fallback_solvers: list[_Str] = Field(default_factory=list)
+    obstacle_mass_bound: _Float = 0.05
+    spp_resolution: _Float = 0.25
+    assignment_exact_max: _Int = 4000
 
 
 _SCHEMA_TYPES = {bool: _Bool, int: _Int, float: _Float}
@@ -939,6 +949,20 @@ def _build(raw: Any, origin: str, default_name: str | None) -> ScenarioConfig:
             pl.solver,
             f"not an installed solver; installed: {', '.join(available_solvers())}",
         )
+    fallbacks = []
+    for i, name in enumerate(pl.fallback_solvers):
+        try:
+            fallbacks.append(check_solver(name))
+        except ValueError:
+            problems.bad_value(
+                f"planner.fallback_solvers[{i}]",
+                name,
+                f"not an installed solver; installed: {', '.join(available_solvers())}",
+            )
+    _positive(problems, "planner.obstacle_mass_bound", pl.obstacle_mass_bound)
+    _positive(problems, "planner.spp_resolution", pl.spp_resolution)
+    if pl.assignment_exact_max < 2:
+        problems.bad_value("planner.assignment_exact_max", pl.assignment_exact_max, "must be >= 2")
 
     # control and success
     c = m.control.model_dump()
@@ -1038,6 +1062,11 @@ def _build(raw: Any, origin: str, default_name: str | None) -> ScenarioConfig:
             goal_edge_rule=pl.goal_edge_rule,
             replan_on_map_change=pl.replan_on_map_change,
             shortest_path_backend=pl.shortest_path_backend,
+            pace=pl.pace,
+            fallback_solvers=tuple(fallbacks),
+            obstacle_mass_bound=float(pl.obstacle_mass_bound),
+            spp_resolution=float(pl.spp_resolution),
+            assignment_exact_max=int(pl.assignment_exact_max),
         ),
         control=ControlConfig(**c),
         success=SuccessConfig(
@@ -1150,6 +1179,11 @@ def config_to_dict(cfg: ScenarioConfig) -> dict[str, Any]:
             "goal_edge_rule": pl.goal_edge_rule,
             "replan_on_map_change": bool(pl.replan_on_map_change),
             "shortest_path_backend": pl.shortest_path_backend,
+            "pace": pl.pace,
+            "fallback_solvers": list(pl.fallback_solvers),
+            "obstacle_mass_bound": float(pl.obstacle_mass_bound),
+            "spp_resolution": float(pl.spp_resolution),
+            "assignment_exact_max": int(pl.assignment_exact_max),
         },
         "control": {key: _thaw(getattr(cfg.control, key)) for key in CONTROL_KEYS},
         "success": {

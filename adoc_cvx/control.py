@@ -172,6 +172,17 @@ class APFParams:
     rho_floor : float
         Distances are clipped below at this value (km) before 1/rho, > 0 and below both
         influence radii.
+    far_field_fraction : float
+        Far-field rule (decision 10, beyond the paper), in [0, 1): a robot where the smoothed
+        target density is below this fraction of its peak feels no attraction from (53), so
+        it heads along the gradient of the log of the target mixture widened by
+        ``far_field_bandwidth`` and re-weighted by each component's unfilled share
+        (so surplus robots go where robots are missing), at the robot speed, projected like
+        every step.
+        0 disables the rule (the literal (53)).
+    far_field_bandwidth : float
+        Standard deviation (km) added to every target component for the far-field
+        direction, > 0.
     """
 
     gamma: float = 0.85
@@ -186,8 +197,18 @@ class APFParams:
     target_capture_radius: float = 0.1
     max_backtracks: int = 20
     rho_floor: float = 1e-3
+    far_field_fraction: float = 0.01
+    far_field_bandwidth: float = 1.0
 
     def __post_init__(self) -> None:
+        if not 0 <= self.far_field_fraction < 1:
+            raise ConfigError(
+                f"APFParams.far_field_fraction must be in [0, 1), got {self.far_field_fraction}"
+            )
+        if not self.far_field_bandwidth > 0:
+            raise ConfigError(
+                f"APFParams.far_field_bandwidth must be > 0, got {self.far_field_bandwidth}"
+            )
         for f in fields(self):
             value = getattr(self, f.name)
             if f.name == "max_backtracks":
@@ -759,6 +780,47 @@ def project_steps(
 # controller
 
 
+_DEFICIT_SAMPLE = 2000
+
+
+def _deficit_target(positions: np.ndarray, target: GMM) -> GMM:
+    """The target re-weighted by how much of each component is still unfilled.
+
+    Robots (an evenly strided sample of at most 2000) are assigned to the component of
+    smallest Mahalanobis distance; component c keeps weight max(w_c - share_c, 0). When
+    nothing is unfilled the target itself is returned.
+    """
+    stride = max(1, positions.shape[0] // _DEFICIT_SAMPLE)
+    pts = positions[::stride]
+    prec = np.linalg.inv(target.covariances)
+    diff = pts[:, None, :] - target.means[None, :, :]
+    maha = np.einsum("nci,cij,ncj->nc", diff, prec, diff)
+    share = np.bincount(np.argmin(maha, axis=1), minlength=target.n_components) / pts.shape[0]
+    deficit = np.clip(target.weights - share, 0.0, None)
+    if deficit.sum() <= 1e-12:
+        return target
+    return GMM(deficit, target.means, target.covariances, normalize=True)
+
+
+def _far_field_direction(points: np.ndarray, target: GMM, bandwidth: float) -> np.ndarray:
+    """Unit vectors along the gradient of log sum_c w_c N(x; mu_c, Sigma_c + bandwidth^2 I),
+    shape (n, 2); zero where the gradient vanishes. Log-space responsibilities, so the
+    direction is defined at any distance from the target."""
+    covs = target.covariances + bandwidth**2 * np.eye(2)
+    prec = np.linalg.inv(covs)
+    diff = points[:, None, :] - target.means[None, :, :]
+    pull = -np.einsum("cij,ncj->nci", prec, diff)
+    maha = -np.einsum("nci,nci->nc", diff, pull)
+    _, logdet = np.linalg.slogdet(covs)
+    log_r = np.log(np.maximum(target.weights, 1e-300))[None, :] - 0.5 * (maha + logdet[None, :])
+    log_r -= log_r.max(axis=1, keepdims=True)
+    resp = np.exp(log_r)
+    resp /= resp.sum(axis=1, keepdims=True)
+    grad = np.einsum("nc,nci->ni", resp, pull)
+    norm = np.linalg.norm(grad, axis=1, keepdims=True)
+    return np.where(norm > 0, grad / np.maximum(norm, 1e-300), 0.0)
+
+
 def _kernel_self_term(step: float, bandwidth: float) -> float:
     """||K_h(. - y - delta) - K_h(. - y)||^2 for |delta| = step (2-D Gaussians)."""
     return (
@@ -823,6 +885,17 @@ class APFController:
         smoothed = grid.smooth(a, self.params.kde_bandwidth)
         self._target_cache = (target, a, smoothed)
         return a, smoothed
+
+    def _far_robots(self, p, obstacle_map, target_pdf) -> np.ndarray:
+        """Indices of robots where the smoothed target density is below
+        ``far_field_fraction`` of its peak (decision 10); empty for point targets."""
+        frac = self.params.far_field_fraction
+        if target_pdf is None or frac <= 0:
+            return np.zeros(0, dtype=np.intp)
+        grid = self.density_grid(obstacle_map)
+        _, smoothed = self._target_fields(target_pdf, grid)
+        density = grid.interpolate(smoothed, p)
+        return np.flatnonzero(density < frac * float(smoothed.max()))
 
     def _check_inputs(self, positions, obstacle_map, target_pdf, target_points):
         p = _as_positions(positions)
@@ -1030,6 +1103,8 @@ class APFController:
             gain[candidate] = -self._single_move_change(
                 p, candidate, trial, obstacle_map, att_delta, obs_value, pairs, superset
             )
+        far = self._far_robots(p, obstacle_map, target_pdf)
+        gain[far] = 0.0
         movers = np.flatnonzero(gain > 0)
         movers = movers[np.argsort(-gain[movers], kind="stable")]  # largest gain first
         steps = np.zeros((n, 2))
@@ -1055,6 +1130,17 @@ class APFController:
             chosen = chosen[:0]
         move = np.zeros(n, dtype=bool)
         move[chosen] = True
+        if far.size:  # decision 10: stragglers head for the target, whatever U does
+            direction[far] = _far_field_direction(
+                p[far], _deficit_target(p, target_pdf), self.params.far_field_bandwidth
+            )
+            far_steps = np.zeros((n, 2))
+            far_steps[far] = ell * direction[far]
+            far_prop, far_proj = project_steps(p, far_steps, obstacle_map)
+            far_prop[~far_proj] = p[~far_proj] + far_steps[~far_proj]
+            proposal[far] = far_prop[far]
+            projected_all[far] = far_proj[far]
+            move[far] = np.any(direction[far] != 0, axis=1)
         projected = projected_all & move
         velocities = np.zeros((n, 2))
         velocities[move] = prm.speed * direction[move]

@@ -39,7 +39,8 @@ A mapper owns the obstacle map the robots know. :func:`make_mapper` builds one b
     cell, so the optimum is exact) and factorised with LAPACK's banded Cholesky. Observed
     cells a fit turned wrong are retrained in up to ``max_rounds`` rounds. Only the window
     under a block's support is re-evaluated. Sensing only known cells costs one sensing
-    pass and no training.
+    pass and no training. Training runs with one BLAS thread (``threadpoolctl``): the blocks
+    are small dense problems, for which BLAS threads only add synchronisation.
 ``"grid"``
     A Bayesian log-odds occupancy grid: the prior sets :math:`\pm` ``prior_logit``, each
     sensing adds ``hit_logit`` (occupied) or ``miss_logit`` (free) to every sensed cell,

@@ -1,15 +1,35 @@
-"""Run results on disk: ``metrics.json``, ``trajectories.npz``, ``config.yaml`` and figures.
+"""Run results on disk: ``metrics.json``, ``trajectories.npz``, ``config.yaml``, ``replans.json``.
 
-Every file is written atomically (a temporary file in the same directory, then
-:func:`os.replace`), so an interrupted or failed run never leaves a half-written file.
-:func:`load_run` reads back what :func:`save_run` wrote.
+Writing is all-or-nothing. :func:`save_run` first serialises every file in memory, then
+writes each to a temporary file beside its target (flushed to disk), and only when all of
+them are written renames them into place with :func:`os.replace`, ``metrics.json`` last; an
+earlier ``metrics.json`` is removed just before the renames. A failure at any point before
+the renames removes the temporary files and leaves the directory as it was (a previous run
+stays complete and readable); ``metrics.json`` present means a complete result directory,
+and :func:`load_run` refuses a directory without it. :func:`atomic_write` gives the same
+guarantee for one file.
 
-``trajectories.npz`` holds
-    ``positions`` (T + 1, N, 2) float64 km; ``series_steps``, ``wg_distance``, ``arrived``;
-    ``planned_steps`` (P,), ``planned_weights`` / ``planned_means`` / ``planned_covariances``
-    padded to the largest component count (weights 0 on padding);
-    ``map_steps`` (M,), ``maps`` (M, ny, nx) bool; ``truth``, ``prior`` (ny, nx) bool;
-    ``map_resolution``, ``map_origin``.
+``metrics.json``
+    At least ``method, status, message, steps, solution_time_s, mean_distance_km,
+    mean_energy_j_per_kg, success, arrived_fraction, obstacle_collisions, min_separation_km,
+    final_wg_distance, replans`` (see :func:`adoc_cvx.sim.simulate`). Strict JSON: a
+    non-finite number (e.g. ``min_separation_km`` of a single robot, ``inf``) is written as
+    ``null``.
+
+``trajectories.npz``
+    ``positions`` (T + 1, N, 2) float64 km; ``series_steps``, ``wg_distance``, ``arrived``
+    (S,); the planned PDFs ``planned_steps`` (P,), ``planned_n_components`` (P,),
+    ``planned_weights`` (P, C) / ``planned_means`` (P, C, 2) / ``planned_covariances``
+    (P, C, 2, 2) padded to the largest component count C; the map snapshots (at step 0, at
+    every replan and at the end) ``map_steps`` (M,), ``maps`` (M, ny, nx) bool; ``truth``,
+    ``prior`` (ny, nx) bool; ``map_resolution``, ``map_origin``.
+
+``config.yaml``
+    The resolved configuration (:func:`adoc_cvx.config.dump_config`); ``load_config`` reads
+    it back to an equal configuration.
+
+``replans.json``
+    One object per replan record (the planner's fields).
 """
 
 from __future__ import annotations
@@ -17,9 +37,10 @@ from __future__ import annotations
 import contextlib
 import io
 import json
+import math
 import os
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -28,31 +49,38 @@ import numpy as np
 from adoc_cvx.gmm import GMM
 from adoc_cvx.world import OccupancyGrid
 
-__all__ = ["atomic_write", "save_run", "load_run", "METRICS_FILE", "TRAJECTORIES_FILE"]
+__all__ = [
+    "atomic_write",
+    "atomic_write_files",
+    "save_run",
+    "load_run",
+    "METRICS_FILE",
+    "TRAJECTORIES_FILE",
+    "CONFIG_FILE",
+    "REPLANS_FILE",
+    "REQUIRED_METRICS",
+]
 
 METRICS_FILE = "metrics.json"
 TRAJECTORIES_FILE = "trajectories.npz"
 CONFIG_FILE = "config.yaml"
+REPLANS_FILE = "replans.json"
 
-
-@contextlib.contextmanager
-def atomic_write(path: str | os.PathLike, mode: str = "wb") -> Iterator[Any]:
-    """Open a temporary file beside ``path``; on success rename it onto ``path``.
-
-    On any exception the temporary file is removed and ``path`` is left untouched.
-    """
-    target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, mode) as handle:
-            yield handle
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp creates 0600; give the usual mode
-        os.replace(tmp, target)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
+#: Keys every ``metrics.json`` holds (checked by :func:`save_run`).
+REQUIRED_METRICS = (
+    "method",
+    "status",
+    "steps",
+    "solution_time_s",
+    "mean_distance_km",
+    "mean_energy_j_per_kg",
+    "success",
+    "arrived_fraction",
+    "obstacle_collisions",
+    "min_separation_km",
+    "final_wg_distance",
+    "replans",
+)
 
 
 def _umask() -> int:
@@ -61,23 +89,134 @@ def _umask() -> int:
     return mask
 
 
-def _json_default(value: Any) -> Any:
-    if isinstance(value, np.generic):
-        return value.item()
+def _temp_beside(target: Path) -> tuple[int, str]:
+    target.parent.mkdir(parents=True, exist_ok=True)
+    return tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
+
+
+def _finish(handle: Any, tmp: str) -> None:
+    handle.flush()
+    os.fsync(handle.fileno())
+    os.chmod(tmp, 0o666 & ~_umask())  # mkstemp creates 0600; give the usual mode
+
+
+@contextlib.contextmanager
+def atomic_write(path: str | os.PathLike, mode: str = "wb") -> Iterator[Any]:
+    """Open a temporary file beside ``path``; on success move it onto ``path``.
+
+    Parameters
+    ----------
+    path : path
+        The file to (re)write; missing parent directories are created.
+    mode : str
+        ``"wb"`` or ``"w"`` (UTF-8 text).
+
+    On any exception (also ``KeyboardInterrupt``) the temporary file is removed and
+    ``path`` is left untouched.
+    """
+    if mode not in ("w", "wb"):
+        raise ValueError(f"mode must be 'w' or 'wb', got {mode!r}")
+    target = Path(path)
+    fd, tmp = _temp_beside(target)
+    try:
+        kwargs = {"encoding": "utf-8"} if mode == "w" else {}
+        with os.fdopen(fd, mode, **kwargs) as handle:
+            yield handle
+            _finish(handle, tmp)
+        os.replace(tmp, target)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
+
+
+def atomic_write_files(
+    out_dir: str | os.PathLike, files: Mapping[str, bytes], *, last: str | None = None
+) -> dict[str, Path]:
+    """Write several files of one directory, all or none.
+
+    Every file is first written to a temporary file in ``out_dir``; only when all are
+    written are they renamed into place (``last`` after the others, and an existing
+    ``last`` is removed before the first rename, so that its presence marks a complete
+    set). On a failure before the renames no target is touched and no temporary file is
+    left.
+
+    Parameters
+    ----------
+    out_dir : path
+        Created if missing.
+    files : mapping of str to bytes
+        File name (inside ``out_dir``) → content.
+    last : str, optional
+        The file whose presence marks a complete set.
+
+    Returns
+    -------
+    dict
+        File name → path written.
+    """
+    out = Path(out_dir)
+    if last is not None and last not in files:
+        raise ValueError(f"last={last!r} is not one of the files {sorted(files)}")
+    order = [name for name in files if name != last] + ([last] if last is not None else [])
+    staged: list[tuple[str, Path]] = []
+    try:
+        for name in order:  # a handful of files
+            fd, tmp = _temp_beside(out / name)
+            staged.append((tmp, out / name))
+            with os.fdopen(fd, "wb") as handle:
+                handle.write(files[name])
+                _finish(handle, tmp)
+        if last is not None:
+            with contextlib.suppress(FileNotFoundError):
+                (out / last).unlink()
+        for tmp, target in staged:
+            os.replace(tmp, target)
+    except BaseException:
+        for tmp, _ in staged:
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(tmp)
+        raise
+    return {name: out / name for name in order}
+
+
+def _plain_json(value: Any) -> Any:
+    """``value`` with numpy types turned into Python ones and non-finite floats into None."""
+    if isinstance(value, Mapping):
+        return {str(k): _plain_json(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_plain_json(v) for v in value]
     if isinstance(value, np.ndarray):
-        return value.tolist()
-    raise TypeError(f"not JSON serialisable: {type(value).__name__}")
+        return _plain_json(value.tolist())
+    if isinstance(value, np.bool_):
+        return bool(value)
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, float | np.floating):
+        number = float(value)
+        return number if math.isfinite(number) else None
+    if hasattr(value, "__dataclass_fields__"):
+        return _plain_json({k: getattr(value, k) for k in value.__dataclass_fields__})
+    if value is None or isinstance(value, bool | int | str):
+        return value
+    return str(value)
+
+
+def _json_bytes(value: Any) -> bytes:
+    return (json.dumps(_plain_json(value), indent=2, allow_nan=False) + "\n").encode("utf-8")
 
 
 def _pad_pdfs(pdfs: list[tuple[int, GMM]]) -> dict[str, np.ndarray]:
     if not pdfs:
         return {
-            "planned_steps": np.zeros(0, dtype=int),
+            "planned_steps": np.zeros(0, dtype=np.int64),
+            "planned_n_components": np.zeros(0, dtype=np.int64),
             "planned_weights": np.zeros((0, 0)),
             "planned_means": np.zeros((0, 0, 2)),
             "planned_covariances": np.zeros((0, 0, 2, 2)),
         }
-    cmax = max(g.n_components for _, g in pdfs)
+    counts = np.array([g.n_components for _, g in pdfs], dtype=np.int64)
+    cmax = int(counts.max())
     p = len(pdfs)
     weights = np.zeros((p, cmax))
     means = np.zeros((p, cmax, 2))
@@ -86,15 +225,43 @@ def _pad_pdfs(pdfs: list[tuple[int, GMM]]) -> dict[str, np.ndarray]:
         c = g.n_components
         weights[i, :c], means[i, :c], covs[i, :c] = g.weights, g.means, g.covariances
     return {
-        "planned_steps": np.array([s for s, _ in pdfs], dtype=int),
+        "planned_steps": np.array([s for s, _ in pdfs], dtype=np.int64),
+        "planned_n_components": counts,
         "planned_weights": weights,
         "planned_means": means,
         "planned_covariances": covs,
     }
 
 
+def _trajectory_arrays(result: Any) -> dict[str, np.ndarray]:
+    maps = list(result.map_snapshots)
+    if result.truth is not None:
+        ref = result.truth
+    elif maps:
+        ref = maps[0][1]
+    else:
+        raise ValueError("the result holds neither the true map nor any map snapshot")
+    return {
+        "positions": np.asarray(result.positions, dtype=float),
+        "series_steps": np.asarray(result.series_steps, dtype=np.int64),
+        "wg_distance": np.asarray(result.wg_distance_series, dtype=float),
+        "arrived": np.asarray(result.arrived_series, dtype=float),
+        "map_steps": np.array([s for s, _ in maps], dtype=np.int64),
+        "maps": (
+            np.stack([m.occupied for _, m in maps])
+            if maps
+            else np.zeros((0, *ref.shape), dtype=bool)
+        ),
+        "truth": result.truth.occupied if result.truth is not None else np.zeros((0, 0), bool),
+        "prior": result.prior.occupied if result.prior is not None else np.zeros((0, 0), bool),
+        "map_resolution": np.array(float(ref.resolution)),
+        "map_origin": np.array(ref.origin, dtype=float),
+        **_pad_pdfs(list(result.planned_pdfs)),
+    }
+
+
 def save_run(result: Any, config_yaml: str, out_dir: str | os.PathLike) -> dict[str, Path]:
-    """Write a :class:`~adoc_cvx.sim.SimulationResult` to ``out_dir``.
+    """Write a :class:`~adoc_cvx.sim.SimulationResult` to ``out_dir``, all files or none.
 
     Parameters
     ----------
@@ -102,53 +269,37 @@ def save_run(result: Any, config_yaml: str, out_dir: str | os.PathLike) -> dict[
     config_yaml : str
         The resolved configuration as YAML text.
     out_dir : path
+        Created if missing.
 
     Returns
     -------
     dict
-        File role → path written.
+        File role (``trajectories``, ``config``, ``replans``, ``metrics``) → path written.
+
+    Raises
+    ------
+    ValueError
+        If ``result.metrics`` lacks one of :data:`REQUIRED_METRICS`.
     """
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    written: dict[str, Path] = {}
-    maps = result.map_snapshots
-    ref = result.truth if result.truth is not None else maps[0][1]
-    arrays = {
-        "positions": result.positions,
-        "series_steps": result.series_steps,
-        "wg_distance": result.wg_distance_series,
-        "arrived": result.arrived_series,
-        "map_steps": np.array([s for s, _ in maps], dtype=int),
-        "maps": np.stack([m.occupied for _, m in maps]) if maps else np.zeros((0, 0, 0), bool),
-        "truth": result.truth.occupied if result.truth is not None else np.zeros((0, 0), bool),
-        "prior": result.prior.occupied if result.prior is not None else np.zeros((0, 0), bool),
-        "map_resolution": np.array(ref.resolution),
-        "map_origin": np.array(ref.origin),
-        **_pad_pdfs(result.planned_pdfs),
-    }
+    missing = [k for k in REQUIRED_METRICS if k not in result.metrics]
+    if missing:
+        raise ValueError(f"result.metrics lacks the keys {missing}")
     buffer = io.BytesIO()
-    np.savez_compressed(buffer, **arrays)
-    with atomic_write(out / TRAJECTORIES_FILE) as fh:
-        fh.write(buffer.getvalue())
-    written["trajectories"] = out / TRAJECTORIES_FILE
-    with atomic_write(out / CONFIG_FILE, "w") as fh:
-        fh.write(config_yaml)
-    written["config"] = out / CONFIG_FILE
-    records = [_record_dict(r) for r in result.replan_records]
-    with atomic_write(out / "replans.json", "w") as fh:
-        json.dump(records, fh, indent=2, default=_json_default)
-    written["replans"] = out / "replans.json"
-    # metrics last: its presence marks a complete result directory
-    with atomic_write(out / METRICS_FILE, "w") as fh:
-        json.dump(result.metrics, fh, indent=2, default=_json_default)
-    written["metrics"] = out / METRICS_FILE
-    return written
-
-
-def _record_dict(record: Any) -> dict:
-    if hasattr(record, "__dataclass_fields__"):
-        return {k: getattr(record, k) for k in record.__dataclass_fields__}
-    return dict(record)
+    np.savez_compressed(buffer, **_trajectory_arrays(result))
+    files = {
+        TRAJECTORIES_FILE: buffer.getvalue(),
+        CONFIG_FILE: config_yaml.encode("utf-8"),
+        REPLANS_FILE: _json_bytes(list(result.replan_records)),
+        METRICS_FILE: _json_bytes(result.metrics),
+    }
+    paths = atomic_write_files(out_dir, files, last=METRICS_FILE)
+    roles = {
+        TRAJECTORIES_FILE: "trajectories",
+        CONFIG_FILE: "config",
+        REPLANS_FILE: "replans",
+        METRICS_FILE: "metrics",
+    }
+    return {roles[name]: path for name, path in paths.items()}
 
 
 def load_run(out_dir: str | os.PathLike) -> dict[str, Any]:
@@ -159,37 +310,46 @@ def load_run(out_dir: str | os.PathLike) -> dict[str, Any]:
     dict
         ``metrics`` (dict), ``replans`` (list of dict), ``config_yaml`` (str) and the arrays of
         ``trajectories.npz``; ``planned_pdfs`` as a list of (step, GMM) and ``map_snapshots``
-        as a list of (step, OccupancyGrid), ``truth`` and ``prior`` as OccupancyGrid.
+        as a list of (step, OccupancyGrid), ``truth`` and ``prior`` as OccupancyGrid (or
+        None if not stored).
+
+    Raises
+    ------
+    FileNotFoundError
+        If ``out_dir`` holds no ``metrics.json`` (not a complete result directory).
     """
     out = Path(out_dir)
-    if not (out / METRICS_FILE).exists():
+    if not (out / METRICS_FILE).is_file():
         raise FileNotFoundError(f"{out} holds no {METRICS_FILE}: not a complete run directory")
-    with open(out / METRICS_FILE) as fh:
-        metrics = json.load(fh)
+    metrics = json.loads((out / METRICS_FILE).read_text(encoding="utf-8"))
     with np.load(out / TRAJECTORIES_FILE) as data:
         arrays = {k: data[k] for k in data.files}
     res = float(arrays["map_resolution"])
-    origin = tuple(arrays["map_origin"].tolist())
-    pdfs = []
-    for step, w, m, c in zip(
-        arrays["planned_steps"],
-        arrays["planned_weights"],
-        arrays["planned_means"],
-        arrays["planned_covariances"],
-        strict=True,
-    ):
-        keep = w > 0
-        pdfs.append((int(step), GMM(w[keep], m[keep], c[keep], normalize=True)))
+    origin = tuple(float(v) for v in arrays["map_origin"])
+    counts = arrays.get("planned_n_components")
+    if counts is None:  # written before the counts were stored: padding has weight 0
+        counts = (arrays["planned_weights"] > 0).sum(axis=1)
+    pdfs = [
+        (int(step), GMM(w[:c], m[:c], cov[:c]))
+        for step, c, w, m, cov in zip(
+            arrays["planned_steps"],
+            counts,
+            arrays["planned_weights"],
+            arrays["planned_means"],
+            arrays["planned_covariances"],
+            strict=True,
+        )
+    ]
     snaps = [
         (int(s), OccupancyGrid(occ, res, origin))
         for s, occ in zip(arrays["map_steps"], arrays["maps"], strict=True)
     ]
-    replans_path = out / "replans.json"
-    replans = json.loads(replans_path.read_text()) if replans_path.exists() else []
+    replans_path = out / REPLANS_FILE
+    replans = json.loads(replans_path.read_text(encoding="utf-8")) if replans_path.exists() else []
     return {
         "metrics": metrics,
         "replans": replans,
-        "config_yaml": (out / CONFIG_FILE).read_text(),
+        "config_yaml": (out / CONFIG_FILE).read_text(encoding="utf-8"),
         **arrays,
         "planned_pdfs": pdfs,
         "map_snapshots": snaps,

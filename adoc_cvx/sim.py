@@ -204,6 +204,9 @@ class ADOCMethod:
             solver_options=dict(pc.solver_options),
             replan_on_map_change=pc.replan_on_map_change,
             d_th=pc.d_th,
+            pace=pc.pace,
+            fallback_solvers=tuple(pc.fallback_solvers),
+            obstacle_mass_bound=pc.obstacle_mass_bound,
         )
         self._all_means = np.vstack([coll_means, config.goal.means])
         self._all_covs = np.concatenate([coll_covs, config.goal.covariances])

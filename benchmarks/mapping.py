@@ -152,10 +152,12 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
         note = f"(target <= {target:g} ms)" if target is not None else ""
         print(f"  {name:42s} {value:10.2f} ms  {note}")
     if args.json:
+        timings = {k: v for k, v in results.items() if "changed_cells" not in k}
+        counts = {k: int(v) for k, v in results.items() if "changed_cells" in k}
+        payload = {"benchmark": "mapping", "quick": args.quick, "repeats": repeats}
+        payload.update({"median_ms": timings, "changed_cells": counts})
         with open(args.json, "w", encoding="utf-8") as fh:
-            json.dump(
-                {"benchmark": "mapping", "quick": args.quick, "median_ms": results}, fh, indent=2
-            )
+            json.dump(payload, fh, indent=2)
     return results
 
 

@@ -428,3 +428,43 @@ def test_step_input_errors() -> None:
     far = GMM([1.0], [[50.0, 50.0]], [0.1 * np.eye(2)])
     with pytest.raises(ValueError, match="no mass inside the region"):
         ctrl.step(positions, grid, target_pdf=far)
+
+
+def test_far_field_rule_moves_stragglers_toward_the_unfilled_target() -> None:
+    """Decision 10: a robot far outside the target's support is classified far and heads for
+    the unfilled component at full speed (the literal (53) only pushes it out of the crowd)."""
+    from adoc_cvx.control import APFController, APFParams
+    from adoc_cvx.gmm import GMM
+    from adoc_cvx.world import OccupancyGrid
+
+    grid = OccupancyGrid(np.zeros((80, 120), dtype=bool), 0.05)  # 6 x 4 km, empty
+    target = GMM([0.5, 0.5], [[1.0, 1.0], [5.0, 3.0]], [0.1 * np.eye(2), 0.1 * np.eye(2)])
+    rng = np.random.default_rng(0)
+    crowd = rng.normal([1.0, 1.0], 0.3, size=(40, 2)).clip(0.1, 3.9)
+    straggler = np.array([[2.6, 2.3]])  # nearer the filled component 0 than the empty one
+    pos = np.vstack([crowd, straggler])
+    on = APFController(APFParams()).step(pos, grid, target_pdf=target)
+    off = APFController(APFParams(far_field_fraction=0.0)).step(pos, grid, target_pdf=target)
+    to_empty = np.array([5.0, 3.0]) - straggler[0]
+    ctl = APFController(APFParams())
+    assert ctl._far_robots(pos, grid, target).tolist() == [40]  # only the straggler is far
+    assert APFController(APFParams(far_field_fraction=0.0))._far_robots(pos, grid, target).size == 0
+    from adoc_cvx.control import _deficit_target
+
+    np.testing.assert_allclose(_deficit_target(pos, target).weights, [0.0, 1.0])
+    off_move = off.new_positions[-1] - straggler[0]
+    move = on.new_positions[-1] - straggler[0]
+    assert not np.allclose(off_move, move)
+    assert np.linalg.norm(move) == pytest.approx(0.05, rel=1e-9)
+    # the crowd fills component 0, so the straggler is sent to the empty component 1 at (5, 3)
+    assert move @ to_empty / (np.linalg.norm(move) * np.linalg.norm(to_empty)) > 0.95
+
+
+def test_far_field_parameters_are_validated() -> None:
+    from adoc_cvx.control import APFParams
+    from adoc_cvx.exceptions import ConfigError
+
+    with pytest.raises(ConfigError, match="far_field_fraction"):
+        APFParams(far_field_fraction=1.5)
+    with pytest.raises(ConfigError, match="far_field_bandwidth"):
+        APFParams(far_field_bandwidth=0.0)

@@ -21,13 +21,20 @@ Decisions
 * SPP plans on a coarser grid than the map (``spp_resolution``, default 0.25 km): a coarse
   cell is blocked when any map cell inside it is occupied. Paths are 8-connected with no
   corner cutting (a diagonal step needs both orthogonal cells free, for the waypoints as for
-  the graph, so the segment to the next waypoint stays inside free coarse cells). Shortest paths come from one multi-source call of
-  :func:`scipy.sparse.csgraph.dijkstra` over the distinct goal cells (the graph is
-  undirected, so distances *to* a goal equal distances *from* it), recomputed only when the
-  coarse grid changes — exactly the paths a per-step replanning would find, at a fraction of
-  the cost. Each robot's target is the centre of the neighbouring cell that minimises
-  (distance to that centre + shortest-path distance from it to the goal cell); inside its
-  goal cell, the goal point itself.
+  the graph, so the segment to the next waypoint stays inside free coarse cells). Shortest
+  paths come from one multi-source call of :func:`scipy.sparse.csgraph.dijkstra` over the
+  distinct goal cells (the graph is undirected, so distances *to* a goal equal distances
+  *from* it), recomputed only when the coarse grid changes — exactly the paths a per-step
+  replanning would find, at a fraction of the cost. Each robot's target is the centre of the
+  neighbouring cell that minimises (distance to that centre + shortest-path distance from it
+  to the goal cell), shifted to keep the robot's lane: the target is the robot's position plus
+  the offset from its cell's centre to that neighbour's centre (heading for the centres
+  themselves made robots on one path file into a single line and jam); inside its goal cell,
+  the goal point itself. Moves through coarse cells
+  within the obstacle influence distance ϱ of an obstacle cost 5× their length (soft
+  clearance): shortest paths that hug walls run through the repulsion zone, where the robots'
+  APF pushes back and the robots jam at the corners of the gaps (measured on the paper
+  scenario: 10 % arrived without the clearance).
 """
 
 from __future__ import annotations
@@ -173,11 +180,26 @@ class GridPathPlanner:
         One goal per robot.
     resolution : float
         Coarse cell side (km), rounded to a whole number of map cells.
+    clearance : float
+        Coarse cells with a map point closer than this (km) to an obstacle are "near": moves
+        touching them cost ``1 + clearance_penalty`` times their length (soft, so a robot
+        already near a wall can still leave). SPP uses the obstacle influence distance ϱ,
+        so paths keep out of the repulsion zone where they can.
+    clearance_penalty : float
     """
 
-    def __init__(self, goal_points: np.ndarray, *, resolution: float = 0.25) -> None:
+    def __init__(
+        self,
+        goal_points: np.ndarray,
+        *,
+        resolution: float = 0.25,
+        clearance: float = 0.0,
+        clearance_penalty: float = 4.0,
+    ) -> None:
         self.goal_points = np.asarray(goal_points, dtype=float)
         self.resolution = float(resolution)
+        self.clearance = float(clearance)
+        self.clearance_penalty = float(clearance_penalty)
         self._blocked: np.ndarray | None = None
         self._dist: np.ndarray | None = None
         self._goal_cell_source: np.ndarray | None = None
@@ -197,6 +219,18 @@ class GridPathPlanner:
         self._origin = obstacle_map.origin
         return padded.reshape(cy, factor, cx, factor).any(axis=(1, 3))
 
+    def _coarse_near(self, obstacle_map: OccupancyGrid, shape: tuple[int, int]) -> np.ndarray:
+        """Coarse cells holding a map cell closer than ``clearance`` to an obstacle."""
+        if self.clearance <= 0:
+            return np.zeros(shape, dtype=bool)
+        factor = max(1, int(round(self.resolution / obstacle_map.resolution)))
+        close = obstacle_map.distance_field < self.clearance
+        ny, nx = close.shape
+        cy, cx = shape
+        padded = np.zeros((cy * factor, cx * factor), dtype=bool)
+        padded[:ny, :nx] = close
+        return padded.reshape(cy, factor, cx, factor).any(axis=(1, 3))
+
     def _cells(self, points: np.ndarray) -> np.ndarray:
         cy, cx = self._shape
         c = np.clip(((points[:, 0] - self._origin[0]) / self._res).astype(np.intp), 0, cx - 1)
@@ -206,8 +240,14 @@ class GridPathPlanner:
     def update(self, obstacle_map: OccupancyGrid) -> bool:
         """Recompute the shortest paths if the coarse grid changed; returns whether it did."""
         blocked = self.coarse_blocked(obstacle_map)
-        if self._blocked is not None and np.array_equal(blocked, self._blocked):
+        near = self._coarse_near(obstacle_map, blocked.shape)
+        if (
+            self._blocked is not None
+            and np.array_equal(blocked, self._blocked)
+            and np.array_equal(near, self._near)
+        ):
             return False
+        self._near = near
         self._shape = blocked.shape
         goal_cells = self._cells(self.goal_points)
         # a goal point is in free space, but its coarse cell may touch an obstacle: keep it open
@@ -215,7 +255,8 @@ class GridPathPlanner:
         routable.flat[goal_cells] = False
         self._blocked = blocked
         self._routable = routable
-        graph = _grid_graph(routable, self._res)
+        factor = 1.0 + self.clearance_penalty * near
+        graph = _grid_graph(routable, self._res, node_factor=factor)
         sources, inverse = np.unique(goal_cells, return_inverse=True)
         self._dist = csgraph.dijkstra(graph, directed=False, indices=sources)
         self._goal_cell_source = inverse
@@ -261,7 +302,11 @@ class GridPathPlanner:
         score = np.where(valid, hop + remaining, np.inf)
         best = np.argmin(score, axis=1)
         idx = np.arange(positions.shape[0])
-        target = centres[idx, best]
+        # keep lanes: move by the path's cell-to-cell offset from where the robot is, rather
+        # than to the next cell's centre, so robots sharing a path do not file into one line
+        x0, y0 = self._origin
+        own_centre = np.column_stack([x0 + (cols + 0.5) * self._res, y0 + (rows + 0.5) * self._res])
+        target = positions + (centres[idx, best] - own_centre)
         # inside the goal cell, or with no finite route (goal walled off): head for the goal
         here = cells == self._goal_cells
         stuck = ~np.isfinite(score[idx, best])
@@ -270,8 +315,11 @@ class GridPathPlanner:
         return target
 
 
-def _grid_graph(blocked: np.ndarray, res: float) -> sparse.csr_matrix:
-    """8-connected graph over free cells (no corner cutting), edge weight = centre distance."""
+def _grid_graph(
+    blocked: np.ndarray, res: float, *, node_factor: np.ndarray | None = None
+) -> sparse.csr_matrix:
+    """8-connected graph over free cells (no corner cutting); edge weight = centre distance
+    times the mean of its end cells' ``node_factor`` (1 when not given)."""
     cy, cx = blocked.shape
     free = ~blocked
     rows_i, cols_i = np.nonzero(free)
@@ -286,7 +334,10 @@ def _grid_graph(blocked: np.ndarray, res: float) -> sparse.csr_matrix:
         r1, c1, r2, c2 = r1[ok], c1[ok], r2[ok], c2[ok]
         src_list.append(r1 * cx + c1)
         dst_list.append(r2 * cx + c2)
-        w_list.append(np.full(r1.shape[0], res * np.hypot(dr, dc)))
+        length = np.full(r1.shape[0], res * np.hypot(dr, dc))
+        if node_factor is not None:
+            length *= 0.5 * (node_factor[r1, c1] + node_factor[r2, c2])
+        w_list.append(length)
     src = np.concatenate(src_list)
     dst = np.concatenate(dst_list)
     w = np.concatenate(w_list)
@@ -304,6 +355,7 @@ class SPPMethod:
         self._rng = rng
         self._resolution = float(getattr(config.planner, "spp_resolution", 0.25))
         self._exact_max = int(getattr(config.planner, "assignment_exact_max", 4000))
+        self._clearance = float(config.control.rho_obstacle)
         self._records: list[SPPReplanRecord] = []
         self.paths: GridPathPlanner | None = None
 
@@ -314,7 +366,9 @@ class SPPMethod:
     def reset(self, positions: np.ndarray, obstacle_map: OccupancyGrid) -> None:
         samples = _sample_free(self._goal, positions.shape[0], obstacle_map, self._rng)
         perm = assign_goals(positions, samples, exact_max=self._exact_max)
-        self.paths = GridPathPlanner(samples[perm], resolution=self._resolution)
+        self.paths = GridPathPlanner(
+            samples[perm], resolution=self._resolution, clearance=self._clearance
+        )
         self._records.clear()
 
     def target(

@@ -285,6 +285,7 @@ class PlannerConfig(_ConfigBase):
     obstacle_mass_bound: float = 0.05
     spp_resolution: float = 0.25
     assignment_exact_max: int = 4000
+    restart_after_steps: int = 50
 
     def __post_init__(self) -> None:
         cov = np.array(self.collocation_covariance, dtype=float, copy=True)
@@ -451,6 +452,7 @@ class _PlannerModel(_Model):
     obstacle_mass_bound: _Float = 0.05
     spp_resolution: _Float = 0.25
     assignment_exact_max: _Int = 4000
+    restart_after_steps: _Int = 50
 
 
 _SCHEMA_TYPES = {bool: _Bool, int: _Int, float: _Float}
@@ -961,6 +963,8 @@ def _build(raw: Any, origin: str, default_name: str | None) -> ScenarioConfig:
             )
     _positive(problems, "planner.obstacle_mass_bound", pl.obstacle_mass_bound)
     _positive(problems, "planner.spp_resolution", pl.spp_resolution)
+    if pl.restart_after_steps < 0:
+        problems.bad_value("planner.restart_after_steps", pl.restart_after_steps, "must be >= 0")
     if pl.assignment_exact_max < 2:
         problems.bad_value("planner.assignment_exact_max", pl.assignment_exact_max, "must be >= 2")
 
@@ -1067,6 +1071,7 @@ def _build(raw: Any, origin: str, default_name: str | None) -> ScenarioConfig:
             obstacle_mass_bound=float(pl.obstacle_mass_bound),
             spp_resolution=float(pl.spp_resolution),
             assignment_exact_max=int(pl.assignment_exact_max),
+            restart_after_steps=int(pl.restart_after_steps),
         ),
         control=ControlConfig(**c),
         success=SuccessConfig(
@@ -1075,7 +1080,10 @@ def _build(raw: Any, origin: str, default_name: str | None) -> ScenarioConfig:
             weight_tolerance=float(s.weight_tolerance),
         ),
         output=OutputConfig(
-            dir=m.output.dir, figures=m.output.figures, animation=m.output.animation
+            # without an explicit output.dir a run goes to runs/<scenario name>
+            dir=m.output.dir if "dir" in m.output.model_fields_set else f"runs/{m.name}",
+            figures=m.output.figures,
+            animation=m.output.animation,
         ),
     )
 
@@ -1184,6 +1192,7 @@ def config_to_dict(cfg: ScenarioConfig) -> dict[str, Any]:
             "obstacle_mass_bound": float(pl.obstacle_mass_bound),
             "spp_resolution": float(pl.spp_resolution),
             "assignment_exact_max": int(pl.assignment_exact_max),
+            "restart_after_steps": int(pl.restart_after_steps),
         },
         "control": {key: _thaw(getattr(cfg.control, key)) for key in CONTROL_KEYS},
         "success": {

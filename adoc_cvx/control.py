@@ -95,6 +95,24 @@ Decisions (also in ``docs/decisions.d/control.md``)
    longer one that stays free is kept, else the robot stays. Robots whose step was changed
    are counted in ``n_projected``. A robot that already stands in a cell the (updated) map
    calls occupied may move anywhere inside the region, so it can leave the obstacle.
+10. **Far-field rule (beyond the paper).** Where the smoothed target density is below
+    ``far_field_fraction`` (1 %) of its peak, (53) gives (almost) no pull, and on the paper
+    scenario 47–53 % of the robots never arrived: stragglers in the tails of the initial PDF
+    and robots pushed out of dense crowds stop for ever. Such a robot instead heads, at the
+    robot speed and projected like every step, along the gradient of the log of the target
+    mixture widened by ``far_field_bandwidth`` and re-weighted by each component's unfilled
+    share (robots assigned to the nearest component, from a strided sample of at most 2000),
+    so surplus robots go where robots are missing. 0 disables it.
+11. **Clearance of one map cell.** Steps are projected against m_k dilated by
+    ``clearance_cells`` (1) cells. The learned map's edges are accurate to about a cell (the
+    Hilbert map's RBF features blur them): on the paper scenario all 2740 robot-steps that
+    PDF-APF spent inside TRUE obstacles were in cells adjacent to the map's obstacles.
+12. **Per-robot targets (SAPF, SPP) keep the paper's constant speed.** The descent stop rule
+    of decision 6 deadlocked queues of robots sharing a path (each full step would bring a
+    robot within ``rho_robot`` of the one ahead, so nobody moved again). With target points
+    every robot farther than half a step from its target, or within ``rho_robot`` of
+    another robot, moves at v along -grad U, as the paper states for all methods; the
+    descent rule stays for PDF targets, where no robot has a target of its own.
 """
 
 from __future__ import annotations
@@ -183,6 +201,9 @@ class APFParams:
     far_field_bandwidth : float
         Standard deviation (km) added to every target component for the far-field
         direction, > 0.
+    clearance_cells : int
+        Decision 11: steps are projected against the map dilated by this many cells
+        (8-neighbourhood), >= 0; 0 projects against m_k itself.
     """
 
     gamma: float = 0.85
@@ -199,8 +220,13 @@ class APFParams:
     rho_floor: float = 1e-3
     far_field_fraction: float = 0.01
     far_field_bandwidth: float = 1.0
+    clearance_cells: int = 1
 
     def __post_init__(self) -> None:
+        if int(self.clearance_cells) != self.clearance_cells or self.clearance_cells < 0:
+            raise ConfigError(
+                f"APFParams.clearance_cells must be a whole number >= 0, got {self.clearance_cells}"
+            )
         if not 0 <= self.far_field_fraction < 1:
             raise ConfigError(
                 f"APFParams.far_field_fraction must be in [0, 1), got {self.far_field_fraction}"
@@ -860,6 +886,7 @@ class APFController:
         self._extent = None if region_grid is None else tuple(region_grid.extent)
         self._grid: DensityGrid | None = None
         self._target_cache: tuple[GMM, np.ndarray, np.ndarray] | None = None
+        self._clearance_cache: tuple[OccupancyGrid, OccupancyGrid] | None = None
 
     # -- helpers --------------------------------------------------------------------------
     def density_grid(self, obstacle_map: OccupancyGrid) -> DensityGrid:
@@ -885,6 +912,22 @@ class APFController:
         smoothed = grid.smooth(a, self.params.kde_bandwidth)
         self._target_cache = (target, a, smoothed)
         return a, smoothed
+
+    def clearance_map(self, obstacle_map: OccupancyGrid) -> OccupancyGrid:
+        """The map the steps are projected against: m_k dilated by ``clearance_cells``
+        (decision 11), cached while the same map object is passed."""
+        cells = int(self.params.clearance_cells)
+        if cells == 0:
+            return obstacle_map
+        cache = self._clearance_cache
+        if cache is not None and cache[0] is obstacle_map:
+            return cache[1]
+        occ = obstacle_map.occupied
+        if occ.any():
+            occ = ndimage.binary_dilation(occ, structure=np.ones((3, 3), bool), iterations=cells)
+        inflated = OccupancyGrid(occ, obstacle_map.resolution, obstacle_map.origin)
+        self._clearance_cache = (obstacle_map, inflated)
+        return inflated
 
     def _far_robots(self, p, obstacle_map, target_pdf) -> np.ndarray:
         """Indices of robots where the smoothed target density is below
@@ -1109,13 +1152,30 @@ class APFController:
         movers = movers[np.argsort(-gain[movers], kind="stable")]  # largest gain first
         steps = np.zeros((n, 2))
         steps[movers] = ell * direction[movers]
-        proposal, projected_all = project_steps(p, steps, obstacle_map)
+        blocking_map = self.clearance_map(obstacle_map)
+        proposal, projected_all = project_steps(p, steps, blocking_map)
         proposal[~projected_all] = p[~projected_all] + steps[~projected_all]
         # decision 6b: the swarm's move must lower U; else keep the better half of the movers
         chosen = movers
         u_after = u_now
         n_backtracks = 0
-        for attempt in range(prm.max_backtracks + 1):
+        if points is not None:
+            # decision 12: per-robot targets use the paper's constant-speed rule: every robot
+            # not yet within half a step of its target moves at v along -grad U
+            away = np.linalg.norm(points - p, axis=1) > 0.5 * ell
+            pushed = np.zeros(n, dtype=bool)
+            if pairs.i.size:
+                pushed[pairs.i] = True
+                pushed[pairs.j] = True
+            chosen = candidate[away[candidate] | pushed[candidate]]
+            steps = np.zeros((n, 2))
+            steps[chosen] = ell * direction[chosen]
+            proposal, projected_all = project_steps(p, steps, blocking_map)
+            proposal[~projected_all] = p[~projected_all] + steps[~projected_all]
+            trial_positions = p.copy()
+            trial_positions[chosen] = proposal[chosen]
+            u_after = self._potential_value(trial_positions, obstacle_map, target_pdf, points)
+        for attempt in range(prm.max_backtracks + 1 if points is None else 0):
             if chosen.size == 0:
                 break
             new_positions = p.copy()
@@ -1127,7 +1187,8 @@ class APFController:
             n_backtracks = attempt + 1
             chosen = chosen[: chosen.size // 2]
         else:
-            chosen = chosen[:0]
+            if points is None:  # every halving failed (a loop of zero rounds keeps `chosen`)
+                chosen = chosen[:0]
         move = np.zeros(n, dtype=bool)
         move[chosen] = True
         if far.size:  # decision 10: stragglers head for the target, whatever U does
@@ -1136,7 +1197,7 @@ class APFController:
             )
             far_steps = np.zeros((n, 2))
             far_steps[far] = ell * direction[far]
-            far_prop, far_proj = project_steps(p, far_steps, obstacle_map)
+            far_prop, far_proj = project_steps(p, far_steps, blocking_map)
             far_prop[~far_proj] = p[~far_proj] + far_steps[~far_proj]
             proposal[far] = far_prop[far]
             projected_all[far] = far_proj[far]

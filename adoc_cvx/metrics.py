@@ -265,7 +265,7 @@ def success_rule(
     weight_error = float(np.abs(per_component - goal.weights).max())
     if arrived_fraction < fraction:
         status = "too_few_arrived"
-    elif weight_error > weight_tolerance:
+    elif weight_error > weight_tolerance + 1e-12:  # shares are counts / N: allow round-off
         status = "weights_mismatch"
     else:
         status = "success"

@@ -336,6 +336,24 @@ class ADOCPlanner:
         self.finished = False
         self.step = 0
 
+    def restart(self, start: GMM) -> None:
+        """Plan again from ``start`` (e.g. the measured robot PDF) at the next
+        :meth:`next_target` call, keeping the step count and the records.
+
+        Used by the simulator when the planned PDF has reached :math:`\varphi_f` but the
+        robots have not (Algorithm 1 loops while :math:`\varphi_k \ne \varphi_f`).
+        """
+        if self._initial is None:
+            raise RuntimeError("call reset(initial, obstacle_map) before restart")
+        if not isinstance(start, GMM) or start.dim != 2:
+            raise TypeError("start must be a two-dimensional GMM")
+        self._current = start
+        self._segment = None
+        self._offset = 0
+        self._check = None
+        self.finished = False
+        self._restarted = True
+
     @property
     def segment_steps(self) -> int:
         """:math:`T_k` of the segment being followed (0 before the first plan)."""
@@ -425,7 +443,7 @@ class ADOCPlanner:
         if self.finished:
             return None
         if self._segment is None:
-            return "initial"
+            return "restart" if getattr(self, "_restarted", False) else "initial"
         if self._offset >= self._segment.n_steps:
             return "scheduled"
         if self.replan_on_map_change and self._segment_cost_raised(obstacle_map):

@@ -445,6 +445,9 @@ def _atomic_write(path: str | os.PathLike, write: Callable[[str], None]) -> Path
     os.close(fd)
     try:
         write(tmp)
+        mask = os.umask(0)
+        os.umask(mask)
+        os.chmod(tmp, 0o666 & ~mask)  # mkstemp creates 0600; give files the usual mode
         os.replace(tmp, target)
     except BaseException:
         with suppress(FileNotFoundError):

@@ -19,6 +19,12 @@ Decisions
   assigned to the goal component whose 95% ellipse holds it, else to the collocation component
   of its grid cell), instead of the planned PDF.
 * The final WG distance is measured between that estimate and the goal GMM.
+* Restart (beyond the paper): Algorithm 1 loops while φ_k ≠ φ_f. When the *planned* PDF has
+  reached φ_f but the robots have not met the success rule ``planner.restart_after_steps``
+  (50) steps later, ADOC plans again from the measured robot PDF (same estimate as above);
+  the record of that replan has reason ``"restart"``. 0 disables it. Measured on the paper
+  scenario: without it the swarm ends with goal shares [0.35, 0.46, 0.13] against
+  [0.3, 0.4, 0.3] and never succeeds.
 * A goal that turns out unreachable ends the run at once with ``status="unreachable"``; a
   transport solve that ends non-optimal (after any configured fallbacks) ends it with
   ``status="solver_failed"``. Both keep what was recorded and say why in ``message``.
@@ -210,6 +216,10 @@ class ADOCMethod:
         )
         self._all_means = np.vstack([coll_means, config.goal.means])
         self._all_covs = np.concatenate([coll_covs, config.goal.covariances])
+        self._success = config.success
+        self._settle_steps = int(pc.restart_after_steps)
+        self._last_restart = 0
+        self.restarts = 0
 
     @property
     def replan_records(self) -> list[Any]:
@@ -238,11 +248,33 @@ class ADOCMethod:
         obstacle_map: OccupancyGrid,
         map_update: MapUpdate,
     ) -> MethodTarget:
+        if (
+            self.planner.finished
+            and self._settle_steps > 0
+            and step - self._last_restart >= self._settle_steps
+            and not self._arrived(positions)
+        ):
+            # the plan is at phi_f but the robots are not: plan again from where they are
+            self.planner.restart(self.measured_pdf(positions))
+            self._last_restart = step
+            self.restarts += 1
         measured = None
         if self._feedback == "measured" and self.planner.replan_due(obstacle_map, map_update):
             measured = self.measured_pdf(positions)
         pdf = self.planner.next_target(obstacle_map, map_update, measured=measured)
+        if not self.planner.finished:
+            self._last_restart = step
         return MethodTarget(pdf=pdf)
+
+    def _arrived(self, positions: np.ndarray) -> bool:
+        sc = self._success
+        return success_rule(
+            positions,
+            self._goal,
+            fraction=sc.fraction,
+            mahalanobis2=sc.mahalanobis2,
+            weight_tolerance=sc.weight_tolerance,
+        ).success
 
 
 register_method("adoc", ADOCMethod)

@@ -468,3 +468,24 @@ def test_far_field_parameters_are_validated() -> None:
         APFParams(far_field_fraction=1.5)
     with pytest.raises(ConfigError, match="far_field_bandwidth"):
         APFParams(far_field_bandwidth=0.0)
+
+
+def test_clearance_keeps_robots_one_cell_off_known_obstacles() -> None:
+    """Decision 11: with clearance_cells = 1 a robot never steps into a cell adjacent to a
+    known obstacle; with 0 it may."""
+    from adoc_cvx.control import APFController, APFParams, project_steps
+    from adoc_cvx.world import OccupancyGrid
+
+    occ = np.zeros((40, 40), dtype=bool)
+    occ[:, 20:] = True  # wall for x >= 1.0 km at 0.05 km cells
+    grid = OccupancyGrid(occ, 0.05)
+    start = np.array([[0.9 - 0.01, 1.0]])  # in cell column 17, two cells from the wall
+    step = np.array([[0.05, 0.0]])  # two such steps end in column 19, next to the wall
+    ctl = APFController(APFParams())
+    inflated = ctl.clearance_map(grid)
+    assert inflated.occupied[:, 19].all() and not inflated.occupied[:, 18].any()
+    new, _ = project_steps(start, 2 * step, inflated)
+    assert not inflated.is_occupied(new).any()
+    new_plain, _ = project_steps(start, 2 * step, grid)
+    assert grid.cell_index(new_plain)[1][0] == 19  # plain map: the adjacent cell is entered
+    assert APFController(APFParams(clearance_cells=0)).clearance_map(grid) is grid

@@ -222,3 +222,16 @@ def test_trajectory_validation() -> None:
         mean_energy_j_per_kg(np.zeros((2, 3, 2)), 0.0)
     with pytest.raises(ValueError, match="non-finite"):
         mean_distance_km(np.full((2, 3, 2), np.nan))
+
+
+def test_success_rule_accepts_a_share_exactly_at_the_tolerance() -> None:
+    """19 of 20 robots arrived at a one-component goal: the share error is 0.05 up to
+    round-off (1 - 0.95 = 0.050000000000000044) and must count as within 0.05."""
+    from adoc_cvx.gmm import GMM
+    from adoc_cvx.metrics import success_rule
+
+    goal = GMM([1.0], [[0.0, 0.0]], [np.eye(2)])
+    positions = np.zeros((20, 2))
+    positions[0] = [10.0, 10.0]
+    check = success_rule(positions, goal, fraction=0.95, weight_tolerance=0.05)
+    assert check.success and check.arrived_fraction == pytest.approx(0.95)

@@ -41,7 +41,7 @@ key                                   meaning (paper symbol)          default
                                       of edges into :math:`G_f`)
 ``planner.replan_on_map_change``      replan when the OMF changes     true
 ``planner.shortest_path_backend``     networkx | scipy                networkx
-``control.gamma``                     :math:`\gamma` (53)             0.85
+``control.gamma``                     :math:`\gamma` (53)             1.0 (paper 0.85)
 ``control.rho_obstacle``              :math:`\varrho` (after 53)      0.3
 ``control.rho_robot``                 :math:`\varphi` (54)            0.1
 ``control.w1``, ``.w2``               :math:`w_1`, :math:`w_2` (55)   ``APFParams``
@@ -57,7 +57,7 @@ key                                   meaning (paper symbol)          default
 Obstacle items are ``{rect: [x0, y0, x1, y1]}``, ``{circle: [cx, cy, r]}`` or
 ``{polygon: [[x, y], ...]}`` (parsed by :func:`adoc_cvx.world.parse_obstacles`).
 
-Decisions (see also ``docs/decisions.d/config.md``)
+Decisions (see also ``docs/decisions.md``)
 ---------------------------------------------------
 * The true obstacles live under ``obstacles.truth``, not ``obstacles.true``: YAML 1.1 (what
   PyYAML implements) reads a bare ``true`` key as the boolean ``True``. A ``true:`` key is

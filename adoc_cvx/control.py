@@ -27,7 +27,7 @@ paper                                            code
 :math:`u_{k,i}` (57), :math:`\|u_i\| = 5` km/h     ``ControlStep.velocities``, ``APFParams.speed``
 ===============================================  =========================================
 
-Decisions (also in ``docs/decisions.d/control.md``)
+Decisions (also in ``docs/decisions.md``)
 ----------------------------------------------------
 1. **Attraction gradient on a grid.** With :math:`\tilde\wp = \frac1N\sum_j K_h(x - y_j)`,
    :math:`\partial U_{att}/\partial y_i = -\frac{2\gamma}{N}\nabla(K_h * r)(y_i)` with
@@ -107,6 +107,12 @@ Decisions (also in ``docs/decisions.d/control.md``)
     ``clearance_cells`` (1) cells. The learned map's edges are accurate to about a cell (the
     Hilbert map's RBF features blur them): on the paper scenario all 2740 robot-steps that
     PDF-APF spent inside TRUE obstacles were in cells adjacent to the map's obstacles.
+13. **gamma = 1 by default (the paper: 0.85).** U_att = ||phi* - gamma phi~||^2 is minimised
+    over densities phi~ by (phi* - lambda)_+ / gamma with lambda > 0 when gamma < 1: the
+    swarm over-fills the densest components by up to 1/gamma and starves the others. On the
+    paper scenario (N = 500) gamma = 0.85 ended with goal shares [0.33, 0.43, 0.05] against
+    [0.3, 0.4, 0.3] (82 % arrived, no success); gamma = 1 gave [0.30, 0.40, 0.25] and success
+    (emd, T = 1087).
 12. **Per-robot targets (SAPF, SPP) keep the paper's constant speed.** The descent stop rule
     of decision 6 deadlocked queues of robots sharing a path (each full step would bring a
     robot within ``rho_robot`` of the one ahead, so nobody moved again). With target points
@@ -206,7 +212,7 @@ class APFParams:
         (8-neighbourhood), >= 0; 0 projects against m_k itself.
     """
 
-    gamma: float = 0.85
+    gamma: float = 1.0
     rho_obstacle: float = 0.3
     rho_robot: float = 0.1
     w1: float = 30.0
@@ -530,7 +536,7 @@ def attraction_potential(
     target_pdf: GMM,
     grid: DensityGrid,
     *,
-    gamma: float = 0.85,
+    gamma: float = 1.0,
     bandwidth: float = 0.25,
 ) -> float:
     r"""The attractive potential (53) on a grid, unscaled.
@@ -561,7 +567,7 @@ def attraction_gradient(
     target_pdf: GMM,
     grid: DensityGrid,
     *,
-    gamma: float = 0.85,
+    gamma: float = 1.0,
     bandwidth: float = 0.25,
 ) -> np.ndarray:
     r"""Exact gradient of :func:`attraction_potential` with respect to each position.

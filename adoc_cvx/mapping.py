@@ -72,7 +72,7 @@ conditioning x on y; the row integral is exact (erf) for diagonal :math:`\Sigma`
 Gauss-Legendre otherwise, and the x integral over each run of occupied cells in a row is
 exact (erf).
 
-Decisions about the paper are recorded in ``docs/decisions.d/mapping.md``: the prior enters
+Decisions about the paper are recorded in ``docs/decisions.md``: the prior enters
 the Hilbert map as a logit offset; training is local Newton rather than SGD; labels are the
 true occupancy of sensed cells; mass outside W is free; ``MapUpdate`` reports changes of m.
 """

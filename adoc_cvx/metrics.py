@@ -14,7 +14,7 @@ paper                                        code
 :math:`T` (Table I)                          ``summarize(...)["steps"]``
 ===========================================  =============================================
 
-Decisions (also in ``docs/decisions.d/metrics.md``)
+Decisions (also in ``docs/decisions.md``)
 ----------------------------------------------------
 1. **Units of (64).** Velocities are in km/h (km per step / dt in h) and
    :math:`\eta = (1000/3600)^2` turns :math:`v^2` into (m/s)^2, so

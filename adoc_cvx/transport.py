@@ -92,7 +92,7 @@ Decisions
   options name another CVXPY backend.
 
 Each decision is also recorded, with the test that checks it, in
-``docs/decisions.d/transport.md``.
+``docs/decisions.md``.
 """
 
 from __future__ import annotations

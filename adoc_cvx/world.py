@@ -39,7 +39,7 @@ r + sqrt(2) resolution from every occupied cell cannot be occluded and take the 
 path; the others are processed in vectorised batches (a summed-area table of the
 occluders skips every segment whose bounding box holds none).
 
-The decisions behind these rules are recorded in ``docs/decisions.d/mapping.md``.
+The decisions behind these rules are recorded in ``docs/decisions.md``.
 """
 
 from __future__ import annotations

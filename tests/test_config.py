@@ -99,7 +99,7 @@ def test_paper_scenario_matches_the_paper() -> None:
     assert (pl.method, pl.d_th, pl.step_length, pl.collocation_spacing) == ("adoc", 4.0, 0.05, 1.0)
     np.testing.assert_array_equal(pl.collocation_covariance, 0.5 * np.eye(2))
     assert (cfg.control.gamma, cfg.control.rho_obstacle, cfg.control.rho_robot) == (
-        0.85,
+        1.0,  # the paper's 0.85 over-fills the heaviest goal components (docs/decisions.md)
         0.3,
         0.1,
     )
@@ -203,7 +203,7 @@ def test_defaults_are_the_papers_values() -> None:
     apf = APFParams()
     for f in dataclasses.fields(ControlConfig):
         assert getattr(cfg.control, f.name) == getattr(apf, f.name), f.name
-    assert (cfg.control.gamma, cfg.control.rho_obstacle, cfg.control.rho_robot) == (0.85, 0.3, 0.1)
+    assert (cfg.control.gamma, cfg.control.rho_obstacle, cfg.control.rho_robot) == (1.0, 0.3, 0.1)
     assert (cfg.success.fraction, cfg.success.mahalanobis2, cfg.success.weight_tolerance) == (
         0.95,
         9.2103,

@@ -56,7 +56,8 @@ def central_difference(fun, positions: np.ndarray, robot: int, eps: float) -> np
 
 def test_params_defaults_follow_the_paper() -> None:
     p = APFParams()
-    assert (p.gamma, p.rho_obstacle, p.rho_robot, p.speed, p.dt) == (0.85, 0.3, 0.1, 5.0, 0.01)
+    # gamma: 1 instead of the paper's 0.85 (decision 13)
+    assert (p.gamma, p.rho_obstacle, p.rho_robot, p.speed, p.dt) == (1.0, 0.3, 0.1, 5.0, 0.01)
     assert p.step_length == pytest.approx(0.05)
 
 
@@ -489,3 +490,25 @@ def test_clearance_keeps_robots_one_cell_off_known_obstacles() -> None:
     new_plain, _ = project_steps(start, 2 * step, grid)
     assert grid.cell_index(new_plain)[1][0] == 19  # plain map: the adjacent cell is entered
     assert APFController(APFParams(clearance_cells=0)).clearance_map(grid) is grid
+
+
+def test_gamma_below_one_overfills_the_heavier_component() -> None:
+    """Decision 13: with gamma = 0.85 the attraction (53) prefers a 0.65 / 0.35 split of the
+    robots over the target's own 0.6 / 0.4; with gamma = 1 the target's split is preferred."""
+    from adoc_cvx.control import DensityGrid, attraction_potential
+    from adoc_cvx.gmm import GMM
+
+    grid = DensityGrid.covering((0.0, 8.0, 0.0, 4.0), 0.1)
+    cov = 0.2 * np.eye(2)
+    target = GMM([0.6, 0.4], [[2.0, 2.0], [6.0, 2.0]], [cov, cov])
+    z = np.random.default_rng(0).standard_normal((4000, 2)) * np.sqrt(0.2)
+
+    def split(share: float) -> np.ndarray:
+        n0 = int(round(share * 4000))
+        return np.vstack([z[:n0] + [2.0, 2.0], z[n0:] + [6.0, 2.0]])
+
+    def u(share: float, gamma: float) -> float:
+        return attraction_potential(split(share), target, grid, gamma=gamma)
+
+    assert u(0.65, 0.85) < u(0.60, 0.85)
+    assert u(0.60, 1.0) < u(0.65, 1.0)

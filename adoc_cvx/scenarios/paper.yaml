@@ -88,7 +88,7 @@ planner:
 
 # Artificial potential field (53)-(57).
 control:
-  gamma: 0.85             # gamma in (53), 0 < gamma <= 1
+  gamma: 1.0              # gamma in (53); the paper uses 0.85, see docs/decisions.md (gamma)
   rho_obstacle: 0.3       # varrho: obstacle region of influence, km
   rho_robot: 0.1          # varphi: robot-robot region of influence (54), km
 

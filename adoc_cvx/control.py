@@ -96,7 +96,7 @@ Decisions (also in ``docs/decisions.md``)
    are counted in ``n_projected``. A robot that already stands in a cell the (updated) map
    calls occupied may move anywhere inside the region, so it can leave the obstacle.
 10. **Far-field rule (beyond the paper).** Where the smoothed target density is below
-    ``far_field_fraction`` (1 %) of its peak, (53) gives (almost) no pull, and on the paper
+    ``far_field_fraction`` (5 %) of its peak, (53) gives (almost) no pull, and on the paper
     scenario 47–53 % of the robots never arrived: stragglers in the tails of the initial PDF
     and robots pushed out of dense crowds stop for ever. Such a robot instead heads, at the
     robot speed and projected like every step, along the gradient of the log of the target
@@ -224,7 +224,7 @@ class APFParams:
     target_capture_radius: float = 0.1
     max_backtracks: int = 20
     rho_floor: float = 1e-3
-    far_field_fraction: float = 0.01
+    far_field_fraction: float = 0.05
     far_field_bandwidth: float = 1.0
     clearance_cells: int = 1
 

@@ -308,8 +308,19 @@ def _run_with_fallbacks(
     ) from last
 
 
+#: Settings applied to a solver unless the caller's ``solver_options`` name them. Clarabel's
+#: default static KKT regularisation (1e-8) leaves a primal residual of about 2e-8 on LP
+#: (48), just above its 1e-8 feasibility tolerance, so it ended "AlmostSolved" (CVXPY:
+#: optimal_inaccurate) on instances of the paper run; 1e-10 solves them to 1e-8 relative
+#: (tests/data/lp48_*.npz).
+SOLVER_DEFAULTS: dict[str, dict[str, Any]] = {
+    "CLARABEL": {"static_regularization_constant": 1e-10},
+}
+
+
 def _solve_cvxpy(problem: cp.Problem, solver: str, options: dict[str, Any]) -> tuple[float, float]:
     """Solve in place; return (compile_time_s, solve_time_s) or raise SolverError."""
+    options = {**SOLVER_DEFAULTS.get(solver, {}), **options}
     start = time.perf_counter()
     try:
         with warnings.catch_warnings():

@@ -256,7 +256,8 @@ def test_step_moves_along_minus_gradient_of_the_potential_at_current_positions()
     target = two_component_target()
     positions = rng.uniform(1.2, 2.8, size=(60, 2))
     positions[1] = positions[0] + [0.04, 0.0]  # one pair inside the repulsion radius
-    ctrl = APFController(APFParams(), region_grid=grid)
+    # the literal (57): no far-field rule (decision 10), whose robots follow another direction
+    ctrl = APFController(APFParams(far_field_fraction=0.0), region_grid=grid)
     out = ctrl.step(positions, grid, target_pdf=target)
     grad = ctrl.gradient(positions, grid, target_pdf=target)
     checked = 0

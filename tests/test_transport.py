@@ -584,17 +584,34 @@ def test_weights_within_tolerance_are_rescaled() -> None:
     assert res.objective == pytest.approx(expected, rel=1e-12)
 
 
-def test_clarabel_solves_paper_instance_that_stalled_on_redundant_row() -> None:
-    """Regression: a 5 x 112 LP (48) from the paper run (step 57) ended 'AlmostSolved' in
-    Clarabel while the marginal rows were linearly dependent; with the redundant row dropped
-    it is optimal and agrees with the exact network simplex."""
+@pytest.mark.parametrize("name", ["lp48_paper_step57", "lp48_paper_seed2_step43"])
+def test_clarabel_solves_paper_instances_that_ended_almost_solved(name: str) -> None:
+    """Regression: LP (48) instances from paper runs that Clarabel ended 'AlmostSolved' with
+    (a linearly dependent marginal row; then its default 1e-8 KKT regularisation): with the
+    redundant row dropped and SOLVER_DEFAULTS they are optimal and agree with network simplex."""
     import pathlib
 
-    data = np.load(pathlib.Path(__file__).parent / "data" / "lp48_paper_step57.npz")
+    data = np.load(pathlib.Path(__file__).parent / "data" / f"{name}.npz")
     args = (data["w"], data["wg"], data["stage"], data["ctg"])
     exact = solve_transport_lp(*args, solver="emd")
     clarabel = solve_transport_lp(*args, solver="CLARABEL")
     assert clarabel.status == "optimal"
-    assert clarabel.objective == pytest.approx(exact.objective, rel=1e-6)
+    assert clarabel.objective == pytest.approx(exact.objective, rel=1e-7)
     np.testing.assert_allclose(clarabel.plan_to_goal.sum(axis=0), data["wg"], atol=1e-6)
     np.testing.assert_allclose(clarabel.plan.sum(axis=1), data["w"], atol=1e-6)
+
+
+def test_user_solver_options_override_the_clarabel_defaults() -> None:
+    """SOLVER_DEFAULTS apply only where solver_options are silent: asking for Clarabel's own
+    default regularisation (1e-8) brings back the 'AlmostSolved' failure."""
+    import pathlib
+
+    from adoc_cvx.exceptions import SolverError as _SolverError
+
+    data = np.load(pathlib.Path(__file__).parent / "data" / "lp48_paper_seed2_step43.npz")
+    args = (data["w"], data["wg"], data["stage"], data["ctg"])
+    with pytest.raises(_SolverError) as info:
+        solve_transport_lp(
+            *args, solver="CLARABEL", solver_options={"static_regularization_constant": 1e-8}
+        )
+    assert info.value.status == "optimal_inaccurate" and info.value.solver == "CLARABEL"

@@ -58,6 +58,8 @@ __all__ = [
     "simulate",
     "sample_initial_positions",
     "estimate_component_weights",
+    "check_success",
+    "SwarmEstimator",
     "register_method",
     "method_names",
 ]
@@ -183,13 +185,7 @@ class ADOCMethod:
             width, height, spacing=pc.collocation_spacing, covariance=pc.collocation_covariance
         )
         self._goal = config.goal
-        self._spacing = pc.collocation_spacing
-        self._grid_shape = (
-            int(round(height / pc.collocation_spacing)),
-            int(round(width / pc.collocation_spacing)),
-        )
-        self._coll_means = coll_means
-        self._coll_covs = coll_covs
+        self._estimator = SwarmEstimator(config)
         self._feedback = pc.feedback
         self._initial = config.initial
         self.roadmap = Roadmap(
@@ -214,8 +210,6 @@ class ADOCMethod:
             fallback_solvers=tuple(pc.fallback_solvers),
             obstacle_mass_bound=pc.obstacle_mass_bound,
         )
-        self._all_means = np.vstack([coll_means, config.goal.means])
-        self._all_covs = np.concatenate([coll_covs, config.goal.covariances])
         self._success = config.success
         self._settle_steps = int(pc.restart_after_steps)
         self._last_restart = 0
@@ -227,16 +221,7 @@ class ADOCMethod:
 
     def measured_pdf(self, positions: np.ndarray) -> GMM:
         """The robots' distribution as a GMM on the roadmap components."""
-        weights = estimate_component_weights(
-            positions,
-            self._all_means,
-            self._spacing,
-            self._goal,
-            n_collocation=self._coll_means.shape[0],
-            grid_shape=self._grid_shape,
-        )
-        keep = weights > 0
-        return GMM(weights[keep], self._all_means[keep], self._all_covs[keep], normalize=True)
+        return self._estimator.gmm(positions)
 
     def reset(self, positions: np.ndarray, obstacle_map: OccupancyGrid) -> None:
         self.planner.reset(self._initial, obstacle_map)
@@ -267,14 +252,7 @@ class ADOCMethod:
         return MethodTarget(pdf=pdf)
 
     def _arrived(self, positions: np.ndarray) -> bool:
-        sc = self._success
-        return success_rule(
-            positions,
-            self._goal,
-            fraction=sc.fraction,
-            mahalanobis2=sc.mahalanobis2,
-            weight_tolerance=sc.weight_tolerance,
-        ).success
+        return check_success(positions, self._goal, self._success).success
 
 
 register_method("adoc", ADOCMethod)
@@ -372,6 +350,18 @@ def sample_initial_positions(
     )
 
 
+def check_success(positions: np.ndarray, goal: GMM, success: Any) -> Any:
+    """The success rule of :func:`adoc_cvx.metrics.success_rule` with the settings of a
+    ``SuccessConfig`` (``fraction``, ``mahalanobis2``, ``weight_tolerance``)."""
+    return success_rule(
+        positions,
+        goal,
+        fraction=success.fraction,
+        mahalanobis2=success.mahalanobis2,
+        weight_tolerance=success.weight_tolerance,
+    )
+
+
 def _record_every(max_steps: int) -> int:
     return max(1, max_steps // 200)
 
@@ -424,7 +414,7 @@ def simulate(
     planned: list[tuple[int, GMM]] = []
     snapshots: list[tuple[int, OccupancyGrid]] = []
     every = _record_every(config.time.max_steps)
-    measure = _Measurer(config)
+    measure = SwarmEstimator(config)
 
     t0 = time.perf_counter()
     update = mapper.update(positions)
@@ -460,13 +450,7 @@ def simulate(
             timings["control_s"] += time.perf_counter() - t0
 
             t0 = time.perf_counter()
-            check = success_rule(
-                positions,
-                goal,
-                fraction=sc.fraction,
-                mahalanobis2=sc.mahalanobis2,
-                weight_tolerance=sc.weight_tolerance,
-            )
+            check = check_success(positions, goal, sc)
             if k % every == 0 or check.success:
                 series_steps.append(k + 1)
                 wg_series.append(measure.wg_distance(positions))
@@ -545,8 +529,12 @@ def _planning_parts(records: list[Any]) -> dict[str, float]:
     return {p: float(sum(getattr(r, p, 0.0) for r in records)) for p in parts}
 
 
-class _Measurer:
-    """WG distance between the robots' estimated distribution and the goal."""
+class SwarmEstimator:
+    """The robots' distribution as a GMM on the roadmap components G = G_C ∪ G_f (see
+    :func:`estimate_component_weights`), and its WG distance to the goal.
+
+    Used for ``feedback: measured``, for ADOC's restart and for the recorded WG series.
+    """
 
     def __init__(self, config: Any) -> None:
         pc = config.planner
@@ -556,28 +544,32 @@ class _Measurer:
             spacing=pc.collocation_spacing,
             covariance=pc.collocation_covariance,
         )
-        self._coll_means = coll_means
-        self._means = np.vstack([coll_means, config.goal.means])
-        self._covs = np.concatenate([coll_covs, config.goal.covariances])
-        self._goal = config.goal
-        self._spacing = pc.collocation_spacing
-        self._shape = (
+        self.n_collocation = coll_means.shape[0]
+        self.means = np.vstack([coll_means, config.goal.means])
+        self.covariances = np.concatenate([coll_covs, config.goal.covariances])
+        self.goal = config.goal
+        self.spacing = pc.collocation_spacing
+        self.grid_shape = (
             int(round(config.region.height / pc.collocation_spacing)),
             int(round(config.region.width / pc.collocation_spacing)),
         )
 
-    def wg_distance(self, positions: np.ndarray) -> float:
+    def gmm(self, positions: np.ndarray) -> GMM:
+        """The estimated robot PDF (components with at least one robot)."""
         w = estimate_component_weights(
             positions,
-            self._means,
-            self._spacing,
-            self._goal,
-            n_collocation=self._coll_means.shape[0],
-            grid_shape=self._shape,
+            self.means,
+            self.spacing,
+            self.goal,
+            n_collocation=self.n_collocation,
+            grid_shape=self.grid_shape,
         )
         keep = w > 0
-        est = GMM(w[keep], self._means[keep], self._covs[keep], normalize=True)
-        return float(wg_distance(est, self._goal, solver="emd").distance)
+        return GMM(w[keep], self.means[keep], self.covariances[keep], normalize=True)
+
+    def wg_distance(self, positions: np.ndarray) -> float:
+        """WG distance (17) from the estimated robot PDF to the goal (exact, ``"emd"``)."""
+        return float(wg_distance(self.gmm(positions), self.goal, solver="emd").distance)
 
 
 def _apf_params(config: Any) -> APFParams:

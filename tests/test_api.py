@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-import copy
 import csv
 import io
 
 import numpy as np
 import pytest
+from _scenarios import diag_cov, free_scenario
 
 from adoc_cvx import sim as sim_module
 from adoc_cvx.api import ComparisonResult, RunResult, compare, comparison_table, run
@@ -17,29 +17,11 @@ from adoc_cvx.exceptions import ConfigError
 
 
 def _cov(v: float) -> list:
-    return [[v, 0.0], [0.0, v]]
+    return diag_cov(v)
 
 
 def scenario(**top: object) -> dict:
-    """An obstacle-free 6 x 4 km scenario: 30 robots from (1.5, 2) to (4.5, 2)."""
-    data = {
-        "name": "api-test",
-        "seed": 0,
-        "region": {"width": 6.0, "height": 4.0},
-        "robots": {"count": 30, "speed": 5.0},
-        "time": {"dt": 0.01, "max_steps": 200},
-        "initial": {"weights": [1.0], "means": [[1.5, 2.0]], "covariances": [_cov(0.2)]},
-        "goal": {"weights": [1.0], "means": [[4.5, 2.0]], "covariances": [_cov(0.3)]},
-        "mapping": {"kind": "hilbert", "resolution": 0.1},
-        "planner": {
-            "collocation": {"spacing": 1.0, "covariance": _cov(0.3)},
-            "d_th": 2.5,
-            "solver": "emd",
-        },
-        "output": {"figures": False},
-    }
-    data.update(copy.deepcopy(top))
-    return data
+    return free_scenario("api-test", **top)
 
 
 def test_run_applies_overrides_and_reports_progress() -> None:

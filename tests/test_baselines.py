@@ -7,20 +7,19 @@ true map (known to every method from the start).
 
 from __future__ import annotations
 
-import copy
 import csv
 import itertools
 
 import numpy as np
 import pytest
+from _scenarios import diag_cov, free_scenario
 
 from adoc_cvx import api
 from adoc_cvx.api import compare
 from adoc_cvx.baselines import SAPFMethod, SPPMethod
 from adoc_cvx.config import load_config
-from adoc_cvx.metrics import success_rule
 from adoc_cvx.results import REQUIRED_METRICS
-from adoc_cvx.sim import sample_initial_positions, simulate
+from adoc_cvx.sim import check_success, sample_initial_positions, simulate
 from adoc_cvx.world import rasterize
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
@@ -28,39 +27,15 @@ ALL_METHODS = ("adoc", "pdf-apf", "sapf", "spp")
 
 
 def _cov(v: float) -> list:
-    return [[v, 0.0], [0.0, v]]
+    return diag_cov(v)
 
 
 def scenario(**top: object) -> dict:
-    data = {
-        "name": "baseline-test",
-        "seed": 0,
-        "region": {"width": 6.0, "height": 4.0},
-        "robots": {"count": 30, "speed": 5.0},
-        "time": {"dt": 0.01, "max_steps": 200},
-        "initial": {"weights": [1.0], "means": [[1.5, 2.0]], "covariances": [_cov(0.2)]},
-        "goal": {"weights": [1.0], "means": [[4.5, 2.0]], "covariances": [_cov(0.3)]},
-        "mapping": {"kind": "hilbert", "resolution": 0.1},
-        "planner": {
-            "collocation": {"spacing": 1.0, "covariance": _cov(0.3)},
-            "d_th": 2.5,
-            "solver": "emd",
-        },
-        "output": {"figures": False},
-    }
-    data.update(copy.deepcopy(top))
-    return data
+    return free_scenario("baseline-test", **top)
 
 
 def _rule(config, positions):
-    sc = config.success
-    return success_rule(
-        positions,
-        config.goal,
-        fraction=sc.fraction,
-        mahalanobis2=sc.mahalanobis2,
-        weight_tolerance=sc.weight_tolerance,
-    )
+    return check_success(positions, config.goal, config.success)
 
 
 @pytest.fixture(scope="module")

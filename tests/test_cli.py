@@ -3,7 +3,6 @@ test of the installed console script)."""
 
 from __future__ import annotations
 
-import copy
 import json
 import logging
 import shutil
@@ -14,6 +13,7 @@ from pathlib import Path
 
 import pytest
 import yaml
+from _scenarios import diag_cov, free_scenario
 
 from adoc_cvx import __version__, api, cli
 from adoc_cvx import benchmarking as benchmarking_module
@@ -23,29 +23,11 @@ from adoc_cvx.sim import method_names
 
 
 def _cov(v: float) -> list:
-    return [[v, 0.0], [0.0, v]]
+    return diag_cov(v)
 
 
 def scenario(**top: object) -> dict:
-    """An obstacle-free 6 x 4 km scenario: 30 robots from (1.5, 2) to (4.5, 2)."""
-    data = {
-        "name": "cli-test",
-        "seed": 0,
-        "region": {"width": 6.0, "height": 4.0},
-        "robots": {"count": 30, "speed": 5.0},
-        "time": {"dt": 0.01, "max_steps": 200},
-        "initial": {"weights": [1.0], "means": [[1.5, 2.0]], "covariances": [_cov(0.2)]},
-        "goal": {"weights": [1.0], "means": [[4.5, 2.0]], "covariances": [_cov(0.3)]},
-        "mapping": {"kind": "hilbert", "resolution": 0.1},
-        "planner": {
-            "collocation": {"spacing": 1.0, "covariance": _cov(0.3)},
-            "d_th": 2.5,
-            "solver": "emd",
-        },
-        "output": {"figures": False},
-    }
-    data.update(copy.deepcopy(top))
-    return data
+    return free_scenario("cli-test", **top)
 
 
 def _write(path: Path, data: dict) -> str:

@@ -6,18 +6,17 @@ robots and the ``emd`` transport solver, so that each run takes a fraction of a 
 
 from __future__ import annotations
 
-import copy
-
 import numpy as np
 import pytest
+from _scenarios import diag_cov, free_scenario
 
 from adoc_cvx.config import load_config, with_overrides
 from adoc_cvx.control import APFController
 from adoc_cvx.exceptions import SolverError
 from adoc_cvx.gmm import GMM
-from adoc_cvx.metrics import success_rule
 from adoc_cvx.planner import ADOCPlanner
 from adoc_cvx.sim import (
+    check_success,
     estimate_component_weights,
     method_names,
     sample_initial_positions,
@@ -30,41 +29,15 @@ TIMING_KEYS = {"solution_time_s", "timings_s", "planning_time_by_part_s"}
 
 
 def _cov(v: float) -> list:
-    return [[v, 0.0], [0.0, v]]
+    return diag_cov(v)
 
 
 def scenario(**top: object) -> dict:
-    """An obstacle-free 6 x 4 km scenario: 30 robots from (1.5, 2) to (4.5, 2)."""
-    data = {
-        "name": "sim-test",
-        "seed": 0,
-        "region": {"width": 6.0, "height": 4.0},
-        "robots": {"count": 30, "speed": 5.0},
-        "time": {"dt": 0.01, "max_steps": 200},
-        "initial": {"weights": [1.0], "means": [[1.5, 2.0]], "covariances": [_cov(0.2)]},
-        "goal": {"weights": [1.0], "means": [[4.5, 2.0]], "covariances": [_cov(0.3)]},
-        "mapping": {"kind": "hilbert", "resolution": 0.1},
-        "planner": {
-            "method": "adoc",
-            "collocation": {"spacing": 1.0, "covariance": _cov(0.3)},
-            "d_th": 2.5,
-            "solver": "emd",
-        },
-        "output": {"figures": False},
-    }
-    data.update(copy.deepcopy(top))
-    return data
+    return free_scenario("sim-test", **top)
 
 
 def _success_rule(config, positions):
-    sc = config.success
-    return success_rule(
-        positions,
-        config.goal,
-        fraction=sc.fraction,
-        mahalanobis2=sc.mahalanobis2,
-        weight_tolerance=sc.weight_tolerance,
-    )
+    return check_success(positions, config.goal, config.success)
 
 
 @pytest.fixture(scope="module")

@@ -32,3 +32,19 @@ def free_scenario(name: str = "test", **top: object) -> dict:
     }
     data.update(copy.deepcopy(top))
     return data
+
+
+def interrupt_at_call(monkeypatch, call: int) -> None:
+    """Make the ``call``-th APF control step raise KeyboardInterrupt (a Ctrl-C mid-run)."""
+    from adoc_cvx.control import APFController
+
+    original = APFController.step
+    calls = {"n": 0}
+
+    def step(self, *args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] == call:
+            raise KeyboardInterrupt
+        return original(self, *args, **kwargs)
+
+    monkeypatch.setattr(APFController, "step", step)

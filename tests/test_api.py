@@ -7,12 +7,11 @@ import io
 
 import numpy as np
 import pytest
-from _scenarios import diag_cov, free_scenario
+from _scenarios import diag_cov, free_scenario, interrupt_at_call
 
 from adoc_cvx import sim as sim_module
 from adoc_cvx.api import ComparisonResult, RunResult, compare, comparison_table, run
 from adoc_cvx.config import load_config
-from adoc_cvx.control import APFController
 from adoc_cvx.exceptions import ConfigError
 
 
@@ -93,17 +92,7 @@ def test_compare_rejects_bad_method_lists(methods, match) -> None:
         compare(scenario(), methods=methods)
 
 
-def _interrupt_at_call(monkeypatch, call: int) -> None:
-    original = APFController.step
-    calls = {"n": 0}
-
-    def step(self, *args, **kwargs):
-        calls["n"] += 1
-        if calls["n"] == call:
-            raise KeyboardInterrupt
-        return original(self, *args, **kwargs)
-
-    monkeypatch.setattr(APFController, "step", step)
+_interrupt_at_call = interrupt_at_call
 
 
 def test_ctrl_c_inside_the_second_run_stops_the_comparison(monkeypatch, tmp_path) -> None:

@@ -13,12 +13,11 @@ from pathlib import Path
 
 import pytest
 import yaml
-from _scenarios import diag_cov, free_scenario
+from _scenarios import diag_cov, free_scenario, interrupt_at_call
 
 from adoc_cvx import __version__, api, cli
 from adoc_cvx import benchmarking as benchmarking_module
 from adoc_cvx.config import PLANNER_METHODS
-from adoc_cvx.control import APFController
 from adoc_cvx.sim import method_names
 
 
@@ -176,17 +175,7 @@ def test_unreachable_goal_exits_1_with_the_reason(tmp_path, capsys) -> None:
     assert metrics["steps"] <= 1
 
 
-def _interrupt_at_call(monkeypatch, call: int) -> None:
-    original = APFController.step
-    calls = {"n": 0}
-
-    def step(self, *args, **kwargs):
-        calls["n"] += 1
-        if calls["n"] == call:
-            raise KeyboardInterrupt
-        return original(self, *args, **kwargs)
-
-    monkeypatch.setattr(APFController, "step", step)
+_interrupt_at_call = interrupt_at_call
 
 
 def test_ctrl_c_writes_what_was_recorded_and_exits_130(

@@ -44,11 +44,10 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy import sparse
 from scipy.optimize import linear_sum_assignment
-from scipy.sparse import csgraph
 
 from adoc_cvx.mapping import MapUpdate
+from adoc_cvx.navigation import GridPathPlanner
 from adoc_cvx.sim import MethodTarget, register_method
 from adoc_cvx.world import OccupancyGrid
 
@@ -60,10 +59,6 @@ __all__ = [
     "GridPathPlanner",
     "SPPReplanRecord",
 ]
-
-_NEIGHBOUR_OFFSETS = np.array(
-    [(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)], dtype=np.intp
-)
 
 
 def assign_goals(starts: np.ndarray, goals: np.ndarray, *, exact_max: int = 4000) -> np.ndarray:
@@ -169,180 +164,6 @@ class SPPReplanRecord:
     n_nodes: int
     time_total_s: float
     reason: str
-
-
-class GridPathPlanner:
-    """Shortest paths to many goal points on an 8-connected coarse grid of a map.
-
-    Parameters
-    ----------
-    goal_points : ndarray, shape (N, 2)
-        One goal per robot.
-    resolution : float
-        Coarse cell side (km), rounded to a whole number of map cells.
-    clearance : float
-        Coarse cells with a map point closer than this (km) to an obstacle are "near": moves
-        touching them cost ``1 + clearance_penalty`` times their length (soft, so a robot
-        already near a wall can still leave). SPP uses the obstacle influence distance ϱ,
-        so paths keep out of the repulsion zone where they can.
-    clearance_penalty : float
-    """
-
-    def __init__(
-        self,
-        goal_points: np.ndarray,
-        *,
-        resolution: float = 0.25,
-        clearance: float = 0.0,
-        clearance_penalty: float = 4.0,
-    ) -> None:
-        self.goal_points = np.asarray(goal_points, dtype=float)
-        self.resolution = float(resolution)
-        self.clearance = float(clearance)
-        self.clearance_penalty = float(clearance_penalty)
-        self._blocked: np.ndarray | None = None
-        self._dist: np.ndarray | None = None
-        self._goal_cell_source: np.ndarray | None = None
-        self._shape: tuple[int, int] = (0, 0)
-        self._res = self.resolution
-        self._origin = (0.0, 0.0)
-
-    def coarse_blocked(self, obstacle_map: OccupancyGrid) -> np.ndarray:
-        """Blocked coarse cells, shape (cy, cx): any occupied map cell inside blocks a cell."""
-        factor = max(1, int(round(self.resolution / obstacle_map.resolution)))
-        occ = obstacle_map.occupied
-        ny, nx = occ.shape
-        cy, cx = -(-ny // factor), -(-nx // factor)
-        padded = np.zeros((cy * factor, cx * factor), dtype=bool)
-        padded[:ny, :nx] = occ
-        self._res = factor * obstacle_map.resolution
-        self._origin = obstacle_map.origin
-        return padded.reshape(cy, factor, cx, factor).any(axis=(1, 3))
-
-    def _coarse_near(self, obstacle_map: OccupancyGrid, shape: tuple[int, int]) -> np.ndarray:
-        """Coarse cells holding a map cell closer than ``clearance`` to an obstacle."""
-        if self.clearance <= 0:
-            return np.zeros(shape, dtype=bool)
-        factor = max(1, int(round(self.resolution / obstacle_map.resolution)))
-        close = obstacle_map.distance_field < self.clearance
-        ny, nx = close.shape
-        cy, cx = shape
-        padded = np.zeros((cy * factor, cx * factor), dtype=bool)
-        padded[:ny, :nx] = close
-        return padded.reshape(cy, factor, cx, factor).any(axis=(1, 3))
-
-    def _cells(self, points: np.ndarray) -> np.ndarray:
-        cy, cx = self._shape
-        c = np.clip(((points[:, 0] - self._origin[0]) / self._res).astype(np.intp), 0, cx - 1)
-        r = np.clip(((points[:, 1] - self._origin[1]) / self._res).astype(np.intp), 0, cy - 1)
-        return r * cx + c
-
-    def update(self, obstacle_map: OccupancyGrid) -> bool:
-        """Recompute the shortest paths if the coarse grid changed; returns whether it did."""
-        blocked = self.coarse_blocked(obstacle_map)
-        near = self._coarse_near(obstacle_map, blocked.shape)
-        if (
-            self._blocked is not None
-            and np.array_equal(blocked, self._blocked)
-            and np.array_equal(near, self._near)
-        ):
-            return False
-        self._near = near
-        self._shape = blocked.shape
-        goal_cells = self._cells(self.goal_points)
-        # a goal point is in free space, but its coarse cell may touch an obstacle: keep it open
-        routable = blocked.copy()
-        routable.flat[goal_cells] = False
-        self._blocked = blocked
-        self._routable = routable
-        factor = 1.0 + self.clearance_penalty * near
-        graph = _grid_graph(routable, self._res, node_factor=factor)
-        sources, inverse = np.unique(goal_cells, return_inverse=True)
-        self._dist = csgraph.dijkstra(graph, directed=False, indices=sources)
-        self._goal_cell_source = inverse
-        self._goal_cells = goal_cells
-        return True
-
-    @property
-    def n_sources(self) -> int:
-        return 0 if self._dist is None else int(self._dist.shape[0])
-
-    def waypoints(self, positions: np.ndarray) -> np.ndarray:
-        """The next waypoint of each robot, shape (N, 2)."""
-        if self._dist is None or self._blocked is None:
-            raise RuntimeError("call update(obstacle_map) first")
-        cy, cx = self._shape
-        cells = self._cells(positions)
-        rows, cols = np.divmod(cells, cx)
-        nr = rows[:, None] + _NEIGHBOUR_OFFSETS[None, :, 0]
-        nc = cols[:, None] + _NEIGHBOUR_OFFSETS[None, :, 1]
-        valid = (nr >= 0) & (nr < cy) & (nc >= 0) & (nc < cx)
-        nr_c, nc_c = np.clip(nr, 0, cy - 1), np.clip(nc, 0, cx - 1)
-        free = ~self._routable
-        valid &= free[nr_c, nc_c]
-        # no corner cutting, as in the graph: a diagonal move needs both orthogonal cells free
-        diagonal = (_NEIGHBOUR_OFFSETS[:, 0] != 0) & (_NEIGHBOUR_OFFSETS[:, 1] != 0)
-        r_side = np.clip(nr, 0, cy - 1)
-        c_side = np.clip(nc, 0, cx - 1)
-        rows_b = np.broadcast_to(rows[:, None], nr.shape)
-        cols_b = np.broadcast_to(cols[:, None], nc.shape)
-        corners_free = free[r_side, cols_b] & free[rows_b, c_side]
-        valid &= ~diagonal[None, :] | corners_free
-        nbr = nr_c * cx + nc_c
-        centres = np.stack(
-            [
-                self._origin[0] + (nc_c + 0.5) * self._res,
-                self._origin[1] + (nr_c + 0.5) * self._res,
-            ],
-            axis=-1,
-        )
-        hop = np.linalg.norm(centres - positions[:, None, :], axis=-1)
-        src = self._goal_cell_source
-        remaining = self._dist[src[:, None], nbr]
-        score = np.where(valid, hop + remaining, np.inf)
-        best = np.argmin(score, axis=1)
-        idx = np.arange(positions.shape[0])
-        # keep lanes: move by the path's cell-to-cell offset from where the robot is, rather
-        # than to the next cell's centre, so robots sharing a path do not file into one line
-        x0, y0 = self._origin
-        own_centre = np.column_stack([x0 + (cols + 0.5) * self._res, y0 + (rows + 0.5) * self._res])
-        target = positions + (centres[idx, best] - own_centre)
-        # inside the goal cell, or with no finite route (goal walled off): head for the goal
-        here = cells == self._goal_cells
-        stuck = ~np.isfinite(score[idx, best])
-        direct = here | stuck
-        target[direct] = self.goal_points[direct]
-        return target
-
-
-def _grid_graph(
-    blocked: np.ndarray, res: float, *, node_factor: np.ndarray | None = None
-) -> sparse.csr_matrix:
-    """8-connected graph over free cells (no corner cutting); edge weight = centre distance
-    times the mean of its end cells' ``node_factor`` (1 when not given)."""
-    cy, cx = blocked.shape
-    free = ~blocked
-    rows_i, cols_i = np.nonzero(free)
-    src_list, dst_list, w_list = [], [], []
-    for dr, dc in ((0, 1), (1, 0), (1, 1), (1, -1)):  # four directions; symmetric graph
-        r2, c2 = rows_i + dr, cols_i + dc
-        ok = (r2 >= 0) & (r2 < cy) & (c2 >= 0) & (c2 < cx)
-        r1, c1, r2, c2 = rows_i[ok], cols_i[ok], r2[ok], c2[ok]
-        ok = free[r2, c2]
-        if dr and dc:  # diagonal: both orthogonal neighbours must be free
-            ok &= free[r1 + dr, c1] & free[r1, c1 + dc]
-        r1, c1, r2, c2 = r1[ok], c1[ok], r2[ok], c2[ok]
-        src_list.append(r1 * cx + c1)
-        dst_list.append(r2 * cx + c2)
-        length = np.full(r1.shape[0], res * np.hypot(dr, dc))
-        if node_factor is not None:
-            length *= 0.5 * (node_factor[r1, c1] + node_factor[r2, c2])
-        w_list.append(length)
-    src = np.concatenate(src_list)
-    dst = np.concatenate(dst_list)
-    w = np.concatenate(w_list)
-    n = cy * cx
-    return sparse.csr_matrix((w, (src, dst)), shape=(n, n))
 
 
 class SPPMethod:

@@ -133,6 +133,7 @@ from scipy.spatial import cKDTree
 
 from adoc_cvx.exceptions import ConfigError
 from adoc_cvx.gmm import GMM
+from adoc_cvx.navigation import GridPathPlanner
 from adoc_cvx.world import OccupancyGrid
 
 __all__ = [
@@ -207,6 +208,15 @@ class APFParams:
     far_field_bandwidth : float
         Standard deviation (km) added to every target component for the far-field
         direction, > 0.
+    surplus_tolerance : float
+        Surplus rule (decision 10b, beyond the paper), in [0, 1]: when a target component
+        holds more than its weight plus this share of the robots (each robot counted at its
+        nearest component by Mahalanobis distance), its outermost robots beyond that share
+        follow the far-field direction to the unfilled components. 1 disables the rule.
+    far_field_grid : float
+        Cell side (km) of the coarse grid on which far-field and surplus robots follow
+        shortest paths to their component (decision 10c), >= 0; 0 heads straight along the
+        log-gradient instead (robots then press against walls that stand in the way).
     clearance_cells : int
         Decision 11: steps are projected against the map dilated by this many cells
         (8-neighbourhood), >= 0; 0 projects against m_k itself.
@@ -226,6 +236,8 @@ class APFParams:
     rho_floor: float = 1e-3
     far_field_fraction: float = 0.05
     far_field_bandwidth: float = 1.0
+    surplus_tolerance: float = 0.01
+    far_field_grid: float = 0.25
     clearance_cells: int = 1
 
     def __post_init__(self) -> None:
@@ -240,6 +252,14 @@ class APFParams:
         if not self.far_field_bandwidth > 0:
             raise ConfigError(
                 f"APFParams.far_field_bandwidth must be > 0, got {self.far_field_bandwidth}"
+            )
+        for name in ("surplus_tolerance", "far_field_grid"):
+            value = getattr(self, name)
+            if isinstance(value, int | float) and not value >= 0:
+                raise ConfigError(f"APFParams.{name} must be >= 0, got {value!r}")
+        if isinstance(self.surplus_tolerance, int | float) and self.surplus_tolerance > 1:
+            raise ConfigError(
+                f"APFParams.surplus_tolerance must be in [0, 1], got {self.surplus_tolerance!r}"
             )
         for f in fields(self):
             value = getattr(self, f.name)
@@ -812,32 +832,66 @@ def project_steps(
 # controller
 
 
-_DEFICIT_SAMPLE = 2000
+_LINE_OF_SIGHT_KM = 2.0
+
+
+def _component_shares(
+    positions: np.ndarray, target: GMM
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Each robot's nearest target component (smallest Mahalanobis distance), that squared
+    distance, and the share of robots per component.
+
+    Returns
+    -------
+    nearest : ndarray of int, shape (N,)
+    mahalanobis2 : ndarray, shape (N,)
+    share : ndarray, shape (C,)
+    """
+    prec = np.linalg.inv(target.covariances)
+    diff = positions[:, None, :] - target.means[None, :, :]
+    maha = np.einsum("nci,cij,ncj->nc", diff, prec, diff)
+    nearest = np.argmin(maha, axis=1)
+    share = np.bincount(nearest, minlength=target.n_components) / positions.shape[0]
+    return nearest, maha[np.arange(positions.shape[0]), nearest], share
 
 
 def _deficit_target(positions: np.ndarray, target: GMM) -> GMM:
     """The target re-weighted by how much of each component is still unfilled.
 
-    Robots (an evenly strided sample of at most 2000) are assigned to the component of
-    smallest Mahalanobis distance; component c keeps weight max(w_c - share_c, 0). When
-    nothing is unfilled the target itself is returned.
+    Robots are assigned to the component of smallest Mahalanobis distance; component c
+    keeps weight max(w_c - share_c, 0). When nothing is unfilled the target itself is
+    returned.
     """
-    stride = max(1, positions.shape[0] // _DEFICIT_SAMPLE)
-    pts = positions[::stride]
-    prec = np.linalg.inv(target.covariances)
-    diff = pts[:, None, :] - target.means[None, :, :]
-    maha = np.einsum("nci,cij,ncj->nc", diff, prec, diff)
-    share = np.bincount(np.argmin(maha, axis=1), minlength=target.n_components) / pts.shape[0]
+    _, _, share = _component_shares(positions, target)
     deficit = np.clip(target.weights - share, 0.0, None)
     if deficit.sum() <= 1e-12:
         return target
     return GMM(deficit, target.means, target.covariances, normalize=True)
 
 
-def _far_field_direction(points: np.ndarray, target: GMM, bandwidth: float) -> np.ndarray:
-    """Unit vectors along the gradient of log sum_c w_c N(x; mu_c, Sigma_c + bandwidth^2 I),
-    shape (n, 2); zero where the gradient vanishes. Log-space responsibilities, so the
-    direction is defined at any distance from the target."""
+def _surplus_robots(positions: np.ndarray, target: GMM, *, tolerance: float) -> np.ndarray:
+    """Indices of the surplus robots (decision 10b): for every target component holding
+    more than its weight plus ``tolerance`` of the robots (nearest by Mahalanobis distance),
+    the outermost robots beyond that share, farthest first. Sorted ascending."""
+    n = positions.shape[0]
+    nearest, maha, share = _component_shares(positions, target)
+    excess = np.floor((share - target.weights - tolerance) * n + 1e-9).astype(np.intp)
+    excess = np.clip(excess, 0, None)
+    if not excess.any():
+        return np.zeros(0, dtype=np.intp)
+    order = np.lexsort((-maha, nearest))  # by component, outermost first
+    counts = np.bincount(nearest, minlength=target.n_components)
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    rank = np.arange(n) - starts[nearest[order]]
+    return np.sort(order[rank < excess[nearest[order]]])
+
+
+def _far_field_log_gradient(
+    points: np.ndarray, target: GMM, bandwidth: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Gradient of log sum_c w_c N(x; mu_c, Sigma_c + bandwidth^2 I), shape (n, 2), and the
+    component of largest responsibility, shape (n,). Log-space responsibilities, so both are
+    defined at any distance from the target."""
     covs = target.covariances + bandwidth**2 * np.eye(2)
     prec = np.linalg.inv(covs)
     diff = points[:, None, :] - target.means[None, :, :]
@@ -848,9 +902,19 @@ def _far_field_direction(points: np.ndarray, target: GMM, bandwidth: float) -> n
     log_r -= log_r.max(axis=1, keepdims=True)
     resp = np.exp(log_r)
     resp /= resp.sum(axis=1, keepdims=True)
-    grad = np.einsum("nc,nci->ni", resp, pull)
-    norm = np.linalg.norm(grad, axis=1, keepdims=True)
-    return np.where(norm > 0, grad / np.maximum(norm, 1e-300), 0.0)
+    return np.einsum("nc,nci->ni", resp, pull), np.argmax(resp, axis=1)
+
+
+def _unit(vectors: np.ndarray) -> np.ndarray:
+    """Rows scaled to unit length; zero rows stay zero."""
+    norm = np.linalg.norm(vectors, axis=1, keepdims=True)
+    return np.where(norm > 0, vectors / np.maximum(norm, 1e-300), 0.0)
+
+
+def _far_field_direction(points: np.ndarray, target: GMM, bandwidth: float) -> np.ndarray:
+    """Unit vectors along the gradient of log sum_c w_c N(x; mu_c, Sigma_c + bandwidth^2 I),
+    shape (n, 2); zero where the gradient vanishes."""
+    return _unit(_far_field_log_gradient(points, target, bandwidth)[0])
 
 
 def _kernel_self_term(step: float, bandwidth: float) -> float:
@@ -893,6 +957,7 @@ class APFController:
         self._grid: DensityGrid | None = None
         self._target_cache: tuple[GMM, np.ndarray, np.ndarray] | None = None
         self._clearance_cache: tuple[OccupancyGrid, OccupancyGrid] | None = None
+        self._far_paths: GridPathPlanner | None = None
 
     # -- helpers --------------------------------------------------------------------------
     def density_grid(self, obstacle_map: OccupancyGrid) -> DensityGrid:
@@ -937,14 +1002,44 @@ class APFController:
 
     def _far_robots(self, p, obstacle_map, target_pdf) -> np.ndarray:
         """Indices of robots where the smoothed target density is below
-        ``far_field_fraction`` of its peak (decision 10); empty for point targets."""
-        frac = self.params.far_field_fraction
-        if target_pdf is None or frac <= 0:
+        ``far_field_fraction`` of its peak (decision 10), together with the surplus robots
+        of over-filled components (decision 10b); empty for point targets."""
+        prm = self.params
+        if target_pdf is None:
             return np.zeros(0, dtype=np.intp)
-        grid = self.density_grid(obstacle_map)
-        _, smoothed = self._target_fields(target_pdf, grid)
-        density = grid.interpolate(smoothed, p)
-        return np.flatnonzero(density < frac * float(smoothed.max()))
+        far = np.zeros(0, dtype=np.intp)
+        if prm.far_field_fraction > 0:
+            grid = self.density_grid(obstacle_map)
+            _, smoothed = self._target_fields(target_pdf, grid)
+            density = grid.interpolate(smoothed, p)
+            far = np.flatnonzero(density < prm.far_field_fraction * float(smoothed.max()))
+        if prm.surplus_tolerance < 1 and target_pdf.n_components > 1:
+            surplus = _surplus_robots(p, target_pdf, tolerance=prm.surplus_tolerance)
+            far = np.union1d(far, surplus)
+        return far
+
+    def _far_field_steps(self, points, target: GMM, obstacle_map: OccupancyGrid) -> np.ndarray:
+        """Unit directions of far-field robots (decisions 10, 10c): toward the component of
+        largest deficit-weighted responsibility, along a shortest path of the coarse grid of
+        ``obstacle_map`` (or straight along the log-gradient when ``far_field_grid`` is 0)."""
+        prm = self.params
+        log_grad, component = _far_field_log_gradient(points, target, prm.far_field_bandwidth)
+        if prm.far_field_grid <= 0:
+            return _unit(log_grad)
+        paths = self._far_paths
+        if paths is None:
+            paths = GridPathPlanner(
+                target.means, resolution=prm.far_field_grid, clearance=prm.rho_obstacle
+            )
+            self._far_paths = paths
+        paths.set_goals(target.means)
+        paths.update(obstacle_map)
+        direction = _unit(paths.waypoints(points, component, keep_lanes=False) - points)
+        # where the next stretch toward the component is in the open, go straight (the grid's
+        # 8 directions would zigzag)
+        clear = paths.line_of_sight(points, target.means[component], max_length=_LINE_OF_SIGHT_KM)
+        direction[clear] = _unit(log_grad[clear])
+        return direction
 
     def _check_inputs(self, positions, obstacle_map, target_pdf, target_points):
         p = _as_positions(positions)
@@ -1198,8 +1293,8 @@ class APFController:
         move = np.zeros(n, dtype=bool)
         move[chosen] = True
         if far.size:  # decision 10: stragglers head for the target, whatever U does
-            direction[far] = _far_field_direction(
-                p[far], _deficit_target(p, target_pdf), self.params.far_field_bandwidth
+            direction[far] = self._far_field_steps(
+                p[far], _deficit_target(p, target_pdf), obstacle_map
             )
             far_steps = np.zeros((n, 2))
             far_steps[far] = ell * direction[far]

@@ -8,7 +8,8 @@ import networkx as nx
 import numpy as np
 import pytest
 
-from adoc_cvx.baselines import GridPathPlanner, _grid_graph, assign_goals
+from adoc_cvx.baselines import assign_goals
+from adoc_cvx.navigation import GridPathPlanner, grid_graph
 from adoc_cvx.world import OccupancyGrid
 
 
@@ -52,7 +53,7 @@ def _wall_map() -> OccupancyGrid:
 def test_grid_graph_distances_match_networkx() -> None:
     blocked = np.zeros((5, 6), dtype=bool)
     blocked[1:4, 2] = True
-    graph = _grid_graph(blocked, 0.5)
+    graph = grid_graph(blocked, 0.5)
     g = nx.Graph()
     cy, cx = blocked.shape
     for r, c in itertools.product(range(cy), range(cx)):
@@ -106,3 +107,40 @@ def test_map_change_triggers_recomputation() -> None:
     assert planner.update(closed)
     way = planner.waypoints(np.array([[1.0, 0.5]]))
     np.testing.assert_allclose(way, [[5.0, 0.5]])  # no route left: head straight for the goal
+
+
+def test_goal_index_set_goals_and_line_of_sight() -> None:
+    """Several robots may share one goal point (``goal_index``); new goals recompute the paths
+    only when their cells move; line of sight matches a fine brute-force sampling."""
+    grid = _wall_map()
+    planner = GridPathPlanner(np.array([[5.0, 0.5], [0.5, 3.8]]), resolution=0.25)
+    planner.update(grid)
+    pos = np.array([[1.0, 0.5], [1.2, 0.7], [5.5, 1.0]])
+    own = GridPathPlanner(np.array([[5.0, 0.5], [5.0, 0.5], [0.5, 3.8]]), resolution=0.25)
+    own.update(grid)
+    np.testing.assert_allclose(planner.waypoints(pos, np.array([0, 0, 1])), own.waypoints(pos))
+    with pytest.raises(ValueError, match="goal_index must have shape"):
+        planner.waypoints(pos, np.array([0, 1]))
+    planner.set_goals(np.array([[5.01, 0.51], [0.51, 3.79]]))  # same cells
+    assert not planner.update(grid)
+    planner.set_goals(np.array([[5.6, 0.5], [0.5, 3.8]]))
+    assert planner.update(grid)
+    rng = np.random.default_rng(2)
+    starts, ends = rng.uniform(0.05, 3.95, (200, 2)), rng.uniform(0.05, 3.95, (200, 2))
+    starts[:, 0] *= 1.5
+    ends[:, 0] *= 1.5
+    got = planner.line_of_sight(starts, ends)
+    blocked = planner.coarse_blocked(grid)
+    t = np.linspace(0, 1, 2001)
+    fine = starts[:, None, :] + t[None, :, None] * (ends - starts)[:, None, :]
+    cols = np.clip((fine[..., 0] / 0.25).astype(int), 0, blocked.shape[1] - 1)
+    rows = np.clip((fine[..., 1] / 0.25).astype(int), 0, blocked.shape[0] - 1)
+    brute = ~blocked[rows, cols].any(axis=1)
+    assert 20 < brute.sum() < 180
+    # quarter-cell sampling may miss a corner the fine sampling clips: allow a few
+    assert (got != brute).sum() <= 4 and not (~got & brute).any()
+    cut = planner.line_of_sight(np.array([[1.0, 1.0]]), np.array([[5.0, 1.0]]), max_length=1.0)
+    assert (
+        cut.tolist() == [True]
+        and not planner.line_of_sight(np.array([[1.0, 1.0]]), np.array([[5.0, 1.0]]))[0]
+    )

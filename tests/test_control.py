@@ -3,6 +3,8 @@ neighbour search against brute force, projection invariants, speed and stop rule
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import ot
 import pytest
@@ -256,8 +258,9 @@ def test_step_moves_along_minus_gradient_of_the_potential_at_current_positions()
     target = two_component_target()
     positions = rng.uniform(1.2, 2.8, size=(60, 2))
     positions[1] = positions[0] + [0.04, 0.0]  # one pair inside the repulsion radius
-    # the literal (57): no far-field rule (decision 10), whose robots follow another direction
-    ctrl = APFController(APFParams(far_field_fraction=0.0), region_grid=grid)
+    # the literal (57): no far-field or surplus rule (decisions 10, 10b), whose robots follow
+    # another direction
+    ctrl = APFController(APFParams(far_field_fraction=0.0, surplus_tolerance=1.0), region_grid=grid)
     out = ctrl.step(positions, grid, target_pdf=target)
     grad = ctrl.gradient(positions, grid, target_pdf=target)
     checked = 0
@@ -445,12 +448,14 @@ def test_far_field_rule_moves_stragglers_toward_the_unfilled_target() -> None:
     crowd = rng.normal([1.0, 1.0], 0.3, size=(40, 2)).clip(0.1, 3.9)
     straggler = np.array([[2.6, 2.3]])  # nearer the filled component 0 than the empty one
     pos = np.vstack([crowd, straggler])
-    on = APFController(APFParams()).step(pos, grid, target_pdf=target)
-    off = APFController(APFParams(far_field_fraction=0.0)).step(pos, grid, target_pdf=target)
+    only_far = APFParams(surplus_tolerance=1.0)  # decision 10 alone (10b is tested below)
+    literal = APFParams(far_field_fraction=0.0, surplus_tolerance=1.0)
+    on = APFController(only_far).step(pos, grid, target_pdf=target)
+    off = APFController(literal).step(pos, grid, target_pdf=target)
     to_empty = np.array([5.0, 3.0]) - straggler[0]
-    ctl = APFController(APFParams())
+    ctl = APFController(only_far)
     assert ctl._far_robots(pos, grid, target).tolist() == [40]  # only the straggler is far
-    assert APFController(APFParams(far_field_fraction=0.0))._far_robots(pos, grid, target).size == 0
+    assert APFController(literal)._far_robots(pos, grid, target).size == 0
     from adoc_cvx.control import _deficit_target
 
     np.testing.assert_allclose(_deficit_target(pos, target).weights, [0.0, 1.0])
@@ -462,6 +467,73 @@ def test_far_field_rule_moves_stragglers_toward_the_unfilled_target() -> None:
     assert move @ to_empty / (np.linalg.norm(move) * np.linalg.norm(to_empty)) > 0.95
 
 
+def test_surplus_rule_sends_the_outer_robots_of_an_overfilled_component_to_the_empty_one() -> None:
+    """Decision 10b: component 0 holds every robot but only half the weight; exactly its
+    outermost robots beyond weight + tolerance (brute-force Mahalanobis ranking) are
+    redirected, toward the empty component, while an exactly filled mixture has none."""
+    from adoc_cvx.control import APFController, APFParams, _surplus_robots
+    from adoc_cvx.gmm import GMM
+    from adoc_cvx.world import OccupancyGrid
+
+    grid = OccupancyGrid(np.zeros((80, 120), dtype=bool), 0.05)  # 6 x 4 km, empty
+    cov = np.array([[0.1, 0.02], [0.02, 0.05]])
+    target = GMM([0.5, 0.5], [[1.0, 1.0], [5.0, 3.0]], [cov, 0.1 * np.eye(2)])
+    rng = np.random.default_rng(3)
+    pos = rng.multivariate_normal([1.0, 1.0], cov, size=400).clip(0.05, 3.95)
+    diff = pos - [1.0, 1.0]
+    maha = np.einsum("ni,ij,nj->n", diff, np.linalg.inv(cov), diff)
+    n_surplus = 400 - 200 - 4  # share 1.0 against weight 0.5 + tolerance 0.01
+    expected = np.sort(np.argsort(-maha)[:n_surplus])
+    got = _surplus_robots(pos, target, tolerance=0.01)
+    assert got.tolist() == expected.tolist()
+    assert maha[got].min() >= np.delete(maha, got).max()  # the outermost ones
+    # robots split 50/50 between the components: nothing is over-filled
+    balanced = np.vstack([pos[:200], rng.normal([5.0, 3.0], 0.2, size=(200, 2))])
+    assert _surplus_robots(balanced, target, tolerance=0.01).size == 0
+    # two over-filled components, one empty: each gives up exactly its own excess
+    three = GMM([0.2, 0.2, 0.6], [[1.0, 1.0], [1.0, 3.0], [5.0, 3.0]], [cov, cov, cov])
+    both = np.vstack([pos[:150], pos[150:300] + [0.0, 2.0]])  # 150 robots at each
+    got3 = _surplus_robots(both, three, tolerance=0.0)
+    assert np.bincount(got3 // 150, minlength=2).tolist() == [90, 90]  # 150 - 0.2 * 300
+    # a surplus robot heads for the empty component at full speed: straight along the
+    # log-gradient (far_field_grid = 0), or along the 8-connected shortest path (within 45 deg)
+    for grid_side, min_cosine in ((0.0, 0.9), (0.25, math.cos(math.radians(45.0)) - 1e-9)):
+        params = APFParams(far_field_fraction=0.0, far_field_grid=grid_side)
+        out = APFController(params).step(pos, grid, target_pdf=target)
+        moves = out.new_positions[expected] - pos[expected]
+        assert np.allclose(np.linalg.norm(moves, axis=1), 0.05, rtol=1e-9)
+        to_empty = np.array([5.0, 3.0]) - pos[expected]
+        cosine = np.einsum("ni,ni->n", moves, to_empty) / (
+            np.linalg.norm(moves, axis=1) * np.linalg.norm(to_empty, axis=1)
+        )
+        assert cosine.min() > min_cosine
+
+
+def test_far_field_robot_goes_around_a_wall_on_the_shortest_path() -> None:
+    """Decision 10c: a lone straggler whose target lies behind a wall reaches it through the
+    gap by following the coarse grid's shortest path; the straight log-gradient rule presses
+    it against the wall (it slides, but never past the wall's end)."""
+    from adoc_cvx.control import APFController, APFParams
+    from adoc_cvx.gmm import GMM
+    from adoc_cvx.world import OccupancyGrid
+
+    occ = np.zeros((80, 120), dtype=bool)  # 6 x 4 km; wall x in [2.5, 3), gap y in [3, 3.5)
+    occ[:60, 50:60] = True
+    occ[70:, 50:60] = True
+    grid = OccupancyGrid(occ, 0.05)
+    target = GMM([1.0], [[4.5, 1.0]], [0.05 * np.eye(2)])
+    final = {}
+    for grid_side in (0.25, 0.0):
+        ctrl = APFController(APFParams(far_field_grid=grid_side), region_grid=grid)
+        p = np.array([[1.5, 1.0]])
+        for _ in range(160):  # 8 km of travel; the path via the gap is about 7 km
+            p = ctrl.step(p, grid, target_pdf=target).new_positions
+            assert not grid.is_occupied(p).any()
+        final[grid_side] = p[0]
+    assert np.linalg.norm(final[0.25] - [4.5, 1.0]) < 0.6
+    assert final[0.0][0] < 2.5
+
+
 def test_far_field_parameters_are_validated() -> None:
     from adoc_cvx.control import APFParams
     from adoc_cvx.exceptions import ConfigError
@@ -470,6 +542,10 @@ def test_far_field_parameters_are_validated() -> None:
         APFParams(far_field_fraction=1.5)
     with pytest.raises(ConfigError, match="far_field_bandwidth"):
         APFParams(far_field_bandwidth=0.0)
+    with pytest.raises(ConfigError, match="surplus_tolerance"):
+        APFParams(surplus_tolerance=1.5)
+    with pytest.raises(ConfigError, match="surplus_tolerance"):
+        APFParams(surplus_tolerance=-0.1)
 
 
 def test_clearance_keeps_robots_one_cell_off_known_obstacles() -> None:

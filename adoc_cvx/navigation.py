@@ -1,0 +1,268 @@
+"""Shortest paths on a coarse grid of an occupancy map (shared by SPP and the APF far field).
+
+An 8-connected grid graph over the free cells of a coarsened map (no corner cutting), with
+soft clearance, and one multi-source :func:`scipy.sparse.csgraph.dijkstra` from the goal
+cells (the graph is undirected, so distances *to* a goal equal distances *from* it). Each
+robot's next waypoint is the neighbouring cell that minimises (hop + remaining distance),
+shifted to keep the robot's lane. SPP (:mod:`adoc_cvx.baselines`) follows these waypoints
+to per-robot goals; the far-field rule of :mod:`adoc_cvx.control` (decision 10) follows them
+to target components, so stragglers go around walls instead of pressing against them.
+
+Decisions
+---------
+* A coarse cell is blocked when any map cell inside it is occupied; goal cells are kept open
+  (a goal point is free, its coarse cell may touch an obstacle).
+* Moves touching coarse cells within ``clearance`` of an obstacle cost
+  ``1 + clearance_penalty`` times their length (soft, so a robot already near a wall can
+  still leave); shortest paths that hug walls run through the repulsion zone, where the APF
+  pushes back and robots jam at the corners of gaps.
+* Distances are recomputed only when the coarse grid or the set of goal cells changes.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import sparse
+from scipy.sparse import csgraph
+
+from adoc_cvx.world import OccupancyGrid
+
+__all__ = ["GridPathPlanner", "grid_graph"]
+
+_NEIGHBOUR_OFFSETS = np.array(
+    [(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)], dtype=np.intp
+)
+
+
+class GridPathPlanner:
+    """Shortest paths to many goal points on an 8-connected coarse grid of a map.
+
+    Parameters
+    ----------
+    goal_points : ndarray, shape (N, 2)
+        One goal per robot.
+    resolution : float
+        Coarse cell side (km), rounded to a whole number of map cells.
+    clearance : float
+        Coarse cells with a map point closer than this (km) to an obstacle are "near": moves
+        touching them cost ``1 + clearance_penalty`` times their length (soft, so a robot
+        already near a wall can still leave). SPP uses the obstacle influence distance ϱ,
+        so paths keep out of the repulsion zone where they can.
+    clearance_penalty : float
+    """
+
+    def __init__(
+        self,
+        goal_points: np.ndarray,
+        *,
+        resolution: float = 0.25,
+        clearance: float = 0.0,
+        clearance_penalty: float = 4.0,
+    ) -> None:
+        self.goal_points = np.asarray(goal_points, dtype=float)
+        self.resolution = float(resolution)
+        self.clearance = float(clearance)
+        self.clearance_penalty = float(clearance_penalty)
+        self._blocked: np.ndarray | None = None
+        self._dist: np.ndarray | None = None
+        self._goal_cell_source: np.ndarray | None = None
+        self._goal_cells: np.ndarray | None = None
+        self._shape: tuple[int, int] = (0, 0)
+        self._res = self.resolution
+        self._origin = (0.0, 0.0)
+
+    def coarse_blocked(self, obstacle_map: OccupancyGrid) -> np.ndarray:
+        """Blocked coarse cells, shape (cy, cx): any occupied map cell inside blocks a cell."""
+        factor = max(1, int(round(self.resolution / obstacle_map.resolution)))
+        occ = obstacle_map.occupied
+        ny, nx = occ.shape
+        cy, cx = -(-ny // factor), -(-nx // factor)
+        padded = np.zeros((cy * factor, cx * factor), dtype=bool)
+        padded[:ny, :nx] = occ
+        self._res = factor * obstacle_map.resolution
+        self._origin = obstacle_map.origin
+        return padded.reshape(cy, factor, cx, factor).any(axis=(1, 3))
+
+    def _coarse_near(self, obstacle_map: OccupancyGrid, shape: tuple[int, int]) -> np.ndarray:
+        """Coarse cells holding a map cell closer than ``clearance`` to an obstacle."""
+        if self.clearance <= 0:
+            return np.zeros(shape, dtype=bool)
+        factor = max(1, int(round(self.resolution / obstacle_map.resolution)))
+        close = obstacle_map.distance_field < self.clearance
+        ny, nx = close.shape
+        cy, cx = shape
+        padded = np.zeros((cy * factor, cx * factor), dtype=bool)
+        padded[:ny, :nx] = close
+        return padded.reshape(cy, factor, cx, factor).any(axis=(1, 3))
+
+    def _cells(self, points: np.ndarray) -> np.ndarray:
+        cy, cx = self._shape
+        c = np.clip(((points[:, 0] - self._origin[0]) / self._res).astype(np.intp), 0, cx - 1)
+        r = np.clip(((points[:, 1] - self._origin[1]) / self._res).astype(np.intp), 0, cy - 1)
+        return r * cx + c
+
+    def set_goals(self, goal_points: np.ndarray) -> None:
+        """Replace the goal points; the next :meth:`update` recomputes the shortest paths if
+        their coarse cells changed."""
+        self.goal_points = np.asarray(goal_points, dtype=float)
+
+    def update(self, obstacle_map: OccupancyGrid) -> bool:
+        """Recompute the shortest paths if the coarse grid or the goal cells changed;
+        returns whether it did."""
+        blocked = self.coarse_blocked(obstacle_map)
+        near = self._coarse_near(obstacle_map, blocked.shape)
+        self._shape = blocked.shape
+        goal_cells = self._cells(self.goal_points)
+        if (
+            self._blocked is not None
+            and np.array_equal(blocked, self._blocked)
+            and np.array_equal(near, self._near)
+            and np.array_equal(goal_cells, self._goal_cells)
+        ):
+            return False
+        self._near = near
+        # a goal point is in free space, but its coarse cell may touch an obstacle: keep it open
+        routable = blocked.copy()
+        routable.flat[goal_cells] = False
+        self._blocked = blocked
+        self._routable = routable
+        factor = 1.0 + self.clearance_penalty * near
+        graph = grid_graph(routable, self._res, node_factor=factor)
+        sources, inverse = np.unique(goal_cells, return_inverse=True)
+        self._dist = csgraph.dijkstra(graph, directed=False, indices=sources)
+        self._goal_cell_source = inverse
+        self._goal_cells = goal_cells
+        return True
+
+    def line_of_sight(
+        self, starts: np.ndarray, ends: np.ndarray, *, max_length: float = np.inf
+    ) -> np.ndarray:
+        """Whether the straight segment from each start toward its end, cut at
+        ``max_length`` (km), crosses no blocked coarse cell (sampled every quarter cell).
+
+        Parameters
+        ----------
+        starts, ends : ndarray, shape (N, 2)
+        max_length : float, keyword-only
+
+        Returns
+        -------
+        ndarray of bool, shape (N,)
+        """
+        if self._blocked is None:
+            raise RuntimeError("call update(obstacle_map) first")
+        delta = ends - starts
+        length = np.linalg.norm(delta, axis=1)
+        reach = np.minimum(length, max_length)
+        n_samples = int(np.ceil(reach.max(initial=0.0) / (0.25 * self._res))) + 1
+        t = np.linspace(0.0, 1.0, n_samples)
+        scale = np.where(length > 0, reach / np.maximum(length, 1e-300), 0.0)
+        points = starts[:, None, :] + (t[None, :, None] * scale[:, None, None]) * delta[:, None, :]
+        cells = self._cells(points.reshape(-1, 2)).reshape(points.shape[:2])
+        return ~self._blocked.flat[cells].any(axis=1)
+
+    @property
+    def n_sources(self) -> int:
+        return 0 if self._dist is None else int(self._dist.shape[0])
+
+    def waypoints(
+        self,
+        positions: np.ndarray,
+        goal_index: np.ndarray | None = None,
+        *,
+        keep_lanes: bool = True,
+    ) -> np.ndarray:
+        """The next waypoint of each robot, shape (N, 2).
+
+        Parameters
+        ----------
+        positions : ndarray, shape (N, 2)
+        goal_index : ndarray of int, shape (N,), optional
+            Which goal point each robot heads for; by default robot i heads for goal i.
+        keep_lanes : bool, keyword-only
+            Move by the path's cell-to-cell offset from where the robot is (robots sharing a
+            path keep their lanes), rather than to the next cell's centre. Single robots
+            should use the centres: a lane that hugs a gap's edge can be closed by the
+            clearance of the step projection.
+        """
+        if self._dist is None or self._blocked is None:
+            raise RuntimeError("call update(obstacle_map) first")
+        goals = np.arange(positions.shape[0]) if goal_index is None else np.asarray(goal_index)
+        if goals.shape != (positions.shape[0],):
+            raise ValueError(
+                f"goal_index must have shape ({positions.shape[0]},), got {goals.shape}"
+            )
+        cy, cx = self._shape
+        cells = self._cells(positions)
+        rows, cols = np.divmod(cells, cx)
+        nr = rows[:, None] + _NEIGHBOUR_OFFSETS[None, :, 0]
+        nc = cols[:, None] + _NEIGHBOUR_OFFSETS[None, :, 1]
+        valid = (nr >= 0) & (nr < cy) & (nc >= 0) & (nc < cx)
+        nr_c, nc_c = np.clip(nr, 0, cy - 1), np.clip(nc, 0, cx - 1)
+        free = ~self._routable
+        valid &= free[nr_c, nc_c]
+        # no corner cutting, as in the graph: a diagonal move needs both orthogonal cells free
+        diagonal = (_NEIGHBOUR_OFFSETS[:, 0] != 0) & (_NEIGHBOUR_OFFSETS[:, 1] != 0)
+        r_side = np.clip(nr, 0, cy - 1)
+        c_side = np.clip(nc, 0, cx - 1)
+        rows_b = np.broadcast_to(rows[:, None], nr.shape)
+        cols_b = np.broadcast_to(cols[:, None], nc.shape)
+        corners_free = free[r_side, cols_b] & free[rows_b, c_side]
+        valid &= ~diagonal[None, :] | corners_free
+        nbr = nr_c * cx + nc_c
+        centres = np.stack(
+            [
+                self._origin[0] + (nc_c + 0.5) * self._res,
+                self._origin[1] + (nr_c + 0.5) * self._res,
+            ],
+            axis=-1,
+        )
+        hop = np.linalg.norm(centres - positions[:, None, :], axis=-1)
+        src = self._goal_cell_source[goals]
+        remaining = self._dist[src[:, None], nbr]
+        score = np.where(valid, hop + remaining, np.inf)
+        best = np.argmin(score, axis=1)
+        idx = np.arange(positions.shape[0])
+        # keep lanes: move by the path's cell-to-cell offset from where the robot is, rather
+        # than to the next cell's centre, so robots sharing a path do not file into one line
+        x0, y0 = self._origin
+        own_centre = np.column_stack([x0 + (cols + 0.5) * self._res, y0 + (rows + 0.5) * self._res])
+        target = centres[idx, best].copy()
+        if keep_lanes:
+            target = positions + (target - own_centre)
+        # inside the goal cell, or with no finite route (goal walled off): head for the goal
+        here = cells == self._goal_cells[goals]
+        stuck = ~np.isfinite(score[idx, best])
+        direct = here | stuck
+        target[direct] = self.goal_points[goals[direct]]
+        return target
+
+
+def grid_graph(
+    blocked: np.ndarray, res: float, *, node_factor: np.ndarray | None = None
+) -> sparse.csr_matrix:
+    """8-connected graph over free cells (no corner cutting); edge weight = centre distance
+    times the mean of its end cells' ``node_factor`` (1 when not given)."""
+    cy, cx = blocked.shape
+    free = ~blocked
+    rows_i, cols_i = np.nonzero(free)
+    src_list, dst_list, w_list = [], [], []
+    for dr, dc in ((0, 1), (1, 0), (1, 1), (1, -1)):  # four directions; symmetric graph
+        r2, c2 = rows_i + dr, cols_i + dc
+        ok = (r2 >= 0) & (r2 < cy) & (c2 >= 0) & (c2 < cx)
+        r1, c1, r2, c2 = rows_i[ok], cols_i[ok], r2[ok], c2[ok]
+        ok = free[r2, c2]
+        if dr and dc:  # diagonal: both orthogonal neighbours must be free
+            ok &= free[r1 + dr, c1] & free[r1, c1 + dc]
+        r1, c1, r2, c2 = r1[ok], c1[ok], r2[ok], c2[ok]
+        src_list.append(r1 * cx + c1)
+        dst_list.append(r2 * cx + c2)
+        length = np.full(r1.shape[0], res * np.hypot(dr, dc))
+        if node_factor is not None:
+            length *= 0.5 * (node_factor[r1, c1] + node_factor[r2, c2])
+        w_list.append(length)
+    src = np.concatenate(src_list)
+    dst = np.concatenate(dst_list)
+    w = np.concatenate(w_list)
+    n = cy * cx
+    return sparse.csr_matrix((w, (src, dst)), shape=(n, n))

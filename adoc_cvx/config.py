@@ -280,7 +280,9 @@ class PlannerConfig(_ConfigBase):
     goal_edge_rule: str
     replan_on_map_change: bool
     shortest_path_backend: str
-    pace: str = "max_pair"
+    pace: str = "mass_quantile"
+    pace_quantile: float = 0.5
+    pace_max_speedup: float = 1.5
     fallback_solvers: tuple[str, ...] = ()
     obstacle_mass_bound: float = 0.05
     spp_resolution: float = 0.25
@@ -447,7 +449,9 @@ class _PlannerModel(_Model):
     goal_edge_rule: Literal["interpolated", "paper"] = "interpolated"
     replan_on_map_change: _Bool = True
     shortest_path_backend: Literal["networkx", "scipy"] = "networkx"
-    pace: Literal["wg", "max_pair"] = "max_pair"
+    pace: Literal["wg", "max_pair", "mass_quantile"] = "mass_quantile"
+    pace_quantile: _Float = 0.5
+    pace_max_speedup: _Float = 1.5
     fallback_solvers: list[_Str] = Field(default_factory=list)
     obstacle_mass_bound: _Float = 0.05
     spp_resolution: _Float = 0.25
@@ -710,6 +714,10 @@ _CONTROL_RULES: dict[str, tuple[Any, str]] = {
     "w1": (lambda v: v > 0, "must be > 0"),
     "w2": (lambda v: v >= 0, "must be >= 0"),
     "kde_bandwidth": (lambda v: v > 0, "must be > 0"),
+    "far_field_fraction": (lambda v: 0 <= v < 1, "must be in [0, 1)"),
+    "far_field_bandwidth": (lambda v: v > 0, "must be > 0"),
+    "far_field_grid": (lambda v: v >= 0, "must be >= 0 (0: straight lines)"),
+    "surplus_tolerance": (lambda v: 0 <= v <= 1, "must be in [0, 1] (1 disables the rule)"),
 }
 
 
@@ -962,6 +970,10 @@ def _build(raw: Any, origin: str, default_name: str | None) -> ScenarioConfig:
                 f"not an installed solver; installed: {', '.join(available_solvers())}",
             )
     _positive(problems, "planner.obstacle_mass_bound", pl.obstacle_mass_bound)
+    if not 0 < pl.pace_quantile <= 1:
+        problems.bad_value("planner.pace_quantile", pl.pace_quantile, "must lie in (0, 1]")
+    if not pl.pace_max_speedup >= 1:
+        problems.bad_value("planner.pace_max_speedup", pl.pace_max_speedup, "must be >= 1")
     _positive(problems, "planner.spp_resolution", pl.spp_resolution)
     if pl.restart_after_steps < 0:
         problems.bad_value("planner.restart_after_steps", pl.restart_after_steps, "must be >= 0")
@@ -1067,6 +1079,8 @@ def _build(raw: Any, origin: str, default_name: str | None) -> ScenarioConfig:
             replan_on_map_change=pl.replan_on_map_change,
             shortest_path_backend=pl.shortest_path_backend,
             pace=pl.pace,
+            pace_quantile=float(pl.pace_quantile),
+            pace_max_speedup=float(pl.pace_max_speedup),
             fallback_solvers=tuple(fallbacks),
             obstacle_mass_bound=float(pl.obstacle_mass_bound),
             spp_resolution=float(pl.spp_resolution),
@@ -1188,6 +1202,8 @@ def config_to_dict(cfg: ScenarioConfig) -> dict[str, Any]:
             "replan_on_map_change": bool(pl.replan_on_map_change),
             "shortest_path_backend": pl.shortest_path_backend,
             "pace": pl.pace,
+            "pace_quantile": float(pl.pace_quantile),
+            "pace_max_speedup": float(pl.pace_max_speedup),
             "fallback_solvers": list(pl.fallback_solvers),
             "obstacle_mass_bound": float(pl.obstacle_mass_bound),
             "spp_resolution": float(pl.spp_resolution),

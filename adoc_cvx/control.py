@@ -99,10 +99,23 @@ Decisions (also in ``docs/decisions.md``)
     ``far_field_fraction`` (5 %) of its peak, (53) gives (almost) no pull, and on the paper
     scenario 47–53 % of the robots never arrived: stragglers in the tails of the initial PDF
     and robots pushed out of dense crowds stop for ever. Such a robot instead heads, at the
-    robot speed and projected like every step, along the gradient of the log of the target
-    mixture widened by ``far_field_bandwidth`` and re-weighted by each component's unfilled
-    share (robots assigned to the nearest component, from a strided sample of at most 2000),
-    so surplus robots go where robots are missing. 0 disables it.
+    robot speed and projected like every step, for the component of largest responsibility
+    under the target mixture widened by ``far_field_bandwidth`` and re-weighted by each
+    component's unfilled share (robots assigned to the nearest component), so surplus robots
+    go where robots are missing. 0 disables it.
+    10b. **Surplus rule (beyond the paper).** (53) is local: a component that holds more
+    robots than its weight keeps them (the surplus settles just outside its 95 % ellipse),
+    while a component the plan moved away from the crowd stays short. On the paper scenario
+    the upper goal component was still 5-25 % short 300 steps after the plan had reached
+    phi_f. When a component holds more than ``w_c + surplus_tolerance`` of the robots
+    (nearest component by Mahalanobis distance), its outermost robots beyond that share
+    follow the far-field direction of 10. 1 disables it.
+    10c. **Far field along shortest paths.** Heading straight for the component pressed
+    stragglers against walls for ever (seed 2 of the paper scenario: 12 % of the robots
+    stuck on the blocked passage). Far-field robots follow the shortest path on a coarse grid
+    (``far_field_grid``, 0.25 km; :class:`adoc_cvx.navigation.GridPathPlanner`, soft
+    clearance ``rho_obstacle``) to the chosen component's mean, and go straight where the
+    segment toward it is free for the next 2 km. 0 keeps the straight rule.
 11. **Clearance of one map cell.** Steps are projected against m_k dilated by
     ``clearance_cells`` (1) cells. The learned map's edges are accurate to about a cell (the
     Hilbert map's RBF features blur them): on the paper scenario all 2740 robot-steps that

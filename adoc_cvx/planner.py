@@ -67,7 +67,11 @@ Decisions
   obstacles, whereas the optimal WG coupling could pair components across a wall. With
   ``pace="max_pair"`` :math:`T_k` is set instead so that no component moves more than
   :math:`D` per step (beyond the paper: under the WG rule a light component can move much
-  faster than :math:`D` per step).
+  faster than :math:`D` per step). ``pace="mass_quantile"`` (the scenario default) sets
+  :math:`T_k` so that the moving pairs carrying ``pace_quantile`` (0.5) of the moving mass
+  move at most :math:`D` per step and no pair more than ``pace_max_speedup`` (1.5)
+  :math:`D`: under ``max_pair`` one light diagonal hop (:math:`\sqrt2` km) paced every
+  segment it shared with straight hops (1 km), so the bulk of the mass moved at 0.7 D.
 * **Obstacle bound.** Every planned per-step PDF's obstacle mass is evaluated under
   :math:`m_k`; if its maximum exceeds ``obstacle_mass_bound`` (default 0.05: a
   collocation Gaussian, :math:`\sigma = 0.71` km, centred 1.5 km from a wall carries about
@@ -103,12 +107,12 @@ from adoc_cvx.roadmap import Roadmap, changed_bbox
 from adoc_cvx.transport import EMD, check_solver, solve_transport_lp, wg_distance
 from adoc_cvx.world import OccupancyGrid
 
-__all__ = ["ADOCPlanner", "ReplanRecord", "REPLAN_REASONS", "PACE_RULES"]
+__all__ = ["ADOCPlanner", "ReplanRecord", "REPLAN_REASONS", "PACE_RULES", "mass_quantile_length"]
 
 logger = logging.getLogger("adoc_cvx.planner")
 
 REPLAN_REASONS = ("initial", "scheduled", "map_change")
-PACE_RULES = ("wg", "max_pair")
+PACE_RULES = ("wg", "max_pair", "mass_quantile")
 _STEP_MARGIN = 1e-9
 
 
@@ -229,7 +233,7 @@ class ADOCPlanner:
     replan_tolerance : float, keyword-only
         Increase of the remaining segment's summed obstacle mass that triggers a
         ``"map_change"`` replan.
-    pace : {"wg", "max_pair"}, keyword-only
+    pace : {"wg", "max_pair", "mass_quantile"}, keyword-only
         Rule for :math:`T_k` (module notes).
 
     Attributes
@@ -257,7 +261,9 @@ class ADOCPlanner:
         goal_tolerance: float | None = None,
         stay_penalty: float | None = None,
         replan_tolerance: float = 1e-3,
-        pace: Literal["wg", "max_pair"] = "wg",
+        pace: Literal["wg", "max_pair", "mass_quantile"] = "wg",
+        pace_quantile: float = 0.5,
+        pace_max_speedup: float = 1.5,
     ) -> None:
         if not isinstance(roadmap, Roadmap):
             raise TypeError(f"roadmap must be a Roadmap, got {type(roadmap).__name__}")
@@ -288,6 +294,14 @@ class ADOCPlanner:
             raise ValueError(f"replan_tolerance must be >= 0, got {replan_tolerance!r}")
         if pace not in PACE_RULES:
             raise ValueError(f"pace must be one of {PACE_RULES}, got {pace!r}")
+        if not (isinstance(pace_quantile, int | float) and 0 < pace_quantile <= 1):
+            raise ValueError(f"pace_quantile must lie in (0, 1], got {pace_quantile!r}")
+        if not (
+            isinstance(pace_max_speedup, int | float)
+            and math.isfinite(pace_max_speedup)
+            and pace_max_speedup >= 1
+        ):
+            raise ValueError(f"pace_max_speedup must be >= 1, got {pace_max_speedup!r}")
         self.roadmap = roadmap
         self.goal = goal
         self.step_length = float(step)
@@ -301,6 +315,8 @@ class ADOCPlanner:
             raise ValueError("goal_tolerance and stay_penalty must be >= 0")
         self.replan_tolerance = float(replan_tolerance)
         self.pace = pace
+        self.pace_quantile = float(pace_quantile)
+        self.pace_max_speedup = float(pace_max_speedup)
         self.records: list[ReplanRecord] = []
         self.finished = False
         self.step = 0
@@ -565,8 +581,15 @@ class ADOCPlanner:
         distance = math.sqrt(float(np.dot(weights, w2sq)))
         if self.pace == "wg":
             length = distance
-        else:
+        elif self.pace == "max_pair":
             length = math.sqrt(float(w2sq.max()))
+        else:
+            length = mass_quantile_length(
+                np.sqrt(w2sq),
+                weights,
+                quantile=self.pace_quantile,
+                max_speedup=self.pace_max_speedup,
+            )
         n_steps = max(1, math.ceil(length / self.step_length - _STEP_MARGIN))
 
         times = np.arange(1, n_steps + 1) / n_steps
@@ -712,3 +735,39 @@ class ADOCPlanner:
         if np.abs(weights - self.goal.weights).max() <= self.prune:
             return True  # within the pruning tolerance: a correction would be pruned away
         return wg_distance(pdf, self.goal, solver=EMD).distance <= self.goal_tolerance
+
+
+def mass_quantile_length(
+    pair_distances: np.ndarray, weights: np.ndarray, *, quantile: float, max_speedup: float
+) -> float:
+    """Segment length for ``pace="mass_quantile"``: the ``quantile`` of the moving pairs'
+    distances weighted by their mass (the smallest distance with at least that share of
+    the moving mass at or below it), but at least the longest pair's distance over
+    ``max_speedup``.
+
+    Parameters
+    ----------
+    pair_distances : ndarray, shape (P,)
+        :math:`W_2` distance of each coupled pair (0 for a component that stays).
+    weights : ndarray, shape (P,)
+        Mass of each pair.
+    quantile : float, keyword-only
+        In (0, 1].
+    max_speedup : float, keyword-only
+        >= 1: no pair moves faster than ``max_speedup * D`` per step.
+
+    Returns
+    -------
+    float
+        The length (km) that ``T_k = ceil(length / D)`` is computed from; 0 when
+        nothing moves.
+    """
+    moving = pair_distances > 0
+    if not moving.any():
+        return 0.0
+    d, w = pair_distances[moving], weights[moving]
+    order = np.argsort(d, kind="stable")
+    cumulative = np.cumsum(w[order])
+    k = int(np.searchsorted(cumulative, quantile * cumulative[-1] - 1e-12))
+    length = float(d[order][min(k, d.size - 1)])
+    return max(length, float(d.max()) / max_speedup)

@@ -207,6 +207,8 @@ class ADOCMethod:
             replan_on_map_change=pc.replan_on_map_change,
             d_th=pc.d_th,
             pace=pc.pace,
+            pace_quantile=pc.pace_quantile,
+            pace_max_speedup=pc.pace_max_speedup,
             fallback_solvers=tuple(pc.fallback_solvers),
             obstacle_mass_bound=pc.obstacle_mass_bound,
         )

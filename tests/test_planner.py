@@ -316,3 +316,64 @@ def test_rejects_bad_configuration():
         ADOCPlanner(roadmap, GOAL, pace="fast")
     with pytest.raises(RuntimeError, match="reset"):
         ADOCPlanner(roadmap, GOAL).next_target(_grid(), None)
+
+
+def test_mass_quantile_length_matches_its_definition():
+    """The smallest pair distance with at least `quantile` of the moving mass at or below it
+    (brute force over candidates), raised to max / max_speedup; stays (d = 0) do not count."""
+    from adoc_cvx.planner import mass_quantile_length
+
+    rng = np.random.default_rng(4)
+    for _ in range(50):
+        n = int(rng.integers(1, 9))
+        d = rng.choice([0.0, 1.0, 1.2, np.sqrt(2.0), 2.5], size=n)
+        w = rng.uniform(0.01, 1.0, size=n)
+        q, speedup = float(rng.uniform(0.1, 1.0)), float(rng.uniform(1.0, 2.0))
+        moving = d > 0
+        if not moving.any():
+            assert mass_quantile_length(d, w, quantile=q, max_speedup=speedup) == 0.0
+            continue
+        total = w[moving].sum()
+        brute = min(c for c in d[moving] if w[moving & (d <= c)].sum() >= q * total - 1e-12)
+        expected = max(brute, d.max() / speedup)
+        got = mass_quantile_length(d, w, quantile=q, max_speedup=speedup)
+        assert got == pytest.approx(expected, rel=1e-12)
+    # the case it exists for: a heavy straight hop and a light diagonal one share a segment;
+    # max_pair would pace both by the diagonal (sqrt 2), this rule by the heavy hop
+    hops, mass = np.array([1.0, np.sqrt(2.0)]), np.array([0.9, 0.1])
+    assert mass_quantile_length(hops, mass, quantile=0.5, max_speedup=1.5) == 1.0
+    assert mass_quantile_length(hops, mass, quantile=0.5, max_speedup=1.2) == np.sqrt(2) / 1.2
+
+
+@pytest.mark.parametrize("pace", ["max_pair", "mass_quantile"])
+def test_pace_bounds_how_fast_each_planned_component_moves(pace):
+    """Within a segment each coupled pair moves along its W2 geodesic at constant speed
+    d_pair / T_k. max_pair: no pair faster than D per step. mass_quantile (q = 0.5, speedup
+    1.5): no pair faster than 1.5 D, and at least half the moving mass at most D."""
+    from adoc_cvx.gmm import w2_squared
+
+    grid = _grid(*WALLS)
+    planner = _planner(pace=pace, pace_quantile=0.5, pace_max_speedup=1.5)
+    planner.reset(INITIAL, grid)
+    pdfs = [planner.next_target(grid, None) for _ in range(120)]
+    checked = 0
+    speeds_seen = []
+    for a, b in zip(pdfs[:-1], pdfs[1:], strict=True):
+        if a.n_components != b.n_components or planner.goal in (a, b):
+            continue  # a segment boundary (pairs merged) or the absorbing goal
+        if not np.allclose(a.weights, b.weights):
+            continue
+        speed = np.sqrt(w2_squared(a.means, a.covariances, b.means, b.covariances).diagonal())
+        moving = speed > 1e-9
+        if not moving.any():
+            continue
+        speeds_seen.append(speed.max())
+        if pace == "max_pair":
+            assert speed.max() <= STEP * (1 + 1e-6)
+        else:
+            assert speed.max() <= 1.5 * STEP * (1 + 1e-6)
+            slow = moving & (speed <= STEP * (1 + 1e-6))
+            assert a.weights[slow].sum() >= 0.5 * a.weights[moving].sum() - 1e-9
+        checked += 1
+    assert checked > 20
+    assert max(speeds_seen) >= STEP * 0.98  # segments are paced by their pairs, not slower

@@ -85,6 +85,11 @@ planner:
   goal_edge_rule: interpolated   # edge costs into G_f (after 52): interpolated | paper
   replan_on_map_change: true
   shortest_path_backend: networkx
+  # T_k (52): half the moving mass moves at most D per step, no component more than 1.5 D
+  # (the paper's WG rule is pace: wg; see docs/decisions.md)
+  pace: mass_quantile
+  pace_quantile: 0.5
+  pace_max_speedup: 1.5
 
 # Artificial potential field (53)-(57).
 control:

@@ -62,9 +62,11 @@ Decisions (also in ``docs/decisions.md``)
    :math:`w_1^{paper} = w_1 N / \|\hat\wp^*\|_2^2`.
 4. **Ordered pairs.** (56) sums over :math:`i \ne \ell`, so every unordered pair counts
    twice; we keep that literally (the gradient carries the factor 2). Pairs come from one
-   ``cKDTree.query_pairs(rho_robot + step_length, output_type="ndarray")`` per step (the
-   superset also serves the stop rule's trial moves); forces are accumulated with
-   ``np.bincount``. Nothing is N x N.
+   ``cKDTree.query_pairs(rho_robot, output_type="ndarray")`` per step; the stop rule's trial
+   moves find their partners with one ``sparse_distance_matrix`` between a tree of the trial
+   positions and the tree of the current ones (radius ``rho_robot``: at N = 10,000 a
+   superset of radius ``rho_robot + step_length`` held ten times more pairs). Forces are
+   accumulated with ``np.bincount``. Nothing is N x N.
 5. **Per-robot target points** (SAPF/SPP baselines): a quadratic-then-conic well
    :math:`\psi(d) = d^2/(2R)` for :math:`d \le R`, :math:`d - R/2` beyond, with
    :math:`d = \|x_i - p_i\|` and ``R = target_capture_radius``. Its gradient has norm
@@ -1173,21 +1175,17 @@ class APFController:
         grad, att_delta, att_value = self._attraction(p, obstacle_map, target_pdf, points)
         dist, dgrad = obstacle_map.distance_and_gradient(p)
         obs_value, obs_slope = _obstacle_terms(dist, prm.rho_obstacle, prm.rho_floor)
-        # every pair that can come within rho_robot when one of its robots moves one step
-        superset = _robot_pairs(p, prm.rho_robot + prm.step_length)
-        near = superset.dist <= prm.rho_robot
-        pairs = _Pairs(superset.i[near], superset.j[near], superset.diff[near], superset.dist[near])
+        tree = cKDTree(p) if n > 1 else None
+        pairs = _robot_pairs(p, prm.rho_robot, tree)
         grad = grad + prm.w2 * (
             obs_slope[:, None] * dgrad
             + _robot_gradient_from_pairs(pairs, n, prm.rho_robot, prm.rho_floor)
         )
         rob_value, _ = _robot_terms(pairs.dist, prm.rho_robot, prm.rho_floor)
         u_now = att_value + prm.w2 * (float(obs_value.sum()) + 2.0 * float(rob_value.sum()))
-        return grad, att_delta, obs_value, pairs, (superset.i, superset.j), u_now
+        return grad, att_delta, obs_value, pairs, tree, u_now
 
-    def _single_move_change(
-        self, p, idx, trial, obstacle_map, att_delta, obs_value, pairs, superset
-    ):
+    def _single_move_change(self, p, idx, trial, obstacle_map, att_delta, obs_value, pairs, tree):
         """Change of U when robot idx[m] alone moves to trial[m] (others frozen), (len(idx),)."""
         prm = self.params
         n = p.shape[0]
@@ -1202,17 +1200,16 @@ class APFController:
         per_robot_now = np.bincount(pairs.i, now_rob, minlength=n) + np.bincount(
             pairs.j, now_rob, minlength=n
         )
-        moved = p.copy()
-        moved[idx] = trial
-        si, sj = superset
-        u_i, _ = _robot_terms(
-            np.linalg.norm(moved[si] - p[sj], axis=1), prm.rho_robot, prm.rho_floor
-        )
-        u_j, _ = _robot_terms(
-            np.linalg.norm(p[si] - moved[sj], axis=1), prm.rho_robot, prm.rho_floor
-        )
-        per_trial = np.bincount(si, u_i, minlength=n) + np.bincount(sj, u_j, minlength=n)
-        return change + prm.w2 * 2.0 * (per_trial[idx] - per_robot_now[idx])
+        # partners within rho_robot of each trial position, the others frozen: one tree query
+        per_trial = np.zeros(idx.size)
+        if tree is not None and idx.size:
+            found = cKDTree(trial).sparse_distance_matrix(
+                tree, prm.rho_robot, output_type="ndarray"
+            )
+            keep = found["j"] != idx[found["i"]]  # not the robot itself
+            u_trial, _ = _robot_terms(found["v"][keep], prm.rho_robot, prm.rho_floor)
+            per_trial = np.bincount(found["i"][keep], u_trial, minlength=idx.size)
+        return change + prm.w2 * 2.0 * (per_trial - per_robot_now[idx])
 
     def step(
         self,
@@ -1245,7 +1242,7 @@ class APFController:
         if n == 0:
             empty = np.zeros((0, 2))
             return ControlStep(empty, np.zeros(0, bool), empty, 0, np.zeros(0, bool), 0.0, 0.0, 0)
-        grad, att_delta, obs_value, pairs, superset, u_now = self._gradient(
+        grad, att_delta, obs_value, pairs, tree, u_now = self._gradient(
             p, obstacle_map, target_pdf, points
         )
         norm = np.linalg.norm(grad, axis=1)
@@ -1258,7 +1255,7 @@ class APFController:
         if candidate.size:
             trial = p[candidate] + ell * direction[candidate]
             gain[candidate] = -self._single_move_change(
-                p, candidate, trial, obstacle_map, att_delta, obs_value, pairs, superset
+                p, candidate, trial, obstacle_map, att_delta, obs_value, pairs, tree
             )
         far = self._far_robots(p, obstacle_map, target_pdf)
         gain[far] = 0.0

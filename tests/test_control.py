@@ -589,3 +589,33 @@ def test_gamma_below_one_overfills_the_heavier_component() -> None:
 
     assert u(0.65, 0.85) < u(0.60, 0.85)
     assert u(0.60, 1.0) < u(0.65, 1.0)
+
+
+@pytest.mark.parametrize("step_length_km", [0.05, 0.15])  # below and above rho_robot
+def test_single_move_changes_equal_brute_force_potential_differences(step_length_km) -> None:
+    """Decision 6a: the stop rule's per-robot change of U (robot i alone moved to its trial
+    point, partners found by one tree query) equals U(moved) - U(now) recomputed from
+    scratch, for a crowd with many pairs inside the repulsion radius."""
+    from adoc_cvx.control import APFController, APFParams
+
+    grid = empty_map()
+    target = two_component_target()
+    rng = np.random.default_rng(11)
+    positions = rng.uniform(1.5, 2.2, size=(80, 2))  # about 4 partners within 0.1 km each
+    params = APFParams(speed=step_length_km / 0.01)
+    ctrl = APFController(params, region_grid=grid)
+    grad, att_delta, obs_value, pairs, tree, u_now = ctrl._gradient(positions, grid, target, None)
+    assert pairs.i.size > 120
+    idx = np.arange(0, 80, 3)
+    direction = rng.normal(size=(idx.size, 2))
+    direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+    trial = positions[idx] + params.step_length * direction
+    got = ctrl._single_move_change(positions, idx, trial, grid, att_delta, obs_value, pairs, tree)
+    u0 = ctrl.potential(positions, grid, target_pdf=target)
+    assert u_now == pytest.approx(u0, rel=1e-12)
+    for m, i in enumerate(idx):
+        moved = positions.copy()
+        moved[i] = trial[m]
+        expected = ctrl.potential(moved, grid, target_pdf=target) - u0
+        # the attraction's change is linearised in the KDE self-term (decision 6a)
+        assert got[m] == pytest.approx(expected, rel=1e-6, abs=1e-6 * abs(u0))

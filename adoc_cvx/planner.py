@@ -318,6 +318,7 @@ class ADOCPlanner:
         self.pace_quantile = float(pace_quantile)
         self.pace_max_speedup = float(pace_max_speedup)
         self.records: list[ReplanRecord] = []
+        self._bound_warned = False
         self.finished = False
         self.step = 0
         self._initial: GMM | None = None
@@ -351,6 +352,7 @@ class ADOCPlanner:
         self.records = []
         self.finished = False
         self.step = 0
+        self._bound_warned = False
 
     def restart(self, start: GMM) -> None:
         """Plan again from ``start`` (e.g. the measured robot PDF) at the next
@@ -616,9 +618,16 @@ class ADOCPlanner:
         max_mass = float(step_mass.max())
         exceeded = max_mass > self.obstacle_mass_bound
         if exceeded:
-            logger.warning(
+            # a warning the first time after reset(), then at INFO: on the paper scenario the
+            # bound is exceeded at dozens of replans (the gaps are narrow for Sigma = 0.5 I),
+            # and every record carries the flag anyway
+            level = logging.INFO if self._bound_warned else logging.WARNING
+            self._bound_warned = True
+            logger.log(
+                level,
                 "step %d: the plan cannot avoid known obstacles: a planned PDF has obstacle "
-                "mass %.3g > bound %.3g (at planned step %d of %d)",
+                "mass %.3g > bound %.3g (at planned step %d of %d); later violations are "
+                "logged at INFO and flagged in the replan records",
                 self.step,
                 max_mass,
                 self.obstacle_mass_bound,

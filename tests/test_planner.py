@@ -265,6 +265,19 @@ def test_obstacle_bound_violation_is_flagged_and_logged(caplog):
     assert record.obstacle_bound_exceeded
     assert record.max_obstacle_mass > planner.obstacle_mass_bound
     assert any("cannot avoid known obstacles" in m for m in caplog.messages)
+    # later violations are flagged as well but logged at INFO, not as warnings again
+    caplog.clear()
+    with caplog.at_level(logging.INFO, logger="adoc_cvx.planner"):
+        planner.restart(start)
+        planner.next_target(grid, None)
+    assert planner.records[-1].obstacle_bound_exceeded
+    levels = [r.levelno for r in caplog.records if "cannot avoid" in r.getMessage()]
+    assert levels == [logging.INFO]
+    planner.reset(start, grid)  # a new run warns again
+    with caplog.at_level(logging.WARNING, logger="adoc_cvx.planner"):
+        caplog.clear()
+        planner.next_target(grid, None)
+    assert any(r.levelno == logging.WARNING for r in caplog.records)
 
 
 def test_measured_pdf_replaces_the_planned_one_at_a_replan():

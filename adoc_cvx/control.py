@@ -1049,11 +1049,14 @@ class APFController:
             self._far_paths = paths
         paths.set_goals(target.means)
         paths.update(obstacle_map)
-        direction = _unit(paths.waypoints(points, component, keep_lanes=False) - points)
         # where the next stretch toward the component is in the open, go straight (the grid's
-        # 8 directions would zigzag)
+        # 8 directions would zigzag); elsewhere follow the shortest path
         clear = paths.line_of_sight(points, target.means[component], max_length=_LINE_OF_SIGHT_KM)
-        direction[clear] = _unit(log_grad[clear])
+        direction = _unit(log_grad)
+        hidden = ~clear
+        if hidden.any():
+            ways = paths.waypoints(points[hidden], component[hidden], keep_lanes=False)
+            direction[hidden] = _unit(ways - points[hidden])
         return direction
 
     def _check_inputs(self, positions, obstacle_map, target_pdf, target_points):

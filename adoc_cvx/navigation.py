@@ -138,7 +138,7 @@ class GridPathPlanner:
         self, starts: np.ndarray, ends: np.ndarray, *, max_length: float = np.inf
     ) -> np.ndarray:
         """Whether the straight segment from each start toward its end, cut at
-        ``max_length`` (km), crosses no blocked coarse cell (sampled every quarter cell).
+        ``max_length`` (km), crosses no blocked coarse cell (sampled every half cell).
 
         Parameters
         ----------
@@ -154,7 +154,7 @@ class GridPathPlanner:
         delta = ends - starts
         length = np.linalg.norm(delta, axis=1)
         reach = np.minimum(length, max_length)
-        n_samples = int(np.ceil(reach.max(initial=0.0) / (0.25 * self._res))) + 1
+        n_samples = int(np.ceil(reach.max(initial=0.0) / (0.5 * self._res))) + 1
         t = np.linspace(0.0, 1.0, n_samples)
         scale = np.where(length > 0, reach / np.maximum(length, 1e-300), 0.0)
         points = starts[:, None, :] + (t[None, :, None] * scale[:, None, None]) * delta[:, None, :]

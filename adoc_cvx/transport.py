@@ -97,8 +97,11 @@ Each decision is also recorded, with the test that checks it, in
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import logging
+import os
+import sys
 import threading
 import time
 import warnings
@@ -318,12 +321,42 @@ SOLVER_DEFAULTS: dict[str, dict[str, Any]] = {
 }
 
 
+#: Solvers whose native library writes a banner to the process's stdout (file descriptor 1)
+#: on every solve whatever its options say: highspy 1.16 prints "Running HiGHS ..." even with
+#: ``output_flag=False`` (ERGO-Code/HiGHS#2749). Their solves run with fd 1 sent to
+#: /dev/null unless the caller asks for output (``verbose=True``).
+_BANNER_SOLVERS = frozenset({"HIGHS"})
+
+
+@contextlib.contextmanager
+def _native_stdout_silenced(enabled: bool):
+    """Send file descriptor 1 to /dev/null inside the block (native-library prints)."""
+    if not enabled:
+        yield
+        return
+    try:
+        fd = sys.stdout.fileno()
+    except (AttributeError, OSError, ValueError):  # no real stdout (e.g. captured): nothing
+        yield
+        return
+    sys.stdout.flush()
+    saved = os.dup(fd)
+    try:
+        with open(os.devnull, "w") as devnull:
+            os.dup2(devnull.fileno(), fd)
+        yield
+    finally:
+        os.dup2(saved, fd)
+        os.close(saved)
+
+
 def _solve_cvxpy(problem: cp.Problem, solver: str, options: dict[str, Any]) -> tuple[float, float]:
     """Solve in place; return (compile_time_s, solve_time_s) or raise SolverError."""
     options = {**SOLVER_DEFAULTS.get(solver, {}), **options}
+    silence = solver in _BANNER_SOLVERS and not options.get("verbose", False)
     start = time.perf_counter()
     try:
-        with warnings.catch_warnings():
+        with warnings.catch_warnings(), _native_stdout_silenced(silence):
             # an inaccurate solution raises SolverError below; CVXPY's warning is redundant
             warnings.filterwarnings("ignore", message="Solution may be inaccurate")
             problem.solve(solver=solver, **options)

@@ -615,3 +615,26 @@ def test_user_solver_options_override_the_clarabel_defaults() -> None:
             *args, solver="CLARABEL", solver_options={"static_regularization_constant": 1e-8}
         )
     assert info.value.status == "optimal_inaccurate" and info.value.solver == "CLARABEL"
+
+
+def test_highs_banner_does_not_reach_stdout() -> None:
+    """highspy prints its banner on fd 1 at every solve whatever its options; our HIGHS solves
+    silence fd 1, and what Python prints before and after still arrives (in a subprocess, so
+    pytest's capture does not hide the native write)."""
+    import subprocess
+    import sys
+
+    if "HIGHS" not in available_solvers():
+        pytest.skip("HIGHS is not installed")
+    code = (
+        "from adoc_cvx.transport import solve_transport_lp\n"
+        "print('before', flush=True)\n"
+        "r = solve_transport_lp([0.5, 0.5], [1.0], [[1.0, 2.0], [2.0, 1.0]], [[1.0], [2.0]],"
+        " solver='HIGHS')\n"
+        "print('after', r.objective)\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=120
+    )
+    assert "HiGHS" not in out.stdout
+    assert out.stdout.split() == ["before", "after", "2.5"]

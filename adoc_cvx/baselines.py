@@ -115,7 +115,7 @@ class PDFAPFMethod:
     def target(
         self, step: int, positions: np.ndarray, obstacle_map: OccupancyGrid, map_update: MapUpdate
     ) -> MethodTarget:
-        return MethodTarget(pdf=self._goal)
+        return MethodTarget(pdf=self._goal, final=True)
 
 
 class SAPFMethod:

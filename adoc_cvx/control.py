@@ -112,6 +112,13 @@ Decisions (also in ``docs/decisions.md``)
     phi_f. When a component holds more than ``w_c + surplus_tolerance`` of the robots
     (nearest component by Mahalanobis distance), its outermost robots beyond that share
     follow the far-field direction of 10. 1 disables it.
+    10d. **Filled means inside, once the target is final.** When the target is the goal
+    itself (ADOC after the plan reached phi_f; PDF-APF always), a component counts as filled
+    in the deficit of 10 only by the robots inside its 99 % ellipse. Counting every robot at
+    its nearest component let a crowd stuck between two goal components make the one it was
+    meant for look full, so the far field sent it elsewhere and it stalled (emd, seed 0: 118
+    robots stuck, T = 850). In transit the planned components move and the robots lag, so
+    there every robot counts (inside-only counting there made T worse: 756 -> 1068).
     10c. **Far field along shortest paths.** Heading straight for the component pressed
     stragglers against walls for ever (seed 2 of the paper scenario: 12 % of the robots
     stuck on the blocked passage). Far-field robots follow the shortest path on a coarse grid
@@ -870,14 +877,22 @@ def _component_shares(
     return nearest, maha[np.arange(positions.shape[0]), nearest], share
 
 
-def _deficit_target(positions: np.ndarray, target: GMM) -> GMM:
+#: With a final target a robot fills a component only inside its 99 % ellipse (the chi^2_2
+#: quantile), so a crowd stuck just outside a component does not make it look full.
+_FILLED_MAHALANOBIS2 = 9.2103
+
+
+def _deficit_target(positions: np.ndarray, target: GMM, *, inside_only: bool = False) -> GMM:
     """The target re-weighted by how much of each component is still unfilled.
 
-    Robots are assigned to the component of smallest Mahalanobis distance; component c
-    keeps weight max(w_c - share_c, 0). When nothing is unfilled the target itself is
-    returned.
+    Robots are assigned to the component of smallest Mahalanobis distance (with
+    ``inside_only``, counted only inside its 99 % ellipse); component c keeps weight
+    max(w_c - share_c, 0). When nothing is unfilled the target itself is returned.
     """
-    _, _, share = _component_shares(positions, target)
+    nearest, maha, share = _component_shares(positions, target)
+    if inside_only:
+        inside = maha <= _FILLED_MAHALANOBIS2
+        share = np.bincount(nearest[inside], minlength=target.n_components) / positions.shape[0]
     deficit = np.clip(target.weights - share, 0.0, None)
     if deficit.sum() <= 1e-12:
         return target
@@ -1221,6 +1236,7 @@ class APFController:
         *,
         target_pdf: GMM | None = None,
         target_points: ArrayLike | None = None,
+        final_target: bool = False,
     ) -> ControlStep:
         """One control step (57) with the speed rule, the stop rule and the projection.
 
@@ -1234,6 +1250,9 @@ class APFController:
             Target density :math:`\\hat\\wp^*_{k+1}` (ADOC, PDF-APF).
         target_points : array_like, shape (N, 2), optional
             One target point per robot (SAPF, SPP). Exactly one of the two must be given.
+        final_target : bool, keyword-only
+            ``target_pdf`` is the final goal (decision 10d): the far-field rule counts a
+            component as filled only by the robots inside its 99 % ellipse.
 
         Returns
         -------
@@ -1307,7 +1326,7 @@ class APFController:
         move[chosen] = True
         if far.size:  # decision 10: stragglers head for the target, whatever U does
             direction[far] = self._far_field_steps(
-                p[far], _deficit_target(p, target_pdf), obstacle_map
+                p[far], _deficit_target(p, target_pdf, inside_only=final_target), obstacle_map
             )
             far_steps = np.zeros((n, 2))
             far_steps[far] = ell * direction[far]

@@ -73,6 +73,9 @@ class MethodTarget:
 
     pdf: GMM | None = None
     points: np.ndarray | None = None
+    #: the PDF is the final goal (the plan has reached phi_f): the controller's far-field rule
+    #: then counts a component as filled only by the robots inside its 99 % ellipse
+    final: bool = False
 
 
 class SwarmMethod(Protocol):
@@ -251,7 +254,7 @@ class ADOCMethod:
         pdf = self.planner.next_target(obstacle_map, map_update, measured=measured)
         if not self.planner.finished:
             self._last_restart = step
-        return MethodTarget(pdf=pdf)
+        return MethodTarget(pdf=pdf, final=self.planner.finished)
 
     def _arrived(self, positions: np.ndarray) -> bool:
         return check_success(positions, self._goal, self._success).success
@@ -445,7 +448,11 @@ def simulate(
                 snapshots.append((k, obstacle_map))
             t0 = time.perf_counter()
             step = controller.step(
-                positions, obstacle_map, target_pdf=target.pdf, target_points=target.points
+                positions,
+                obstacle_map,
+                target_pdf=target.pdf,
+                target_points=target.points,
+                final_target=target.final,
             )
             positions = step.new_positions
             frames.append(positions.copy())

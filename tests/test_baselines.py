@@ -180,3 +180,12 @@ def test_spp_turns_around_a_wall_corner_to_an_off_axis_gap() -> None:
     result = simulate(config)
     assert result.metrics["obstacle_collisions"] == 0
     assert result.status == "success", result.message
+
+
+def test_pdf_apf_target_is_the_final_goal(free_config) -> None:
+    """PDF-APF's target is phi_f from the first step, so the controller treats it as final
+    (decision 10d of control.py), as it does for ADOC once the plan has reached phi_f."""
+    from adoc_cvx.baselines import PDFAPFMethod
+
+    target = PDFAPFMethod(free_config).target(0, None, None, None)
+    assert target.final and target.pdf is free_config.goal and target.points is None

@@ -619,3 +619,36 @@ def test_single_move_changes_equal_brute_force_potential_differences(step_length
         expected = ctrl.potential(moved, grid, target_pdf=target) - u0
         # the attraction's change is linearised in the KDE self-term (decision 6a)
         assert got[m] == pytest.approx(expected, rel=1e-6, abs=1e-6 * abs(u0))
+
+
+def test_final_target_counts_only_robots_inside_a_component_as_filling_it() -> None:
+    """Decision 10d: a crowd stuck 1.2 km from component B (outside its 99 % ellipse) fills B
+    when every robot counts at its nearest component, but not once the target is final."""
+    from adoc_cvx.control import APFController, APFParams, _deficit_target
+    from adoc_cvx.gmm import GMM
+    from adoc_cvx.world import OccupancyGrid
+
+    grid = OccupancyGrid(np.zeros((80, 120), dtype=bool), 0.05)  # 6 x 4 km, empty
+    target = GMM([0.5, 0.5], [[1.0, 1.0], [5.0, 3.0]], [0.1 * np.eye(2), 0.1 * np.eye(2)])
+    rng = np.random.default_rng(2)
+    in_a = rng.normal([1.0, 1.0], 0.15, size=(20, 2))
+    near_b = rng.normal([3.8, 3.0], 0.05, size=(21, 2))  # Mahalanobis^2 about 14 > 9.21
+    straggler = np.array([[3.0, 0.4]])
+    pos = np.vstack([in_a, near_b, straggler])
+    counted = _deficit_target(pos, target)
+    assert counted is target  # nothing looks unfilled
+    inside = _deficit_target(pos, target, inside_only=True)
+    assert inside.weights[1] > 0.9  # B is (almost) all that is missing
+    # the flag reaches the rule: with it the straggler is a far-field robot steered by the
+    # inside-only deficit, i.e. exactly the direction computed from `inside`
+    from adoc_cvx.control import _far_field_direction
+
+    ctrl = APFController(APFParams(surplus_tolerance=1.0, far_field_grid=0.0))
+    out = ctrl.step(pos, grid, target_pdf=target, final_target=True)
+    move = out.new_positions[-1] - straggler[0]
+    expected = _far_field_direction(straggler, inside, ctrl.params.far_field_bandwidth)[0]
+    np.testing.assert_allclose(move / np.linalg.norm(move), expected, atol=1e-9)
+    out = ctrl.step(pos, grid, target_pdf=target, final_target=False)
+    move = out.new_positions[-1] - straggler[0]
+    expected = _far_field_direction(straggler, counted, ctrl.params.far_field_bandwidth)[0]
+    np.testing.assert_allclose(move / np.linalg.norm(move), expected, atol=1e-9)

@@ -112,6 +112,12 @@ Decisions (also in ``docs/decisions.md``)
     phi_f. When a component holds more than ``w_c + surplus_tolerance`` of the robots
     (nearest component by Mahalanobis distance), its outermost robots beyond that share
     follow the far-field direction of 10. 1 disables it.
+    10c. **Far field along shortest paths.** Heading straight for the component pressed
+    stragglers against walls for ever (seed 2 of the paper scenario: 12 % of the robots
+    stuck on the blocked passage). Far-field robots follow the shortest path on a coarse grid
+    (``far_field_grid``, 0.25 km; :class:`adoc_cvx.navigation.GridPathPlanner`, soft
+    clearance ``rho_obstacle``) to the chosen component's mean, and go straight where the
+    segment toward it is free for the next 2 km. 0 keeps the straight rule.
     10d. **Filled means inside, once the target is final.** When the target is the goal
     itself (ADOC after the plan reached phi_f; PDF-APF always), a component counts as filled
     in the deficit of 10 only by the robots inside its 99 % ellipse. Counting every robot at
@@ -119,12 +125,6 @@ Decisions (also in ``docs/decisions.md``)
     meant for look full, so the far field sent it elsewhere and it stalled (emd, seed 0: 118
     robots stuck, T = 850). In transit the planned components move and the robots lag, so
     there every robot counts (inside-only counting there made T worse: 756 -> 1068).
-    10c. **Far field along shortest paths.** Heading straight for the component pressed
-    stragglers against walls for ever (seed 2 of the paper scenario: 12 % of the robots
-    stuck on the blocked passage). Far-field robots follow the shortest path on a coarse grid
-    (``far_field_grid``, 0.25 km; :class:`adoc_cvx.navigation.GridPathPlanner`, soft
-    clearance ``rho_obstacle``) to the chosen component's mean, and go straight where the
-    segment toward it is free for the next 2 km. 0 keeps the straight rule.
 11. **Clearance of one map cell.** Steps are projected against m_k dilated by
     ``clearance_cells`` (1) cells. The learned map's edges are accurate to about a cell (the
     Hilbert map's RBF features blur them): on the paper scenario all 2740 robot-steps that
@@ -882,14 +882,22 @@ def _component_shares(
 _FILLED_MAHALANOBIS2 = 9.2103
 
 
-def _deficit_target(positions: np.ndarray, target: GMM, *, inside_only: bool = False) -> GMM:
+def _deficit_target(
+    positions: np.ndarray,
+    target: GMM,
+    *,
+    inside_only: bool = False,
+    shares: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+) -> GMM:
     """The target re-weighted by how much of each component is still unfilled.
 
     Robots are assigned to the component of smallest Mahalanobis distance (with
     ``inside_only``, counted only inside its 99 % ellipse); component c keeps weight
     max(w_c - share_c, 0). When nothing is unfilled the target itself is returned.
+    ``shares`` is :func:`_component_shares` of the same positions and target, if already
+    computed this step.
     """
-    nearest, maha, share = _component_shares(positions, target)
+    nearest, maha, share = _component_shares(positions, target) if shares is None else shares
     if inside_only:
         inside = maha <= _FILLED_MAHALANOBIS2
         share = np.bincount(nearest[inside], minlength=target.n_components) / positions.shape[0]
@@ -899,12 +907,19 @@ def _deficit_target(positions: np.ndarray, target: GMM, *, inside_only: bool = F
     return GMM(deficit, target.means, target.covariances, normalize=True)
 
 
-def _surplus_robots(positions: np.ndarray, target: GMM, *, tolerance: float) -> np.ndarray:
+def _surplus_robots(
+    positions: np.ndarray,
+    target: GMM,
+    *,
+    tolerance: float,
+    shares: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+) -> np.ndarray:
     """Indices of the surplus robots (decision 10b): for every target component holding
     more than its weight plus ``tolerance`` of the robots (nearest by Mahalanobis distance),
-    the outermost robots beyond that share, farthest first. Sorted ascending."""
+    the outermost robots beyond that share, farthest first. Sorted ascending. ``shares`` as
+    for :func:`_deficit_target`."""
     n = positions.shape[0]
-    nearest, maha, share = _component_shares(positions, target)
+    nearest, maha, share = _component_shares(positions, target) if shares is None else shares
     excess = np.floor((share - target.weights - tolerance) * n + 1e-9).astype(np.intp)
     excess = np.clip(excess, 0, None)
     if not excess.any():
@@ -1030,7 +1045,7 @@ class APFController:
         self._clearance_cache = (obstacle_map, inflated)
         return inflated
 
-    def _far_robots(self, p, obstacle_map, target_pdf) -> np.ndarray:
+    def _far_robots(self, p, obstacle_map, target_pdf, shares=None) -> np.ndarray:
         """Indices of robots where the smoothed target density is below
         ``far_field_fraction`` of its peak (decision 10), together with the surplus robots
         of over-filled components (decision 10b); empty for point targets."""
@@ -1044,7 +1059,7 @@ class APFController:
             density = grid.interpolate(smoothed, p)
             far = np.flatnonzero(density < prm.far_field_fraction * float(smoothed.max()))
         if prm.surplus_tolerance < 1 and target_pdf.n_components > 1:
-            surplus = _surplus_robots(p, target_pdf, tolerance=prm.surplus_tolerance)
+            surplus = _surplus_robots(p, target_pdf, tolerance=prm.surplus_tolerance, shares=shares)
             far = np.union1d(far, surplus)
         return far
 
@@ -1279,7 +1294,9 @@ class APFController:
             gain[candidate] = -self._single_move_change(
                 p, candidate, trial, obstacle_map, att_delta, obs_value, pairs, tree
             )
-        far = self._far_robots(p, obstacle_map, target_pdf)
+        # nearest components and shares, computed once for the surplus rule and the deficit
+        shares = None if target_pdf is None else _component_shares(p, target_pdf)
+        far = self._far_robots(p, obstacle_map, target_pdf, shares)
         gain[far] = 0.0
         movers = np.flatnonzero(gain > 0)
         movers = movers[np.argsort(-gain[movers], kind="stable")]  # largest gain first
@@ -1326,7 +1343,9 @@ class APFController:
         move[chosen] = True
         if far.size:  # decision 10: stragglers head for the target, whatever U does
             direction[far] = self._far_field_steps(
-                p[far], _deficit_target(p, target_pdf, inside_only=final_target), obstacle_map
+                p[far],
+                _deficit_target(p, target_pdf, inside_only=final_target, shares=shares),
+                obstacle_map,
             )
             far_steps = np.zeros((n, 2))
             far_steps[far] = ell * direction[far]

@@ -67,6 +67,7 @@ class GridPathPlanner:
         self._dist: np.ndarray | None = None
         self._goal_cell_source: np.ndarray | None = None
         self._goal_cells: np.ndarray | None = None
+        self._map: OccupancyGrid | None = None
         self._shape: tuple[int, int] = (0, 0)
         self._res = self.resolution
         self._origin = (0.0, 0.0)
@@ -108,7 +109,13 @@ class GridPathPlanner:
 
     def update(self, obstacle_map: OccupancyGrid) -> bool:
         """Recompute the shortest paths if the coarse grid or the goal cells changed;
-        returns whether it did."""
+        returns whether it did. The same map object passed again (maps are not modified in
+        place) skips the coarsening; only the goal cells are compared."""
+        if obstacle_map is self._map and self._goal_cells is not None:
+            goal_cells = self._cells(self.goal_points)
+            if np.array_equal(goal_cells, self._goal_cells):
+                return False
+        self._map = obstacle_map
         blocked = self.coarse_blocked(obstacle_map)
         near = self._coarse_near(obstacle_map, blocked.shape)
         self._shape = blocked.shape

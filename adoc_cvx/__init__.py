@@ -17,7 +17,8 @@ from importlib.metadata import PackageNotFoundError, version
 from typing import Any
 
 from adoc_cvx.exceptions import ConfigError, MissingDependency, SolverError, UnreachableGoalError
-from adoc_cvx.gmm import GMM, interpolate, w2_squared
+from adoc_cvx.ot.gaussian import interpolate, w2_squared
+from adoc_cvx.ot.mixture import GMM
 
 try:
     __version__ = version("adoc-cvx")
@@ -34,10 +35,10 @@ _LAZY = {
     "builtin_scenarios": "adoc_cvx.config",
     "with_overrides": "adoc_cvx.config",
     "ScenarioConfig": "adoc_cvx.config",
-    "available_solvers": "adoc_cvx.transport",
-    "wg_distance": "adoc_cvx.transport",
-    "solve_transport_lp": "adoc_cvx.transport",
-    "simulate": "adoc_cvx.sim",
+    "available_solvers": "adoc_cvx.ot",
+    "wg_distance": "adoc_cvx.ot",
+    "solve_transport_lp": "adoc_cvx.ot",
+    "simulate": "adoc_cvx.api",
     "Region": "adoc_cvx.world",
     "Rect": "adoc_cvx.world",
     "Circle": "adoc_cvx.world",

@@ -20,14 +20,17 @@ from typing import Any
 import numpy as np
 
 from adoc_cvx.exceptions import ConfigError
-from adoc_cvx.results import load_run, save_run
-from adoc_cvx.sim import SimulationResult, StepInfo, simulate
+from adoc_cvx.io import load_run, save_run
+from adoc_cvx.methods import method_factory
+from adoc_cvx.sim import SimulationResult, StepInfo
+from adoc_cvx.sim import simulate as simulate_with
 
 __all__ = [
     "RunResult",
     "ComparisonResult",
     "run",
     "run_config",
+    "simulate",
     "compare",
     "comparison_table",
     "save_result",
@@ -84,7 +87,7 @@ class RunResult:
     # --- figures ----------------------------------------------------------------------
     def plot_scenario(self):
         """Fig. 1: initial and goal PDFs, prior and true maps."""
-        from adoc_cvx.plotting import plot_scenario
+        from adoc_cvx.viz import plot_scenario
 
         if self.config is None:
             raise ValueError("plot_scenario needs the configuration (not stored on disk)")
@@ -92,7 +95,7 @@ class RunResult:
 
     def plot_snapshots(self, n: int = 4):
         """Fig. 2: the planned PDF over the learned map at ``n`` moments."""
-        from adoc_cvx.plotting import plot_pdf_snapshots
+        from adoc_cvx.viz import plot_pdf_snapshots
 
         pdfs = self.sim.planned_pdfs
         if not pdfs:
@@ -111,14 +114,14 @@ class RunResult:
 
     def plot_trajectories(self, **kwargs: Any):
         """Robot trajectories over the final learned map (start circles, end diamonds)."""
-        from adoc_cvx.plotting import plot_trajectories
+        from adoc_cvx.viz import plot_trajectories
 
         kwargs.setdefault("title", self.method)
         return plot_trajectories(self.positions, self.sim.map_snapshots[-1][1], **kwargs)
 
     def plot_time_series(self):
         """WG distance to the goal and fraction of robots arrived over time."""
-        from adoc_cvx.plotting import plot_time_series
+        from adoc_cvx.viz import plot_time_series
 
         return plot_time_series(
             self.sim.series_steps,
@@ -191,7 +194,7 @@ def _write_figures(result: RunResult, out: Path, *, animation: bool) -> set[str]
     """Draw and save the run's figures; returns the names written."""
     import matplotlib.pyplot as plt
 
-    from adoc_cvx.plotting import save_animation, save_figure
+    from adoc_cvx.viz import save_animation, save_figure
 
     figures = {"trajectories.png": result.plot_trajectories}
     if result.sim.series_steps.size:  # empty when interrupted before the first step
@@ -217,6 +220,14 @@ def _write_figures(result: RunResult, out: Path, *, animation: bool) -> set[str]
         )
         written.add("animation.gif")
     return written
+
+
+def simulate(
+    config: Any, *, progress: Callable[[StepInfo], None] | None = None
+) -> SimulationResult:
+    """Simulate the method named by ``config.planner.method`` (from the registry of
+    :mod:`adoc_cvx.methods`) on a validated scenario; see :func:`adoc_cvx.sim.simulate`."""
+    return simulate_with(config, method_factory(config.planner.method), progress=progress)
 
 
 def run_config(config: Any, *, progress: Callable[[StepInfo], None] | None = None) -> RunResult:
@@ -326,7 +337,7 @@ class ComparisonResult:
 
     def plot_trajectories(self):
         """Fig. 3: trajectories of every method side by side."""
-        from adoc_cvx.plotting import plot_method_comparison
+        from adoc_cvx.viz import plot_method_comparison
 
         first = next(iter(self.runs.values()))
         return plot_method_comparison(
@@ -336,7 +347,7 @@ class ComparisonResult:
 
     def save(self, out_dir: str | os.PathLike, *, figures: bool = True) -> Path:
         """Write ``DIR/<method>/`` per method, ``table1.md``, ``table1.csv`` and Fig. 3."""
-        from adoc_cvx.results import atomic_write
+        from adoc_cvx.io import atomic_write
 
         out = Path(out_dir)
         for name, r in self.runs.items():  # a handful of methods
@@ -348,7 +359,7 @@ class ComparisonResult:
         if figures and self.runs:
             import matplotlib.pyplot as plt
 
-            from adoc_cvx.plotting import save_figure
+            from adoc_cvx.viz import save_figure
 
             fig = self.plot_trajectories()
             try:
@@ -416,7 +427,7 @@ def compare(
         For an empty, unknown or repeated method name, or an invalid override.
     """
     from adoc_cvx.config import ScenarioConfig, load_config, with_overrides
-    from adoc_cvx.sim import method_names
+    from adoc_cvx.methods import method_names
 
     base = config if isinstance(config, ScenarioConfig) else load_config(config)
     methods = tuple(methods)

@@ -313,7 +313,7 @@ def _progress_bar(total: int, *, label: str, quiet: bool):
 def _check_solver(name: str | None) -> None:
     if name is None:
         return
-    from adoc_cvx.transport import check_solver
+    from adoc_cvx.ot import check_solver
 
     try:
         check_solver(name)
@@ -461,7 +461,7 @@ def _cmd_scenarios(args: argparse.Namespace) -> int:
 
 
 def _cmd_bench_solvers(args: argparse.Namespace) -> int:
-    from adoc_cvx.benchmarking import run_solver_benchmark
+    from adoc_cvx.bench import run_solver_benchmark
 
     run_solver_benchmark(quick=args.quick, json_path=args.json, repeats=args.repeats, echo=print)
     return EXIT_OK

@@ -21,12 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from adoc_cvx.config import config_to_dict, load_config
-from adoc_cvx.plotting import (
-    plot_scenario,
-    plot_trajectories,
-    save_animation,
-    save_figure,
-)
+from adoc_cvx.viz import plot_scenario, plot_trajectories, save_animation, save_figure
 from adoc_cvx.world import rasterize
 
 

@@ -23,7 +23,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from adoc_cvx.control import APFController, APFParams
-from adoc_cvx.gmm import GMM
+from adoc_cvx.ot import GMM
 from adoc_cvx.world import OccupancyGrid
 
 

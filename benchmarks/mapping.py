@@ -21,8 +21,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from adoc_cvx.mapping import make_mapper, obstacle_mass
-from adoc_cvx.world import Region, parse_obstacles, rasterize, sensed_mask
+from adoc_cvx.mapping import make_mapper
+from adoc_cvx.world import Region, obstacle_mass, parse_obstacles, rasterize, sensed_mask
 
 REGION = Region(20.0, 16.0)
 TRUTH_ITEMS = [

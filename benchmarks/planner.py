@@ -28,9 +28,8 @@ from collections.abc import Callable
 import numpy as np
 
 from adoc_cvx.config import load_config
-from adoc_cvx.gmm import GMM
-from adoc_cvx.planner import ADOCPlanner
-from adoc_cvx.roadmap import Roadmap, collocation_components
+from adoc_cvx.ot import GMM
+from adoc_cvx.planning import ADOCPlanner, Roadmap, collocation_components
 from adoc_cvx.world import OccupancyGrid, rasterize
 
 

@@ -30,7 +30,7 @@ import numpy as np
 
 from adoc_cvx.api import run
 from adoc_cvx.config import load_config, with_overrides
-from adoc_cvx.results import atomic_write
+from adoc_cvx.io import atomic_write
 
 
 def robot_radius(robots: int, rule: str, paper_radius: float) -> float:

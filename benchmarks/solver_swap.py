@@ -14,7 +14,7 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from adoc_cvx.benchmarking import run_solver_benchmark
+from adoc_cvx.bench import run_solver_benchmark
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -19,7 +19,7 @@ import numpy as np
 
 from adoc_cvx.api import compare
 from adoc_cvx.config import load_config
-from adoc_cvx.results import atomic_write
+from adoc_cvx.io import atomic_write
 
 PAPER_TABLE_I = {
     "adoc": {"steps": 701, "solution_time_min": 37.0544, "D": 28.5623, "E": 545.1525},

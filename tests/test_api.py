@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from _scenarios import diag_cov, free_scenario, interrupt_at_call
 
-from adoc_cvx import sim as sim_module
+from adoc_cvx import api as api_module
 from adoc_cvx.api import ComparisonResult, RunResult, compare, comparison_table, run
 from adoc_cvx.config import load_config
 from adoc_cvx.exceptions import ConfigError
@@ -110,14 +110,14 @@ def test_ctrl_c_inside_the_second_run_stops_the_comparison(monkeypatch, tmp_path
 
 
 def test_ctrl_c_between_runs_keeps_the_finished_ones(monkeypatch) -> None:
-    original = sim_module.build_method
+    original = api_module.method_factory
 
-    def build_method(config, *, rng):
-        if config.planner.method == "spp":
+    def method_factory(name):
+        if name == "spp":
             raise KeyboardInterrupt
-        return original(config, rng=rng)
+        return original(name)
 
-    monkeypatch.setattr(sim_module, "build_method", build_method)
+    monkeypatch.setattr(api_module, "method_factory", method_factory)
     result = compare(scenario(), methods=("sapf", "spp"))
     assert result.interrupted and list(result.runs) == ["sapf"]
 

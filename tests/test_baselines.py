@@ -15,11 +15,12 @@ import pytest
 from _scenarios import diag_cov, free_scenario
 
 from adoc_cvx import api
-from adoc_cvx.api import compare
-from adoc_cvx.baselines import SAPFMethod, SPPMethod
+from adoc_cvx.api import compare, simulate
 from adoc_cvx.config import load_config
-from adoc_cvx.results import REQUIRED_METRICS
-from adoc_cvx.sim import check_success, sample_initial_positions, simulate
+from adoc_cvx.io import REQUIRED_METRICS
+from adoc_cvx.methods import SAPFMethod, SPPMethod
+from adoc_cvx.planning import check_success
+from adoc_cvx.sim import sample_initial_positions
 from adoc_cvx.world import rasterize
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
@@ -185,7 +186,7 @@ def test_spp_turns_around_a_wall_corner_to_an_off_axis_gap() -> None:
 def test_pdf_apf_target_is_the_final_goal(free_config) -> None:
     """PDF-APF's target is phi_f from the first step, so the controller treats it as final
     (decision 10d of control.py), as it does for ADOC once the plan has reached phi_f."""
-    from adoc_cvx.baselines import PDFAPFMethod
+    from adoc_cvx.methods import PDFAPFMethod
 
     target = PDFAPFMethod(free_config).target(0, None, None, None)
     assert target.final and target.pdf is free_config.goal and target.points is None

@@ -8,8 +8,8 @@ import networkx as nx
 import numpy as np
 import pytest
 
-from adoc_cvx.baselines import assign_goals
-from adoc_cvx.navigation import GridPathPlanner, grid_graph
+from adoc_cvx.methods import assign_goals
+from adoc_cvx.planning import GridPathPlanner, grid_graph
 from adoc_cvx.world import OccupancyGrid
 
 

@@ -9,8 +9,8 @@ import numpy as np
 import ot
 import pytest
 
-from adoc_cvx.benchmarking import make_step_instance, run_solver_benchmark
-from adoc_cvx.gmm import w2_squared
+from adoc_cvx.bench import make_step_instance, run_solver_benchmark
+from adoc_cvx.ot import w2_squared
 
 
 def test_instance_has_paper_geometry_and_threshold() -> None:

@@ -16,9 +16,9 @@ import yaml
 from _scenarios import diag_cov, free_scenario, interrupt_at_call
 
 from adoc_cvx import __version__, api, cli
-from adoc_cvx import benchmarking as benchmarking_module
+from adoc_cvx import bench as benchmarking_module
 from adoc_cvx.config import PLANNER_METHODS
-from adoc_cvx.sim import method_names
+from adoc_cvx.methods import method_names
 
 
 def _cov(v: float) -> list:
@@ -237,8 +237,8 @@ def _noisy_run_config(monkeypatch) -> None:
     original = api.run_config
 
     def run_config(config, *, progress=None):
-        logging.getLogger("adoc_cvx.planner").warning("plan is %s\n  second line", "poor")
-        logging.getLogger("adoc_cvx.planner").info("replanned at step %d", 3)
+        logging.getLogger("adoc_cvx.planning").warning("plan is %s\n  second line", "poor")
+        logging.getLogger("adoc_cvx.planning").info("replanned at step %d", 3)
         warnings.warn("a numerical warning", RuntimeWarning, stacklevel=1)
         return original(config, progress=progress)
 

@@ -26,9 +26,8 @@ from adoc_cvx.config import (
 )
 from adoc_cvx.control import APFParams
 from adoc_cvx.exceptions import ConfigError
-from adoc_cvx.gmm import GMM
 from adoc_cvx.mapping import MAPPER_OPTIONS
-from adoc_cvx.transport import available_solvers
+from adoc_cvx.ot import GMM, available_solvers
 from adoc_cvx.world import Circle, Rect, rasterize
 
 

@@ -26,7 +26,7 @@ from adoc_cvx.control import (
     target_points_potential,
 )
 from adoc_cvx.exceptions import ConfigError
-from adoc_cvx.gmm import GMM, gaussian_pdf
+from adoc_cvx.ot import GMM, gaussian_pdf
 from adoc_cvx.world import OccupancyGrid
 
 
@@ -439,7 +439,7 @@ def test_far_field_rule_moves_stragglers_toward_the_unfilled_target() -> None:
     """Decision 10: a robot far outside the target's support is classified far and heads for
     the unfilled component at full speed (the literal (53) only pushes it out of the crowd)."""
     from adoc_cvx.control import APFController, APFParams
-    from adoc_cvx.gmm import GMM
+    from adoc_cvx.ot import GMM
     from adoc_cvx.world import OccupancyGrid
 
     grid = OccupancyGrid(np.zeros((80, 120), dtype=bool), 0.05)  # 6 x 4 km, empty
@@ -456,7 +456,7 @@ def test_far_field_rule_moves_stragglers_toward_the_unfilled_target() -> None:
     ctl = APFController(only_far)
     assert ctl._far_robots(pos, grid, target).tolist() == [40]  # only the straggler is far
     assert APFController(literal)._far_robots(pos, grid, target).size == 0
-    from adoc_cvx.control import _deficit_target
+    from adoc_cvx.control._apf import _deficit_target
 
     np.testing.assert_allclose(_deficit_target(pos, target).weights, [0.0, 1.0])
     off_move = off.new_positions[-1] - straggler[0]
@@ -471,8 +471,8 @@ def test_surplus_rule_sends_the_outer_robots_of_an_overfilled_component_to_the_e
     """Decision 10b: component 0 holds every robot but only half the weight; exactly its
     outermost robots beyond weight + tolerance (brute-force Mahalanobis ranking) are
     redirected, toward the empty component, while an exactly filled mixture has none."""
-    from adoc_cvx.control import APFController, APFParams, _surplus_robots
-    from adoc_cvx.gmm import GMM
+    from adoc_cvx.control._apf import APFController, APFParams, _surplus_robots
+    from adoc_cvx.ot import GMM
     from adoc_cvx.world import OccupancyGrid
 
     grid = OccupancyGrid(np.zeros((80, 120), dtype=bool), 0.05)  # 6 x 4 km, empty
@@ -514,7 +514,7 @@ def test_far_field_robot_goes_around_a_wall_on_the_shortest_path() -> None:
     gap by following the coarse grid's shortest path; the straight log-gradient rule presses
     it against the wall (it slides, but never past the wall's end)."""
     from adoc_cvx.control import APFController, APFParams
-    from adoc_cvx.gmm import GMM
+    from adoc_cvx.ot import GMM
     from adoc_cvx.world import OccupancyGrid
 
     occ = np.zeros((80, 120), dtype=bool)  # 6 x 4 km; wall x in [2.5, 3), gap y in [3, 3.5)
@@ -573,7 +573,7 @@ def test_gamma_below_one_overfills_the_heavier_component() -> None:
     """Decision 13: with gamma = 0.85 the attraction (53) prefers a 0.65 / 0.35 split of the
     robots over the target's own 0.6 / 0.4; with gamma = 1 the target's split is preferred."""
     from adoc_cvx.control import DensityGrid, attraction_potential
-    from adoc_cvx.gmm import GMM
+    from adoc_cvx.ot import GMM
 
     grid = DensityGrid.covering((0.0, 8.0, 0.0, 4.0), 0.1)
     cov = 0.2 * np.eye(2)
@@ -624,8 +624,8 @@ def test_single_move_changes_equal_brute_force_potential_differences(step_length
 def test_final_target_counts_only_robots_inside_a_component_as_filling_it() -> None:
     """Decision 10d: a crowd stuck 1.2 km from component B (outside its 99 % ellipse) fills B
     when every robot counts at its nearest component, but not once the target is final."""
-    from adoc_cvx.control import APFController, APFParams, _deficit_target
-    from adoc_cvx.gmm import GMM
+    from adoc_cvx.control._apf import APFController, APFParams, _deficit_target
+    from adoc_cvx.ot import GMM
     from adoc_cvx.world import OccupancyGrid
 
     grid = OccupancyGrid(np.zeros((80, 120), dtype=bool), 0.05)  # 6 x 4 km, empty
@@ -641,7 +641,7 @@ def test_final_target_counts_only_robots_inside_a_component_as_filling_it() -> N
     assert inside.weights[1] > 0.9  # B is (almost) all that is missing
     # the flag reaches the rule: with it the straggler is a far-field robot steered by the
     # inside-only deficit, i.e. exactly the direction computed from `inside`
-    from adoc_cvx.control import _far_field_direction
+    from adoc_cvx.control._apf import _far_field_direction
 
     ctrl = APFController(APFParams(surplus_tolerance=1.0, far_field_grid=0.0))
     out = ctrl.step(pos, grid, target_pdf=target, final_target=True)

@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from adoc_cvx.gmm import GMM, gaussian_pdf, interpolate, monge_map, w2_squared
+from adoc_cvx.ot import GMM, gaussian_pdf, interpolate, monge_map, w2_squared
 
 
 def random_spd(rng: np.random.Generator, n: int, d: int = 2) -> np.ndarray:

@@ -11,18 +11,19 @@ import pytest
 from scipy import ndimage
 from scipy.special import expit, ndtr
 
-from adoc_cvx import mapping
-from adoc_cvx.mapping import (
-    MAPPER_OPTIONS,
-    GridMapper,
-    HilbertMapper,
-    MapUpdate,
+from adoc_cvx.world import gaussian_mass as mapping
+from adoc_cvx.mapping import MAPPER_OPTIONS, GridMapper, HilbertMapper, MapUpdate, make_mapper
+from adoc_cvx.world import (
+    Circle,
     ObstacleField,
-    make_mapper,
+    OccupancyGrid,
+    Rect,
+    Region,
     obstacle_mass,
+    rasterize,
+    sensed_mask,
     smoothed_obstacle_field,
 )
-from adoc_cvx.world import Circle, OccupancyGrid, Rect, Region, rasterize, sensed_mask
 
 
 def bilinear_tolerance(cov: np.ndarray, res: float) -> float:

@@ -6,8 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from adoc_cvx.gmm import GMM
-from adoc_cvx.metrics import (
+from adoc_cvx.ot import GMM
+from adoc_cvx.planning import success_rule
+from adoc_cvx.sim.metrics import (
     CHI2_2DOF_95,
     ETA_KMH_TO_MS_SQUARED,
     compute_metrics,
@@ -16,7 +17,6 @@ from adoc_cvx.metrics import (
     min_separation_km,
     obstacle_collisions,
     step_equivalents,
-    success_rule,
     summarize,
 )
 from adoc_cvx.world import OccupancyGrid
@@ -227,8 +227,8 @@ def test_trajectory_validation() -> None:
 def test_success_rule_accepts_a_share_exactly_at_the_tolerance() -> None:
     """19 of 20 robots arrived at a one-component goal: the share error is 0.05 up to
     round-off (1 - 0.95 = 0.050000000000000044) and must count as within 0.05."""
-    from adoc_cvx.gmm import GMM
-    from adoc_cvx.metrics import success_rule
+    from adoc_cvx.ot import GMM
+    from adoc_cvx.planning import success_rule
 
     goal = GMM([1.0], [[0.0, 0.0]], [np.eye(2)])
     positions = np.zeros((20, 2))

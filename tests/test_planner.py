@@ -8,12 +8,9 @@ import numpy as np
 import pytest
 
 from adoc_cvx.exceptions import UnreachableGoalError
-from adoc_cvx.gmm import GMM
-from adoc_cvx.mapping import obstacle_mass
-from adoc_cvx.planner import ADOCPlanner
-from adoc_cvx.roadmap import Roadmap, collocation_components
-from adoc_cvx.transport import solve_transport_lp, wg_distance
-from adoc_cvx.world import OccupancyGrid, Rect, Region, rasterize
+from adoc_cvx.ot import GMM, solve_transport_lp, wg_distance
+from adoc_cvx.planning import ADOCPlanner, Roadmap, collocation_components
+from adoc_cvx.world import OccupancyGrid, Rect, Region, obstacle_mass, rasterize
 
 REGION = Region(10.0, 8.0)
 RES = 0.1
@@ -259,7 +256,7 @@ def test_obstacle_bound_violation_is_flagged_and_logged(caplog):
     start = GMM([1.0], [[4.5, 1.5]], [0.5 * np.eye(2)])  # right next to the wall
     planner = _planner()
     planner.reset(start, grid)
-    with caplog.at_level(logging.WARNING, logger="adoc_cvx.planner"):
+    with caplog.at_level(logging.WARNING, logger="adoc_cvx.planning"):
         planner.next_target(grid, None)
     record = planner.records[0]
     assert record.obstacle_bound_exceeded
@@ -267,14 +264,14 @@ def test_obstacle_bound_violation_is_flagged_and_logged(caplog):
     assert any("cannot avoid known obstacles" in m for m in caplog.messages)
     # later violations are flagged as well but logged at INFO, not as warnings again
     caplog.clear()
-    with caplog.at_level(logging.INFO, logger="adoc_cvx.planner"):
+    with caplog.at_level(logging.INFO, logger="adoc_cvx.planning"):
         planner.restart(start)
         planner.next_target(grid, None)
     assert planner.records[-1].obstacle_bound_exceeded
     levels = [r.levelno for r in caplog.records if "cannot avoid" in r.getMessage()]
     assert levels == [logging.INFO]
     planner.reset(start, grid)  # a new run warns again
-    with caplog.at_level(logging.WARNING, logger="adoc_cvx.planner"):
+    with caplog.at_level(logging.WARNING, logger="adoc_cvx.planning"):
         caplog.clear()
         planner.next_target(grid, None)
     assert any(r.levelno == logging.WARNING for r in caplog.records)
@@ -334,7 +331,7 @@ def test_rejects_bad_configuration():
 def test_mass_quantile_length_matches_its_definition():
     """The smallest pair distance with at least `quantile` of the moving mass at or below it
     (brute force over candidates), raised to max / max_speedup; stays (d = 0) do not count."""
-    from adoc_cvx.planner import mass_quantile_length
+    from adoc_cvx.planning import mass_quantile_length
 
     rng = np.random.default_rng(4)
     for _ in range(50):
@@ -363,7 +360,7 @@ def test_pace_bounds_how_fast_each_planned_component_moves(pace):
     """Within a segment each coupled pair moves along its W2 geodesic at constant speed
     d_pair / T_k. max_pair: no pair faster than D per step. mass_quantile (q = 0.5, speedup
     1.5): no pair faster than 1.5 D, and at least half the moving mass at most D."""
-    from adoc_cvx.gmm import w2_squared
+    from adoc_cvx.ot import w2_squared
 
     grid = _grid(*WALLS)
     planner = _planner(pace=pace, pace_quantile=0.5, pace_max_speedup=1.5)

@@ -11,8 +11,8 @@ from matplotlib.figure import Figure
 from PIL import Image
 from scipy.stats import multivariate_normal
 
-from adoc_cvx.gmm import GMM
-from adoc_cvx.plotting import (
+from adoc_cvx.ot import GMM
+from adoc_cvx.viz import (
     pdf_grid,
     plot_method_comparison,
     plot_pdf_snapshots,
@@ -264,7 +264,7 @@ def test_save_animation_writes_gif_with_expected_frames(tmp_path) -> None:
 
 
 def test_save_animation_map_snapshots_follow_map_steps(tmp_path, monkeypatch) -> None:
-    import adoc_cvx.plotting as plotting
+    import adoc_cvx.viz.figures as plotting
 
     pos = random_walk(20, 4)
     grids = [make_grid(0), make_grid(1), make_grid(2)]

@@ -10,10 +10,10 @@ import stat
 import numpy as np
 import pytest
 
-from adoc_cvx import results
+from adoc_cvx.io import results
 from adoc_cvx.api import RunResult, load_result, run
 from adoc_cvx.config import config_to_dict, load_config
-from adoc_cvx.results import (
+from adoc_cvx.io import (
     METRICS_FILE,
     REQUIRED_METRICS,
     TRAJECTORIES_FILE,

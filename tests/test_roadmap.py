@@ -10,10 +10,9 @@ import numpy as np
 import pytest
 
 from adoc_cvx.exceptions import UnreachableGoalError
-from adoc_cvx.gmm import GMM, interpolate, w2_squared
-from adoc_cvx.mapping import obstacle_mass
-from adoc_cvx.roadmap import Roadmap, collocation_components
-from adoc_cvx.world import OccupancyGrid, Rect, Region, rasterize
+from adoc_cvx.ot import GMM, interpolate, w2_squared
+from adoc_cvx.planning import Roadmap, collocation_components
+from adoc_cvx.world import OccupancyGrid, Rect, Region, obstacle_mass, rasterize
 
 REGION = Region(8.0, 6.0)
 RES = 0.1

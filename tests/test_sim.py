@@ -10,18 +10,14 @@ import numpy as np
 import pytest
 from _scenarios import diag_cov, free_scenario
 
+from adoc_cvx.api import simulate
 from adoc_cvx.config import load_config, with_overrides
 from adoc_cvx.control import APFController
 from adoc_cvx.exceptions import SolverError
-from adoc_cvx.gmm import GMM
-from adoc_cvx.planner import ADOCPlanner
-from adoc_cvx.sim import (
-    check_success,
-    estimate_component_weights,
-    method_names,
-    sample_initial_positions,
-    simulate,
-)
+from adoc_cvx.methods import method_names
+from adoc_cvx.ot import GMM
+from adoc_cvx.planning import ADOCPlanner, check_success, estimate_component_weights
+from adoc_cvx.sim import sample_initial_positions
 from adoc_cvx.world import OccupancyGrid
 
 #: Metrics that measure wall time and so differ between two identical runs.

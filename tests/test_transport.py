@@ -16,12 +16,12 @@ import scipy.sparse as sp
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from adoc_cvx import transport
-from adoc_cvx.benchmarking import make_step_instance
+from adoc_cvx.ot import transport
+from adoc_cvx.bench import make_step_instance
 from adoc_cvx.exceptions import SolverError
-from adoc_cvx.gmm import GMM, w2_squared
-from adoc_cvx.transport import (
+from adoc_cvx.ot import (
     EMD,
+    GMM,
     StepLPResult,
     TransportResult,
     available_solvers,
@@ -29,6 +29,7 @@ from adoc_cvx.transport import (
     clear_problem_cache,
     composed_cost,
     solve_transport_lp,
+    w2_squared,
     wg_distance,
 )
 
@@ -461,7 +462,7 @@ def test_solver_options_reach_solver_and_fallback_is_logged(paper_instances, cap
         )
     assert info.value.status == "user_limit" and info.value.solver == "CLARABEL"
     # the fallback runs with its own defaults (HiGHS would reject Clarabel's max_iter)
-    with caplog.at_level(logging.WARNING, logger="adoc_cvx.transport"):
+    with caplog.at_level(logging.WARNING, logger="adoc_cvx.ot"):
         res = solve_transport_lp(
             w_now,
             w_goal,
@@ -474,7 +475,7 @@ def test_solver_options_reach_solver_and_fallback_is_logged(paper_instances, cap
     assert res.solver == "HIGHS"
     exact = solve_transport_lp(w_now, w_goal, stage, ctg, solver=EMD)
     assert res.objective == pytest.approx(exact.objective, rel=1e-6)
-    messages = [r.getMessage() for r in caplog.records if r.name == "adoc_cvx.transport"]
+    messages = [r.getMessage() for r in caplog.records if r.name == "adoc_cvx.ot"]
     assert any("CLARABEL" in m and "user_limit" in m and "HIGHS" in m for m in messages)
 
 
@@ -627,7 +628,7 @@ def test_highs_banner_does_not_reach_stdout() -> None:
     if "HIGHS" not in available_solvers():
         pytest.skip("HIGHS is not installed")
     code = (
-        "from adoc_cvx.transport import solve_transport_lp\n"
+        "from adoc_cvx.ot import solve_transport_lp\n"
         "print('before', flush=True)\n"
         "r = solve_transport_lp([0.5, 0.5], [1.0], [[1.0, 2.0], [2.0, 1.0]], [[1.0], [2.0]],"
         " solver='HIGHS')\n"

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from adoc_cvx import world
+from adoc_cvx.world import sensing as world
 from adoc_cvx.exceptions import ConfigError
 from adoc_cvx.world import (
     Circle,

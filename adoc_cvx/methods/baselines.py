@@ -47,8 +47,8 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from adoc_cvx.mapping import MapUpdate
-from adoc_cvx.navigation import GridPathPlanner
-from adoc_cvx.sim import MethodTarget, register_method
+from adoc_cvx.methods.base import MethodTarget
+from adoc_cvx.planning import GridPathPlanner
 from adoc_cvx.world import OccupancyGrid
 
 __all__ = [
@@ -209,8 +209,3 @@ class SPPMethod:
                 )
             )
         return MethodTarget(points=self.paths.waypoints(positions))
-
-
-register_method("pdf-apf", PDFAPFMethod)
-register_method("sapf", SAPFMethod)
-register_method("spp", SPPMethod)

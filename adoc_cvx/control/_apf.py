@@ -154,8 +154,8 @@ from scipy import ndimage
 from scipy.spatial import cKDTree
 
 from adoc_cvx.exceptions import ConfigError
-from adoc_cvx.gmm import GMM
-from adoc_cvx.navigation import GridPathPlanner
+from adoc_cvx.ot import GMM
+from adoc_cvx.planning import GridPathPlanner
 from adoc_cvx.world import OccupancyGrid
 
 __all__ = [

@@ -39,7 +39,7 @@ from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
 from numpy.typing import ArrayLike
 
-from adoc_cvx.gmm import GMM
+from adoc_cvx.ot import GMM
 from adoc_cvx.world import OccupancyGrid
 
 __all__ = [

@@ -46,7 +46,7 @@ from typing import Any
 
 import numpy as np
 
-from adoc_cvx.gmm import GMM
+from adoc_cvx.ot import GMM
 from adoc_cvx.world import OccupancyGrid
 
 __all__ = [

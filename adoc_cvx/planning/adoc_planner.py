@@ -75,7 +75,7 @@ Decisions
 * **Obstacle bound.** Every planned per-step PDF's obstacle mass is evaluated under
   :math:`m_k`; if its maximum exceeds ``obstacle_mass_bound`` (default 0.05: a
   collocation Gaussian, :math:`\sigma = 0.71` km, centred 1.5 km from a wall carries about
-  0.02) the record is flagged and a warning is logged on ``"adoc_cvx.planner"``.
+  0.02) the record is flagged and a warning is logged on ``"adoc_cvx.planning"``.
 * **Map-change trigger.** "Raises the cost of the segment" means: the summed obstacle mass
   of the remaining planned PDFs under the new map exceeds that under the map of the plan by
   more than ``replan_tolerance``, or a remaining planned mean now lies in an occupied cell.
@@ -101,15 +101,14 @@ from typing import Any, Literal
 import numpy as np
 
 from adoc_cvx.exceptions import SolverError, UnreachableGoalError
-from adoc_cvx.gmm import GMM, interpolate
 from adoc_cvx.mapping import MapUpdate
-from adoc_cvx.roadmap import Roadmap, changed_bbox
-from adoc_cvx.transport import EMD, check_solver, solve_transport_lp, wg_distance
+from adoc_cvx.ot import EMD, GMM, check_solver, interpolate, solve_transport_lp, wg_distance
+from adoc_cvx.planning.roadmap import Roadmap, changed_bbox
 from adoc_cvx.world import OccupancyGrid
 
 __all__ = ["ADOCPlanner", "ReplanRecord", "REPLAN_REASONS", "PACE_RULES", "mass_quantile_length"]
 
-logger = logging.getLogger("adoc_cvx.planner")
+logger = logging.getLogger("adoc_cvx.planning")
 
 REPLAN_REASONS = ("initial", "scheduled", "map_change")
 PACE_RULES = ("wg", "max_pair", "mass_quantile")

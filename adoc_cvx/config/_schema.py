@@ -107,9 +107,9 @@ from pydantic import (
 
 from adoc_cvx.control import APFParams
 from adoc_cvx.exceptions import ConfigError
-from adoc_cvx.gmm import GMM
 from adoc_cvx.mapping import MAPPER_OPTIONS
-from adoc_cvx.transport import available_solvers, check_solver
+from adoc_cvx.ot import GMM, available_solvers, check_solver
+from adoc_cvx.planning import SwarmEstimator
 from adoc_cvx.world import Circle, Polygon, Rect, Region, Shape, parse_obstacles
 
 __all__ = [
@@ -132,6 +132,7 @@ __all__ = [
     "dump_config",
     "with_overrides",
     "apf_params",
+    "swarm_estimator",
 ]
 
 WEIGHT_TOLERANCE = 1e-6
@@ -1259,6 +1260,19 @@ def with_overrides(
     if out is not None:
         data["output"]["dir"] = os.fspath(out)
     return _build(data, "after command-line overrides", None)
+
+
+def swarm_estimator(cfg: ScenarioConfig) -> SwarmEstimator:
+    """The :class:`~adoc_cvx.planning.SwarmEstimator` of a scenario: the robots' distribution
+    on its collocation grid and goal components."""
+    pc = cfg.planner
+    return SwarmEstimator(
+        cfg.region.width,
+        cfg.region.height,
+        spacing=pc.collocation_spacing,
+        covariance=pc.collocation_covariance,
+        goal=cfg.goal,
+    )
 
 
 def apf_params(cfg: ScenarioConfig) -> APFParams:

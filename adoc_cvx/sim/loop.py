@@ -35,236 +35,26 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 
-from adoc_cvx.control import APFController, APFParams
+from adoc_cvx.config import ScenarioConfig, apf_params, swarm_estimator
+from adoc_cvx.control import APFController
 from adoc_cvx.exceptions import SolverError, UnreachableGoalError
-from adoc_cvx.gmm import GMM
-from adoc_cvx.mapping import MapUpdate, make_mapper
-from adoc_cvx.metrics import success_rule, summarize
-from adoc_cvx.planner import ADOCPlanner
-from adoc_cvx.roadmap import Roadmap, collocation_components
-from adoc_cvx.transport import wg_distance
+from adoc_cvx.mapping import make_mapper
+from adoc_cvx.methods import MethodFactory
+from adoc_cvx.ot import GMM
+from adoc_cvx.planning.arrival import check_success
+from adoc_cvx.sim.metrics import summarize
 from adoc_cvx.world import OccupancyGrid, rasterize
 
 __all__ = [
-    "MethodTarget",
-    "SwarmMethod",
-    "ADOCMethod",
     "StepInfo",
     "SimulationResult",
     "simulate",
     "sample_initial_positions",
-    "estimate_component_weights",
-    "check_success",
-    "SwarmEstimator",
-    "register_method",
-    "method_names",
 ]
-
-GOAL_ELLIPSE_MAHALANOBIS2 = 5.991
-
-
-@dataclass(frozen=True)
-class MethodTarget:
-    """What a method asks of the controller this step: a PDF or one point per robot."""
-
-    pdf: GMM | None = None
-    points: np.ndarray | None = None
-    #: the PDF is the final goal (the plan has reached phi_f): the controller's far-field rule
-    #: then counts a component as filled only by the robots inside its 99 % ellipse
-    final: bool = False
-
-
-class SwarmMethod(Protocol):
-    """The interface every planning method implements."""
-
-    name: str
-
-    def reset(self, positions: np.ndarray, obstacle_map: OccupancyGrid) -> None: ...
-
-    def target(
-        self,
-        step: int,
-        positions: np.ndarray,
-        obstacle_map: OccupancyGrid,
-        map_update: MapUpdate,
-    ) -> MethodTarget: ...
-
-    @property
-    def replan_records(self) -> list[Any]: ...
-
-
-_METHODS: dict[str, Callable[..., SwarmMethod]] = {}
-
-
-def register_method(name: str, factory: Callable[..., SwarmMethod]) -> None:
-    """Register a method factory ``factory(config, *, rng) -> SwarmMethod`` under ``name``."""
-    _METHODS[name] = factory
-
-
-def method_names() -> list[str]:
-    """Names of the registered methods."""
-    _load_builtin_methods()
-    return sorted(_METHODS)
-
-
-def _load_builtin_methods() -> None:
-    if "pdf-apf" not in _METHODS:
-        try:  # the baselines register themselves on import
-            import adoc_cvx.baselines  # noqa: F401
-        except ImportError:  # pragma: no cover - baselines not available
-            pass
-
-
-def build_method(config: Any, *, rng: np.random.Generator) -> SwarmMethod:
-    """Instantiate the method named by ``config.planner.method``."""
-    _load_builtin_methods()
-    name = config.planner.method
-    if name not in _METHODS:
-        raise ValueError(f"planner.method: unknown method {name!r}; allowed: {method_names()}")
-    return _METHODS[name](config, rng=rng)
-
-
-# --------------------------------------------------------------------------------------
-# ADOC as a SwarmMethod
-
-
-def estimate_component_weights(
-    positions: np.ndarray,
-    component_means: np.ndarray,
-    collocation_spacing: float,
-    goal: GMM,
-    *,
-    n_collocation: int,
-    grid_shape: tuple[int, int],
-) -> np.ndarray:
-    """Weights on the roadmap components G = G_C ∪ G_f estimated from robot positions.
-
-    A robot inside the 95% ellipse of a goal component is assigned to the nearest such goal
-    (Mahalanobis); any other robot to the collocation component of its grid cell.
-
-    Parameters
-    ----------
-    positions : ndarray, shape (N, 2)
-    component_means : ndarray, shape (K + L, 2)
-        Unused beyond its length; kept so callers pass the roadmap's components.
-    collocation_spacing : float
-    goal : GMM
-    n_collocation : int
-        K; collocation component index = row * nx + col of the (ny, nx) grid (62).
-    grid_shape : tuple of int
-        (ny, nx) of the collocation grid.
-
-    Returns
-    -------
-    ndarray, shape (K + L,)
-    """
-    n = positions.shape[0]
-    prec = np.linalg.inv(goal.covariances)
-    diff = positions[:, None, :] - goal.means[None, :, :]
-    maha2 = np.einsum("nli,lij,nlj->nl", diff, prec, diff)
-    best_goal = np.argmin(maha2, axis=1)
-    in_goal = maha2[np.arange(n), best_goal] <= GOAL_ELLIPSE_MAHALANOBIS2
-    ny, nx = grid_shape
-    cols = np.clip(np.floor(positions[:, 0] / collocation_spacing), 0, nx - 1).astype(np.intp)
-    rows = np.clip(np.floor(positions[:, 1] / collocation_spacing), 0, ny - 1).astype(np.intp)
-    index = np.where(in_goal, n_collocation + best_goal, rows * nx + cols)
-    counts = np.bincount(index, minlength=component_means.shape[0]).astype(float)
-    return counts / n
-
-
-class ADOCMethod:
-    """ADOC (Algorithm 1): the macroscopic planner of :mod:`adoc_cvx.planner` as a method."""
-
-    name = "adoc"
-
-    def __init__(self, config: Any, *, rng: np.random.Generator | None = None) -> None:
-        pc = config.planner
-        width, height = config.region.width, config.region.height
-        coll_means, coll_covs = collocation_components(
-            width, height, spacing=pc.collocation_spacing, covariance=pc.collocation_covariance
-        )
-        self._goal = config.goal
-        self._estimator = SwarmEstimator(config)
-        self._feedback = pc.feedback
-        self._initial = config.initial
-        self.roadmap = Roadmap(
-            coll_means,
-            coll_covs,
-            config.goal,
-            d_th=pc.d_th,
-            step_length=pc.step_length,
-            goal_edge_rule=pc.goal_edge_rule,
-            shortest_path_backend=pc.shortest_path_backend,
-        )
-        self.planner = ADOCPlanner(
-            self.roadmap,
-            config.goal,
-            step_length=pc.step_length,
-            prune=pc.prune,
-            solver=pc.solver,
-            solver_options=dict(pc.solver_options),
-            replan_on_map_change=pc.replan_on_map_change,
-            d_th=pc.d_th,
-            pace=pc.pace,
-            pace_quantile=pc.pace_quantile,
-            pace_max_speedup=pc.pace_max_speedup,
-            fallback_solvers=tuple(pc.fallback_solvers),
-            obstacle_mass_bound=pc.obstacle_mass_bound,
-        )
-        self._success = config.success
-        self._settle_steps = int(pc.restart_after_steps)
-        self._last_restart = 0
-        self.restarts = 0
-
-    @property
-    def replan_records(self) -> list[Any]:
-        return self.planner.records
-
-    def measured_pdf(self, positions: np.ndarray) -> GMM:
-        """The robots' distribution as a GMM on the roadmap components."""
-        return self._estimator.gmm(positions)
-
-    def reset(self, positions: np.ndarray, obstacle_map: OccupancyGrid) -> None:
-        self.planner.reset(self._initial, obstacle_map)
-
-    def target(
-        self,
-        step: int,
-        positions: np.ndarray,
-        obstacle_map: OccupancyGrid,
-        map_update: MapUpdate,
-    ) -> MethodTarget:
-        if (
-            self.planner.finished
-            and self._settle_steps > 0
-            and step - self._last_restart >= self._settle_steps
-            and not self._arrived(positions)
-        ):
-            # the plan is at phi_f but the robots are not: plan again from where they are
-            self.planner.restart(self.measured_pdf(positions))
-            self._last_restart = step
-            self.restarts += 1
-        measured = None
-        if self._feedback == "measured" and self.planner.replan_due(obstacle_map, map_update):
-            measured = self.measured_pdf(positions)
-        pdf = self.planner.next_target(obstacle_map, map_update, measured=measured)
-        if not self.planner.finished:
-            self._last_restart = step
-        return MethodTarget(pdf=pdf, final=self.planner.finished)
-
-    def _arrived(self, positions: np.ndarray) -> bool:
-        return check_success(positions, self._goal, self._success).success
-
-
-register_method("adoc", ADOCMethod)
-
-
-# --------------------------------------------------------------------------------------
-# The loop
 
 
 @dataclass(frozen=True)
@@ -355,24 +145,13 @@ def sample_initial_positions(
     )
 
 
-def check_success(positions: np.ndarray, goal: GMM, success: Any) -> Any:
-    """The success rule of :func:`adoc_cvx.metrics.success_rule` with the settings of a
-    ``SuccessConfig`` (``fraction``, ``mahalanobis2``, ``weight_tolerance``)."""
-    return success_rule(
-        positions,
-        goal,
-        fraction=success.fraction,
-        mahalanobis2=success.mahalanobis2,
-        weight_tolerance=success.weight_tolerance,
-    )
-
-
 def _record_every(max_steps: int) -> int:
     return max(1, max_steps // 200)
 
 
 def simulate(
-    config: Any,
+    config: ScenarioConfig,
+    method_factory: MethodFactory,
     *,
     progress: Callable[[StepInfo], None] | None = None,
 ) -> SimulationResult:
@@ -381,8 +160,11 @@ def simulate(
     Parameters
     ----------
     config : ScenarioConfig
-        The validated scenario (see :mod:`adoc_cvx.config`); ``config.planner.method`` names
-        the method.
+        The validated scenario (see :mod:`adoc_cvx.config`).
+    method_factory : callable
+        ``method_factory(config, *, rng) -> SwarmMethod``, called once after the robots'
+        initial positions are drawn from ``rng`` (the registry of :mod:`adoc_cvx.methods`
+        maps ``planner.method`` to one: the simulator never imports the methods).
     progress : callable, optional
         Called with a :class:`StepInfo` after every step.
 
@@ -406,8 +188,8 @@ def simulate(
         **dict(config.mapping.options),
     )
     positions = sample_initial_positions(config.initial, config.robots.count, truth, rng)
-    method = build_method(config, rng=rng)
-    controller = APFController(_apf_params(config))
+    method = method_factory(config, rng=rng)
+    controller = APFController(apf_params(config))
     goal = config.goal
     sc = config.success
 
@@ -419,7 +201,7 @@ def simulate(
     planned: list[tuple[int, GMM]] = []
     snapshots: list[tuple[int, OccupancyGrid]] = []
     every = _record_every(config.time.max_steps)
-    measure = SwarmEstimator(config)
+    measure = swarm_estimator(config)
 
     t0 = time.perf_counter()
     update = mapper.update(positions)
@@ -536,55 +318,3 @@ def simulate(
 def _planning_parts(records: list[Any]) -> dict[str, float]:
     parts = ("time_edge_costs_s", "time_shortest_paths_s", "time_lp_s", "time_total_s")
     return {p: float(sum(getattr(r, p, 0.0) for r in records)) for p in parts}
-
-
-class SwarmEstimator:
-    """The robots' distribution as a GMM on the roadmap components G = G_C ∪ G_f (see
-    :func:`estimate_component_weights`), and its WG distance to the goal.
-
-    Used for ``feedback: measured``, for ADOC's restart and for the recorded WG series.
-    """
-
-    def __init__(self, config: Any) -> None:
-        pc = config.planner
-        coll_means, coll_covs = collocation_components(
-            config.region.width,
-            config.region.height,
-            spacing=pc.collocation_spacing,
-            covariance=pc.collocation_covariance,
-        )
-        self.n_collocation = coll_means.shape[0]
-        self.means = np.vstack([coll_means, config.goal.means])
-        self.covariances = np.concatenate([coll_covs, config.goal.covariances])
-        self.goal = config.goal
-        self.spacing = pc.collocation_spacing
-        self.grid_shape = (
-            int(round(config.region.height / pc.collocation_spacing)),
-            int(round(config.region.width / pc.collocation_spacing)),
-        )
-
-    def gmm(self, positions: np.ndarray) -> GMM:
-        """The estimated robot PDF (components with at least one robot)."""
-        w = estimate_component_weights(
-            positions,
-            self.means,
-            self.spacing,
-            self.goal,
-            n_collocation=self.n_collocation,
-            grid_shape=self.grid_shape,
-        )
-        keep = w > 0
-        return GMM(w[keep], self.means[keep], self.covariances[keep], normalize=True)
-
-    def wg_distance(self, positions: np.ndarray) -> float:
-        """WG distance (17) from the estimated robot PDF to the goal (exact, ``"emd"``)."""
-        return float(wg_distance(self.gmm(positions), self.goal, solver="emd").distance)
-
-
-def _apf_params(config: Any) -> APFParams:
-    cc = config.control
-    fields = {f for f in APFParams.__dataclass_fields__}
-    values = {k: v for k, v in vars(cc).items() if k in fields}
-    values["speed"] = config.robots.speed
-    values["dt"] = config.time.dt
-    return APFParams(**values)

@@ -29,13 +29,14 @@ from scipy.sparse.csgraph import dijkstra
 from scipy.special import ndtr
 
 from adoc_cvx.exceptions import SolverError
-from adoc_cvx.gmm import GMM, w2_squared
-from adoc_cvx.transport import (
+from adoc_cvx.ot import (
     EMD,
+    GMM,
     available_solvers,
     check_solver,
     clear_problem_cache,
     solve_transport_lp,
+    w2_squared,
     wg_distance,
 )
 
@@ -337,7 +338,7 @@ def _fmt(value: float | None, spec: str) -> str:
 
 
 def _write_json_atomic(path: str, payload: dict[str, Any]) -> None:
-    from adoc_cvx.results import atomic_write
+    from adoc_cvx.io import atomic_write
 
     with atomic_write(path, "w") as handle:
         json.dump(payload, handle, indent=2)

@@ -1,0 +1,103 @@
+"""ADOC (Algorithm 1) as a method of the shared simulator."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from adoc_cvx.config import swarm_estimator
+from adoc_cvx.mapping import MapUpdate
+from adoc_cvx.methods.base import MethodTarget
+from adoc_cvx.ot import GMM
+from adoc_cvx.planning import ADOCPlanner, Roadmap, collocation_components
+from adoc_cvx.planning.arrival import check_success
+from adoc_cvx.world import OccupancyGrid
+
+
+class ADOCMethod:
+    """ADOC (Algorithm 1): the macroscopic planner of :mod:`adoc_cvx.planner` as a method."""
+
+    name = "adoc"
+
+    def __init__(self, config: Any, *, rng: np.random.Generator | None = None) -> None:
+        pc = config.planner
+        width, height = config.region.width, config.region.height
+        coll_means, coll_covs = collocation_components(
+            width, height, spacing=pc.collocation_spacing, covariance=pc.collocation_covariance
+        )
+        self._goal = config.goal
+        self._estimator = swarm_estimator(config)
+        self._feedback = pc.feedback
+        self._initial = config.initial
+        self.roadmap = Roadmap(
+            coll_means,
+            coll_covs,
+            config.goal,
+            d_th=pc.d_th,
+            step_length=pc.step_length,
+            goal_edge_rule=pc.goal_edge_rule,
+            shortest_path_backend=pc.shortest_path_backend,
+        )
+        self.planner = ADOCPlanner(
+            self.roadmap,
+            config.goal,
+            step_length=pc.step_length,
+            prune=pc.prune,
+            solver=pc.solver,
+            solver_options=dict(pc.solver_options),
+            replan_on_map_change=pc.replan_on_map_change,
+            d_th=pc.d_th,
+            pace=pc.pace,
+            pace_quantile=pc.pace_quantile,
+            pace_max_speedup=pc.pace_max_speedup,
+            fallback_solvers=tuple(pc.fallback_solvers),
+            obstacle_mass_bound=pc.obstacle_mass_bound,
+        )
+        self._success = config.success
+        self._settle_steps = int(pc.restart_after_steps)
+        self._last_restart = 0
+        self.restarts = 0
+
+    @property
+    def replan_records(self) -> list[Any]:
+        return self.planner.records
+
+    def measured_pdf(self, positions: np.ndarray) -> GMM:
+        """The robots' distribution as a GMM on the roadmap components."""
+        return self._estimator.gmm(positions)
+
+    def reset(self, positions: np.ndarray, obstacle_map: OccupancyGrid) -> None:
+        self.planner.reset(self._initial, obstacle_map)
+
+    def target(
+        self,
+        step: int,
+        positions: np.ndarray,
+        obstacle_map: OccupancyGrid,
+        map_update: MapUpdate,
+    ) -> MethodTarget:
+        if (
+            self.planner.finished
+            and self._settle_steps > 0
+            and step - self._last_restart >= self._settle_steps
+            and not self._arrived(positions)
+        ):
+            # the plan is at phi_f but the robots are not: plan again from where they are
+            self.planner.restart(self.measured_pdf(positions))
+            self._last_restart = step
+            self.restarts += 1
+        measured = None
+        if self._feedback == "measured" and self.planner.replan_due(obstacle_map, map_update):
+            measured = self.measured_pdf(positions)
+        pdf = self.planner.next_target(obstacle_map, map_update, measured=measured)
+        if not self.planner.finished:
+            self._last_restart = step
+        return MethodTarget(pdf=pdf, final=self.planner.finished)
+
+    def _arrived(self, positions: np.ndarray) -> bool:
+        return check_success(positions, self._goal, self._success).success
+
+
+# --------------------------------------------------------------------------------------
+# The loop

@@ -1,0 +1,48 @@
+"""The interface between the simulator and the methods: :class:`SwarmMethod` and
+:class:`MethodTarget`."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+
+from adoc_cvx.mapping import MapUpdate
+from adoc_cvx.ot import GMM
+from adoc_cvx.world import OccupancyGrid
+
+
+@dataclass(frozen=True)
+class MethodTarget:
+    """What a method asks of the controller this step: a PDF or one point per robot."""
+
+    pdf: GMM | None = None
+    points: np.ndarray | None = None
+    #: the PDF is the final goal (the plan has reached phi_f): the controller's far-field rule
+    #: then counts a component as filled only by the robots inside its 99 % ellipse
+    final: bool = False
+
+
+class SwarmMethod(Protocol):
+    """The interface every planning method implements."""
+
+    name: str
+
+    def reset(self, positions: np.ndarray, obstacle_map: OccupancyGrid) -> None: ...
+
+    def target(
+        self,
+        step: int,
+        positions: np.ndarray,
+        obstacle_map: OccupancyGrid,
+        map_update: MapUpdate,
+    ) -> MethodTarget: ...
+
+    @property
+    def replan_records(self) -> list[Any]: ...
+
+
+#: ``factory(config, *, rng) -> SwarmMethod``: how the simulator builds a method.
+MethodFactory = Callable[..., SwarmMethod]

@@ -1,0 +1,23 @@
+"""Figures and animations of runs."""
+
+from .figures import (
+    pdf_grid,
+    plot_method_comparison,
+    plot_pdf_snapshots,
+    plot_scenario,
+    plot_time_series,
+    plot_trajectories,
+    save_animation,
+    save_figure,
+)
+
+__all__ = [
+    "pdf_grid",
+    "plot_scenario",
+    "plot_pdf_snapshots",
+    "plot_trajectories",
+    "plot_method_comparison",
+    "plot_time_series",
+    "save_figure",
+    "save_animation",
+]

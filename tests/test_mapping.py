@@ -11,7 +11,6 @@ import pytest
 from scipy import ndimage
 from scipy.special import expit, ndtr
 
-from adoc_cvx.world import gaussian_mass as mapping
 from adoc_cvx.mapping import MAPPER_OPTIONS, GridMapper, HilbertMapper, MapUpdate, make_mapper
 from adoc_cvx.world import (
     Circle,
@@ -24,6 +23,7 @@ from adoc_cvx.world import (
     sensed_mask,
     smoothed_obstacle_field,
 )
+from adoc_cvx.world import gaussian_mass as mapping
 
 
 def bilinear_tolerance(cov: np.ndarray, res: float) -> float:

@@ -10,7 +10,6 @@ import stat
 import numpy as np
 import pytest
 
-from adoc_cvx.io import results
 from adoc_cvx.api import RunResult, load_result, run
 from adoc_cvx.config import config_to_dict, load_config
 from adoc_cvx.io import (
@@ -20,6 +19,7 @@ from adoc_cvx.io import (
     atomic_write,
     atomic_write_files,
     load_run,
+    results,
     save_run,
 )
 

@@ -16,7 +16,6 @@ import scipy.sparse as sp
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from adoc_cvx.ot import transport
 from adoc_cvx.bench import make_step_instance
 from adoc_cvx.exceptions import SolverError
 from adoc_cvx.ot import (
@@ -29,6 +28,7 @@ from adoc_cvx.ot import (
     clear_problem_cache,
     composed_cost,
     solve_transport_lp,
+    transport,
     w2_squared,
     wg_distance,
 )

@@ -7,7 +7,6 @@ import math
 import numpy as np
 import pytest
 
-from adoc_cvx.world import sensing as world
 from adoc_cvx.exceptions import ConfigError
 from adoc_cvx.world import (
     Circle,
@@ -19,6 +18,7 @@ from adoc_cvx.world import (
     rasterize,
     sensed_mask,
 )
+from adoc_cvx.world import sensing as world
 
 REGION = Region(20.0, 16.0)
 

@@ -8,10 +8,10 @@ import numpy as np
 
 from adoc_cvx.config import swarm_estimator
 from adoc_cvx.mapping import MapUpdate
-from adoc_cvx.methods.base import MethodTarget
 from adoc_cvx.ot import GMM
 from adoc_cvx.planning import ADOCPlanner, Roadmap, collocation_components
 from adoc_cvx.planning.arrival import check_success
+from adoc_cvx.sim.protocol import MethodTarget
 from adoc_cvx.world import OccupancyGrid
 
 

@@ -47,8 +47,8 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from adoc_cvx.mapping import MapUpdate
-from adoc_cvx.methods.base import MethodTarget
 from adoc_cvx.planning import GridPathPlanner
+from adoc_cvx.sim.protocol import MethodTarget
 from adoc_cvx.world import OccupancyGrid
 
 __all__ = [

@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 from adoc_cvx.methods.adoc import ADOCMethod
-from adoc_cvx.methods.base import MethodFactory
 from adoc_cvx.methods.baselines import PDFAPFMethod, SAPFMethod, SPPMethod
+from adoc_cvx.sim.protocol import MethodFactory
 
 __all__ = ["register_method", "method_names", "method_factory"]
 

@@ -11,8 +11,12 @@ from .metrics import (
     step_equivalents,
     summarize,
 )
+from .protocol import MethodFactory, MethodTarget, SwarmMethod
 
 __all__ = [
+    "MethodFactory",
+    "MethodTarget",
+    "SwarmMethod",
     "StepInfo",
     "SimulationResult",
     "simulate",

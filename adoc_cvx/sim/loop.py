@@ -43,10 +43,10 @@ from adoc_cvx.config import ScenarioConfig, apf_params, swarm_estimator
 from adoc_cvx.control import APFController
 from adoc_cvx.exceptions import SolverError, UnreachableGoalError
 from adoc_cvx.mapping import make_mapper
-from adoc_cvx.methods import MethodFactory
 from adoc_cvx.ot import GMM
 from adoc_cvx.planning.arrival import check_success
 from adoc_cvx.sim.metrics import summarize
+from adoc_cvx.sim.protocol import MethodFactory
 from adoc_cvx.world import OccupancyGrid, rasterize
 
 __all__ = [

@@ -1,5 +1,8 @@
-"""The interface between the simulator and the methods: :class:`SwarmMethod` and
-:class:`MethodTarget`."""
+"""What the simulator needs of a method: :class:`SwarmMethod`, the :class:`MethodTarget` it
+returns each step, and the factory signature.
+
+The simulator owns this interface and the methods (:mod:`adoc_cvx.methods`, one layer up)
+implement it, so the loop never imports a method: it is handed a factory."""
 
 from __future__ import annotations
 

@@ -14,7 +14,6 @@ reported. "Cold" solves start from an empty problem cache (full CVXPY compilatio
 
 from __future__ import annotations
 
-import json
 import os
 import platform
 import time
@@ -29,6 +28,7 @@ from scipy.sparse.csgraph import dijkstra
 from scipy.special import ndtr
 
 from adoc_cvx.exceptions import SolverError
+from adoc_cvx.io import atomic_write_json
 from adoc_cvx.ot import (
     EMD,
     GMM,
@@ -337,14 +337,6 @@ def _fmt(value: float | None, spec: str) -> str:
     return "-" if value is None else format(value, spec)
 
 
-def _write_json_atomic(path: str, payload: dict[str, Any]) -> None:
-    from adoc_cvx.io import atomic_write
-
-    with atomic_write(path, "w") as handle:
-        json.dump(payload, handle, indent=2)
-        handle.write("\n")
-
-
 def run_solver_benchmark(
     *,
     quick: bool,
@@ -440,6 +432,6 @@ def run_solver_benchmark(
         "wg17": wg_rows,
     }
     if json_path is not None:
-        _write_json_atomic(json_path, result)
+        atomic_write_json(json_path, result)
         echo(f"wrote {json_path}")
     return result

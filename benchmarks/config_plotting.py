@@ -11,7 +11,6 @@ save for N robots over T steps (random walks), and a GIF of ``--frames`` frames.
 from __future__ import annotations
 
 import argparse
-import json
 import statistics
 import tempfile
 import time
@@ -21,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from adoc_cvx.config import config_to_dict, load_config
+from adoc_cvx.io import atomic_write_json
 from adoc_cvx.viz import plot_scenario, plot_trajectories, save_animation, save_figure
 from adoc_cvx.world import rasterize
 
@@ -80,9 +80,7 @@ def main(argv: list[str] | None = None) -> int:
     for key, value in results.items():
         print(f"  {key:28s} {value * 1e3:9.1f} ms")
     if args.json:
-        path = Path(args.json)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps({"meta": meta, "medians_s": results}, indent=2))
+        atomic_write_json(args.json, {"meta": meta, "medians_s": results})
     return 0
 
 

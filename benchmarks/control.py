@@ -15,7 +15,6 @@ Usage::
 from __future__ import annotations
 
 import argparse
-import json
 import platform
 import time
 
@@ -23,6 +22,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from adoc_cvx.control import APFController, APFParams
+from adoc_cvx.io import atomic_write_json
 from adoc_cvx.ot import GMM
 from adoc_cvx.world import OccupancyGrid
 
@@ -102,8 +102,7 @@ def main() -> None:
         )
         print(f"marginal cost {1e6 * ratio:.2f} us per robot per step")
     if args.json:
-        with open(args.json, "w") as fh:
-            json.dump({"machine": platform.platform(), "results": rows}, fh, indent=2)
+        atomic_write_json(args.json, {"machine": platform.platform(), "results": rows})
 
 
 if __name__ == "__main__":

@@ -14,13 +14,13 @@ Usage: ``python benchmarks/mapping.py [--quick] [--json PATH]``; prints medians 
 from __future__ import annotations
 
 import argparse
-import json
 import platform
 import time
 from collections.abc import Callable
 
 import numpy as np
 
+from adoc_cvx.io import atomic_write_json
 from adoc_cvx.mapping import make_mapper
 from adoc_cvx.world import Region, obstacle_mass, parse_obstacles, rasterize, sensed_mask
 
@@ -156,8 +156,7 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
         counts = {k: int(v) for k, v in results.items() if "changed_cells" in k}
         payload = {"benchmark": "mapping", "quick": args.quick, "repeats": repeats}
         payload.update({"median_ms": timings, "changed_cells": counts})
-        with open(args.json, "w", encoding="utf-8") as fh:
-            json.dump(payload, fh, indent=2)
+        atomic_write_json(args.json, payload)
     return results
 
 

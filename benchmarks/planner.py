@@ -20,7 +20,6 @@ cells). Timed, medians over repeats in one process:
 from __future__ import annotations
 
 import argparse
-import json
 import statistics
 import time
 from collections.abc import Callable
@@ -28,6 +27,7 @@ from collections.abc import Callable
 import numpy as np
 
 from adoc_cvx.config import load_config
+from adoc_cvx.io import atomic_write_json
 from adoc_cvx.ot import GMM
 from adoc_cvx.planning import ADOCPlanner, Roadmap, collocation_components
 from adoc_cvx.world import OccupancyGrid, rasterize
@@ -148,8 +148,7 @@ def main(argv: list[str] | None = None) -> int:
     if profiler is not None:
         print(profiler.output_text(unicode=False, color=False))
     if args.json:
-        with open(args.json, "w", encoding="utf-8") as fh:
-            json.dump({"benchmark": "planner", "quick": args.quick, **results}, fh, indent=2)
+        atomic_write_json(args.json, {"benchmark": "planner", "quick": args.quick, **results})
     return 0
 
 

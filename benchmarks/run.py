@@ -20,9 +20,7 @@ N = 10,000 for comparison).
 from __future__ import annotations
 
 import argparse
-import json
 import math
-import os
 import sys
 import time
 
@@ -30,7 +28,7 @@ import numpy as np
 
 from adoc_cvx.api import run
 from adoc_cvx.config import load_config, with_overrides
-from adoc_cvx.io import atomic_write
+from adoc_cvx.io import atomic_write_json
 
 
 def robot_radius(robots: int, rule: str, paper_radius: float) -> float:
@@ -134,9 +132,7 @@ def main(argv: list[str] | None = None) -> int:
             f"collisions={big.metrics['obstacle_collisions']}"
         )
     if args.json:
-        os.makedirs(os.path.dirname(os.path.abspath(args.json)), exist_ok=True)
-        with atomic_write(args.json, "w") as fh:
-            json.dump(out, fh, indent=2, default=float)
+        atomic_write_json(args.json, out, default=float)
     return 0
 
 

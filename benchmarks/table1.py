@@ -10,8 +10,6 @@ in T, 0.68 in D(0), 0.67 in E(T)); then the same over ``--seeds`` seeds with med
 from __future__ import annotations
 
 import argparse
-import json
-import os
 import sys
 import time
 
@@ -19,7 +17,7 @@ import numpy as np
 
 from adoc_cvx.api import compare
 from adoc_cvx.config import load_config
-from adoc_cvx.io import atomic_write
+from adoc_cvx.io import atomic_write_json
 
 PAPER_TABLE_I = {
     "adoc": {"steps": 701, "solution_time_min": 37.0544, "D": 28.5623, "E": 545.1525},
@@ -85,9 +83,7 @@ def main(argv: list[str] | None = None) -> int:
     out["paper"] = PAPER_TABLE_I
     out["paper_ratios_to_spp"] = paper_ratio
     if args.json:
-        os.makedirs(os.path.dirname(os.path.abspath(args.json)), exist_ok=True)
-        with atomic_write(args.json, "w") as fh:
-            json.dump(out, fh, indent=2, default=float)
+        atomic_write_json(args.json, out, default=float)
     return 0
 
 

@@ -264,7 +264,7 @@ def test_save_animation_writes_gif_with_expected_frames(tmp_path) -> None:
 
 
 def test_save_animation_map_snapshots_follow_map_steps(tmp_path, monkeypatch) -> None:
-    import adoc_cvx.viz.figures as plotting
+    import adoc_cvx.viz.animation as plotting
 
     pos = random_walk(20, 4)
     grids = [make_grid(0), make_grid(1), make_grid(2)]

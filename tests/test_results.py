@@ -16,6 +16,7 @@ from adoc_cvx.io import (
     METRICS_FILE,
     REQUIRED_METRICS,
     TRAJECTORIES_FILE,
+    atomic,
     atomic_write,
     atomic_write_files,
     load_run,
@@ -144,7 +145,7 @@ def test_failure_midway_keeps_the_previous_complete_run(small_result, tmp_path, 
             raise OSError("I/O error")
         real_fsync(fd)
 
-    monkeypatch.setattr(results.os, "fsync", fsync)
+    monkeypatch.setattr(atomic.os, "fsync", fsync)
     other_sim = dataclasses.replace(
         small_result.sim,
         positions=small_result.positions + 0.01,
@@ -159,9 +160,7 @@ def test_failure_midway_keeps_the_previous_complete_run(small_result, tmp_path, 
 
 
 def test_keyboard_interrupt_while_writing_leaves_no_temp_file(tmp_path, monkeypatch) -> None:
-    monkeypatch.setattr(
-        results.os, "replace", lambda *a: (_ for _ in ()).throw(KeyboardInterrupt())
-    )
+    monkeypatch.setattr(atomic.os, "replace", lambda *a: (_ for _ in ()).throw(KeyboardInterrupt()))
     with pytest.raises(KeyboardInterrupt):
         atomic_write_files(tmp_path, {"a.txt": b"1", "metrics.json": b"{}"}, last=METRICS_FILE)
     assert list(tmp_path.iterdir()) == []

@@ -1,13 +1,13 @@
 """Run results on disk: ``metrics.json``, ``trajectories.npz``, ``config.yaml``, ``replans.json``.
 
 Writing is all-or-nothing. :func:`save_run` first serialises every file in memory, then
-writes each to a temporary file beside its target (flushed to disk), and only when all of
-them are written renames them into place with :func:`os.replace`, ``metrics.json`` last; an
-earlier ``metrics.json`` is removed just before the renames. A failure at any point before
-the renames removes the temporary files and leaves the directory as it was (a previous run
-stays complete and readable); ``metrics.json`` present means a complete result directory,
-and :func:`load_run` refuses a directory without it. :func:`atomic_write` gives the same
-guarantee for one file.
+hands them to :func:`adoc_cvx.io.atomic_write_files`: each is written to a temporary file
+beside its target (flushed to disk), and only when all of them are written are they renamed
+into place with :func:`os.replace`, ``metrics.json`` last; an earlier ``metrics.json`` is
+removed just before the renames. A failure at any point before the renames removes the
+temporary files and leaves the directory as it was (a previous run stays complete and
+readable); ``metrics.json`` present means a complete result directory, and :func:`load_run`
+refuses a directory without it.
 
 ``metrics.json``
     At least ``method, status, message, steps, solution_time_s, mean_distance_km,
@@ -34,13 +34,11 @@ guarantee for one file.
 
 from __future__ import annotations
 
-import contextlib
 import io
 import json
 import math
 import os
-import tempfile
-from collections.abc import Iterator, Mapping
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -49,9 +47,9 @@ import numpy as np
 from adoc_cvx.ot import GMM
 from adoc_cvx.world import OccupancyGrid
 
+from .atomic import atomic_write_files
+
 __all__ = [
-    "atomic_write",
-    "atomic_write_files",
     "save_run",
     "load_run",
     "METRICS_FILE",
@@ -81,103 +79,6 @@ REQUIRED_METRICS = (
     "final_wg_distance",
     "replans",
 )
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
-def _temp_beside(target: Path) -> tuple[int, str]:
-    target.parent.mkdir(parents=True, exist_ok=True)
-    return tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
-
-
-def _finish(handle: Any, tmp: str) -> None:
-    handle.flush()
-    os.fsync(handle.fileno())
-    os.chmod(tmp, 0o666 & ~_umask())  # mkstemp creates 0600; give the usual mode
-
-
-@contextlib.contextmanager
-def atomic_write(path: str | os.PathLike, mode: str = "wb") -> Iterator[Any]:
-    """Open a temporary file beside ``path``; on success move it onto ``path``.
-
-    Parameters
-    ----------
-    path : path
-        The file to (re)write; missing parent directories are created.
-    mode : str
-        ``"wb"`` or ``"w"`` (UTF-8 text).
-
-    On any exception (also ``KeyboardInterrupt``) the temporary file is removed and
-    ``path`` is left untouched.
-    """
-    if mode not in ("w", "wb"):
-        raise ValueError(f"mode must be 'w' or 'wb', got {mode!r}")
-    target = Path(path)
-    fd, tmp = _temp_beside(target)
-    try:
-        kwargs = {"encoding": "utf-8"} if mode == "w" else {}
-        with os.fdopen(fd, mode, **kwargs) as handle:
-            yield handle
-            _finish(handle, tmp)
-        os.replace(tmp, target)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
-
-
-def atomic_write_files(
-    out_dir: str | os.PathLike, files: Mapping[str, bytes], *, last: str | None = None
-) -> dict[str, Path]:
-    """Write several files of one directory, all or none.
-
-    Every file is first written to a temporary file in ``out_dir``; only when all are
-    written are they renamed into place (``last`` after the others, and an existing
-    ``last`` is removed before the first rename, so that its presence marks a complete
-    set). On a failure before the renames no target is touched and no temporary file is
-    left.
-
-    Parameters
-    ----------
-    out_dir : path
-        Created if missing.
-    files : mapping of str to bytes
-        File name (inside ``out_dir``) → content.
-    last : str, optional
-        The file whose presence marks a complete set.
-
-    Returns
-    -------
-    dict
-        File name → path written.
-    """
-    out = Path(out_dir)
-    if last is not None and last not in files:
-        raise ValueError(f"last={last!r} is not one of the files {sorted(files)}")
-    order = [name for name in files if name != last] + ([last] if last is not None else [])
-    staged: list[tuple[str, Path]] = []
-    try:
-        for name in order:  # a handful of files
-            fd, tmp = _temp_beside(out / name)
-            staged.append((tmp, out / name))
-            with os.fdopen(fd, "wb") as handle:
-                handle.write(files[name])
-                _finish(handle, tmp)
-        if last is not None:
-            with contextlib.suppress(FileNotFoundError):
-                (out / last).unlink()
-        for tmp, target in staged:
-            os.replace(tmp, target)
-    except BaseException:
-        for tmp, _ in staged:
-            with contextlib.suppress(FileNotFoundError):
-                os.unlink(tmp)
-        raise
-    return {name: out / name for name in order}
 
 
 def _plain_json(value: Any) -> Any:

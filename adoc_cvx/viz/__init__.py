@@ -1,5 +1,7 @@
-"""Figures and animations of runs."""
+"""Figures and animations of runs: static figures in :mod:`.figures`, the GIF in
+:mod:`.animation`, both written atomically through :mod:`adoc_cvx.io`."""
 
+from .animation import save_animation
 from .figures import (
     pdf_grid,
     plot_method_comparison,
@@ -7,7 +9,6 @@ from .figures import (
     plot_scenario,
     plot_time_series,
     plot_trajectories,
-    save_animation,
     save_figure,
 )
 

@@ -1,11 +1,13 @@
-r"""Figures and animations of a run's results (the paper's Figs. 1–3).
+r"""Static figures of a run's results (the paper's Figs. 1–3).
 
 Every function here is applied to results after a run, never inside an algorithm loop. Each
 figure function builds a :class:`matplotlib.figure.Figure` directly (object API, no pyplot
 state, no global ``rcParams`` changes), so it works headless and nothing leaks between calls;
-the caller saves it with :func:`save_figure`. Files are written atomically: into a temporary
-file in the destination directory, then moved over the target with :func:`os.replace`, so an
-interrupted run never leaves a truncated PNG or GIF under the final name.
+the caller saves it with :func:`save_figure`. Files are written with
+:func:`adoc_cvx.io.atomic_save`: into a temporary file in the destination directory, synced
+to disk, then moved over the target with :func:`os.replace`, so an interrupted run never
+leaves a truncated PNG under the final name. The GIF animation is in
+:mod:`adoc_cvx.viz.animation`.
 
 ==================================  ============================================
 paper                               function
@@ -20,27 +22,28 @@ WG distance / arrivals over time    :func:`plot_time_series`
 Densities are evaluated with :meth:`adoc_cvx.gmm.GMM.pdf` on the pixel centres of a regular
 grid over the map's extent (:func:`pdf_grid`), in one vectorised call per mixture. Obstacle
 maps are drawn from ``OccupancyGrid.occupied`` with ``origin="lower"`` and the grid's
-``extent`` (rows are y), so the image array *is* the occupancy array.
+``extent`` (rows are y), so the image array *is* the occupancy array
+(:mod:`adoc_cvx.viz._drawing`).
 """
 
 from __future__ import annotations
 
 import os
-import tempfile
-from collections.abc import Callable, Mapping, Sequence
-from contextlib import suppress
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
 from matplotlib import colormaps
 from matplotlib.axes import Axes
 from matplotlib.collections import LineCollection
-from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
 from numpy.typing import ArrayLike
 
+from adoc_cvx.io import atomic_save
 from adoc_cvx.ot import GMM
 from adoc_cvx.world import OccupancyGrid
+
+from ._drawing import check_positions, draw_map, frame_indices, robot_subset, style_axes
 
 __all__ = [
     "pdf_grid",
@@ -50,21 +53,14 @@ __all__ = [
     "plot_method_comparison",
     "plot_time_series",
     "save_figure",
-    "save_animation",
 ]
 
-_OBSTACLE_GREY = "0.55"
 _DENSITY_CMAP = "viridis"
 _PANEL_LETTERS = "abcdefghijklmnopqrstuvwxyz"
 
 
 def _panel_label(index: int) -> str:
     return f"({_PANEL_LETTERS[index]})" if index < len(_PANEL_LETTERS) else f"({index + 1})"
-
-
-def _obstacle_cmap() -> ListedColormap:
-    # a fresh colormap per image: colormaps are mutable, so no shared module-level instance
-    return ListedColormap(["white", _OBSTACLE_GREY])
 
 
 def pdf_grid(
@@ -103,41 +99,6 @@ def pdf_grid(
     ys = y0 + (np.arange(ny) + 0.5) * (height / ny)
     gx, gy = np.meshgrid(xs, ys)
     return gmm.pdf(np.column_stack([gx.ravel(), gy.ravel()])).reshape(ny, nx)
-
-
-def _style_axes(ax: Axes, extent: tuple[float, float, float, float]) -> None:
-    ax.set_xlim(extent[0], extent[1])
-    ax.set_ylim(extent[2], extent[3])
-    ax.set_aspect("equal")
-    ax.set_xlabel("x (km)")
-    ax.set_ylabel("y (km)")
-
-
-def _draw_map(ax: Axes, grid: OccupancyGrid, *, overlay: bool = False):
-    """Draw an occupancy grid: grey obstacles on white, or (``overlay``) grey obstacles on top
-    of whatever is already drawn (free cells masked out)."""
-    occupied = grid.occupied
-    if overlay:
-        data = np.ma.masked_array(occupied.astype(float), mask=~occupied)
-        return ax.imshow(
-            data,
-            origin="lower",
-            extent=grid.extent,
-            cmap=ListedColormap([_OBSTACLE_GREY]),
-            vmin=0.0,
-            vmax=1.0,
-            interpolation="nearest",
-            alpha=0.9,
-        )
-    return ax.imshow(
-        occupied.astype(float),
-        origin="lower",
-        extent=grid.extent,
-        cmap=_obstacle_cmap(),
-        vmin=0.0,
-        vmax=1.0,
-        interpolation="nearest",
-    )
 
 
 def _draw_density(ax: Axes, gmm: GMM, extent, *, pixels: int):
@@ -183,10 +144,10 @@ def plot_scenario(
     titles = ("initial PDF", "goal PDF", "initial obstacle map", "true obstacle map")
     _draw_density(axes[0], initial, extent, pixels=pixels)
     _draw_density(axes[1], goal, extent, pixels=pixels)
-    _draw_map(axes[2], prior)
-    _draw_map(axes[3], truth)
+    draw_map(axes[2], prior)
+    draw_map(axes[3], truth)
     for k, (ax, title) in enumerate(zip(axes, titles, strict=True)):
-        _style_axes(ax, extent)
+        style_axes(ax, extent)
         ax.set_title(f"{_panel_label(k)} {title}")
     return fig
 
@@ -236,32 +197,10 @@ def plot_pdf_snapshots(
     for k, (ax, pdf, grid, step) in enumerate(zip(axes, pdfs, maps, steps, strict=False)):
         extent = grid.extent
         _draw_density(ax, pdf, extent, pixels=pixels)
-        _draw_map(ax, grid, overlay=True)
-        _style_axes(ax, extent)
+        draw_map(ax, grid, overlay=True)
+        style_axes(ax, extent)
         ax.set_title(f"{_panel_label(k)} t = {int(step) * float(dt):.2f} h (k = {int(step)})")
     return fig
-
-
-def _check_positions(positions: ArrayLike, name: str = "positions") -> np.ndarray:
-    pos = np.asarray(positions, dtype=float)
-    if pos.ndim != 3 or pos.shape[2] != 2 or pos.shape[0] == 0 or pos.shape[1] == 0:
-        raise ValueError(f"{name} must have shape (T, N, 2) with T, N >= 1, got {pos.shape}")
-    return pos
-
-
-def _robot_subset(n_robots: int, max_robots: int | None) -> np.ndarray:
-    if max_robots is None or n_robots <= max_robots:
-        return np.arange(n_robots)
-    if max_robots < 1:
-        raise ValueError(f"max_robots must be positive or None, got {max_robots}")
-    # evenly spaced indices: deterministic and spread over the whole swarm
-    return np.unique(np.linspace(0, n_robots - 1, int(max_robots)).round().astype(np.intp))
-
-
-def _frame_indices(n_steps: int, every: int) -> np.ndarray:
-    if int(every) < 1:
-        raise ValueError(f"every must be a positive integer, got {every}")
-    return np.unique(np.r_[np.arange(0, n_steps, int(every)), n_steps - 1])
 
 
 def plot_trajectories(
@@ -297,15 +236,15 @@ def plot_trajectories(
         :class:`~matplotlib.collections.LineCollection` whose segment ``i`` is robot
         ``robots[i]``'s path, and two scatter collections (starts ``o``, ends ``D``).
     """
-    pos = _check_positions(positions)
-    robots = _robot_subset(pos.shape[1], max_robots)
-    times = _frame_indices(pos.shape[0], every)
+    pos = check_positions(positions)
+    robots = robot_subset(pos.shape[1], max_robots)
+    times = frame_indices(pos.shape[0], every)
     if ax is None:
         fig = Figure(figsize=(6.0, 5.0), layout="constrained")
         ax = fig.subplots()
     else:
         fig = ax.get_figure(root=True)
-    _draw_map(ax, obstacle_map)
+    draw_map(ax, obstacle_map)
     colors = _robot_colors(robots.size)
     paths = np.swapaxes(pos[np.ix_(times, robots)], 0, 1)  # (n_drawn, T', 2)
     lines = LineCollection(paths, colors=colors, linewidths=0.6, alpha=0.7, zorder=2)
@@ -332,7 +271,7 @@ def plot_trajectories(
         zorder=4,
         label="end",
     )
-    _style_axes(ax, obstacle_map.extent)
+    style_axes(ax, obstacle_map.extent)
     if title is not None:
         ax.set_title(title)
     return fig
@@ -437,27 +376,9 @@ def plot_time_series(
     return fig
 
 
-def _atomic_write(path: str | os.PathLike, write: Callable[[str], None]) -> Path:
-    """Call ``write(tmp)`` on a temporary file next to ``path``, then move it into place."""
-    target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=target.suffix)
-    os.close(fd)
-    try:
-        write(tmp)
-        mask = os.umask(0)
-        os.umask(mask)
-        os.chmod(tmp, 0o666 & ~mask)  # mkstemp creates 0600; give files the usual mode
-        os.replace(tmp, target)
-    except BaseException:
-        with suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
-    return target
-
-
 def save_figure(fig: Figure, path: str | os.PathLike, *, dpi: float = 150) -> Path:
-    """Save a figure atomically; the format follows the file extension.
+    """Save a figure atomically (:func:`adoc_cvx.io.atomic_save`); the format follows the
+    file extension.
 
     Parameters
     ----------
@@ -483,121 +404,4 @@ def save_figure(fig: Figure, path: str | os.PathLike, *, dpi: float = 150) -> Pa
             f"cannot save a figure as {str(path)!r}: extension {fmt!r} is not one of "
             f"{sorted(supported)}"
         )
-    return _atomic_write(path, lambda tmp: fig.savefig(tmp, format=fmt, dpi=dpi))
-
-
-def _maps_for_frames(
-    maps: OccupancyGrid | Sequence[OccupancyGrid],
-    frames: np.ndarray,
-    n_steps: int,
-    map_steps: Sequence[int] | None,
-) -> list[OccupancyGrid]:
-    """The map drawn in each frame."""
-    if isinstance(maps, OccupancyGrid):
-        if map_steps is not None:
-            raise ValueError("map_steps needs a sequence of maps, got a single OccupancyGrid")
-        return [maps] * len(frames)
-    if len(maps) == 0:
-        raise ValueError("maps is empty; pass one map or a sequence of maps")
-    if map_steps is None:
-        if len(maps) != n_steps:
-            raise ValueError(
-                f"maps has {len(maps)} entries but positions has {n_steps} steps; pass one "
-                "map, one per step, or map snapshots with map_steps"
-            )
-        return [maps[int(k)] for k in frames]
-    starts = np.asarray(map_steps)
-    if starts.shape != (len(maps),):
-        raise ValueError(
-            f"map_steps has shape {starts.shape} but maps has {len(maps)} entries; "
-            "give one step per map"
-        )
-    if np.any(np.diff(starts) < 0):
-        raise ValueError(f"map_steps must be non-decreasing, got {starts.tolist()}")
-    index = np.clip(np.searchsorted(starts, frames, side="right") - 1, 0, len(maps) - 1)
-    return [maps[int(i)] for i in index]
-
-
-def save_animation(
-    positions: ArrayLike,
-    maps: OccupancyGrid | Sequence[OccupancyGrid],
-    path: str | os.PathLike,
-    *,
-    fps: float = 10.0,
-    every: int = 10,
-    dt: float | None = None,
-    max_robots: int | None = None,
-    dpi: float = 80,
-    map_steps: Sequence[int] | None = None,
-) -> Path:
-    """Write an animated GIF of the robots moving over the (learned) obstacle map.
-
-    Parameters
-    ----------
-    positions : array_like, shape (T, N, 2)
-    maps : OccupancyGrid or sequence of OccupancyGrid
-        One map for the whole run; or one per row of ``positions`` (the map learned by
-        then); or, with ``map_steps``, the map snapshots taken when the map changed.
-    path : str or PathLike
-        Must end in ``.gif``; written atomically.
-    fps : float
-        Frames per second of the GIF.
-    every : int
-        Draw every ``every``-th step (the last step is always drawn).
-    dt : float, optional
-        Time step in hours; if given, frames are titled with the time.
-    max_robots : int or None
-        Draw at most this many robots (evenly spaced indices).
-    dpi : float
-    map_steps : sequence of int, optional
-        Non-decreasing row indices of ``positions`` from which each entry of ``maps`` holds
-        (``maps[i]`` is drawn for rows ``map_steps[i] <= k < map_steps[i + 1]``; rows before
-        ``map_steps[0]`` use ``maps[0]``).
-
-    Returns
-    -------
-    Path
-        The written file. Frames are rows ``0, every, 2 every, ...`` and the last row
-        ``T - 1`` (Pillow merges identical consecutive frames into one longer frame).
-
-    Notes
-    -----
-    Pillow keeps every frame in memory until the file is written, so choose ``every`` so
-    that the number of frames stays in the hundreds.
-    """
-    pos = _check_positions(positions)
-    if Path(path).suffix.lower() != ".gif":
-        raise ValueError(f"save_animation writes GIF files; path {str(path)!r} must end in .gif")
-    if not (np.isfinite(fps) and fps > 0):
-        raise ValueError(f"fps must be a positive number, got {fps}")
-    frames = _frame_indices(pos.shape[0], every)
-    frame_maps = _maps_for_frames(maps, frames, pos.shape[0], map_steps)
-    from matplotlib.animation import PillowWriter
-
-    robots = _robot_subset(pos.shape[1], max_robots)
-    fig = Figure(figsize=(6.0, 5.0), layout="constrained")
-    ax = fig.subplots()
-    first_map = frame_maps[0]
-    image = _draw_map(ax, first_map)
-    dots = ax.scatter(pos[frames[0], robots, 0], pos[frames[0], robots, 1], s=6, c="C0")
-    _style_axes(ax, first_map.extent)
-    if dt is not None:
-        ax.set_title(f"t = {int(frames[-1]) * float(dt):.2f} h (k = {int(frames[-1])})")
-    # lay out once, then freeze: the axes stay put between frames and each frame is drawn once
-    fig.draw_without_rendering()
-    fig.set_layout_engine("none")
-
-    def write(tmp: str) -> None:
-        writer = PillowWriter(fps=fps)
-        shown = first_map
-        with writer.saving(fig, tmp, dpi):
-            for k, grid in zip(frames, frame_maps, strict=True):
-                if grid is not shown:
-                    image.set_data(grid.occupied.astype(float))
-                    shown = grid
-                dots.set_offsets(pos[k, robots])
-                if dt is not None:
-                    ax.set_title(f"t = {int(k) * float(dt):.2f} h (k = {int(k)})")
-                writer.grab_frame()
-
-    return _atomic_write(path, write)
+    return atomic_save(path, lambda tmp: fig.savefig(tmp, format=fmt, dpi=dpi))

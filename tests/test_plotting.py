@@ -310,3 +310,88 @@ def test_save_animation_validates_inputs(tmp_path) -> None:
     with pytest.raises(ValueError, match="one per step"):
         save_animation(pos, [make_grid()] * 4, tmp_path / "run.gif")
     assert os.listdir(tmp_path) == []
+
+
+# --- interrupted and durable figure writes (adoc_cvx.io.atomic_save) -----------------------
+
+
+def _interrupt_savefig(fig: Figure, monkeypatch) -> None:
+    def interrupted(fname, **kwargs):
+        with open(fname, "wb") as fh:
+            fh.write(PNG_MAGIC)  # half a file, then Ctrl-C
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(fig, "savefig", interrupted)
+
+
+def _interrupt_third_frame(monkeypatch) -> None:
+    from matplotlib.animation import PillowWriter
+
+    calls = {"n": 0}
+    grab = PillowWriter.grab_frame
+
+    def grab_frame(self, **kwargs):
+        calls["n"] += 1
+        if calls["n"] == 3:
+            raise KeyboardInterrupt
+        grab(self, **kwargs)
+
+    monkeypatch.setattr(PillowWriter, "grab_frame", grab_frame)
+
+
+def test_figure_write_interrupted_midway_leaves_no_file(tmp_path, monkeypatch) -> None:
+    fig = plot_time_series([0, 1], [1.0, 0.5], [0.0, 1.0], dt=0.01)
+    _interrupt_savefig(fig, monkeypatch)
+    with pytest.raises(KeyboardInterrupt):
+        save_figure(fig, tmp_path / "fig.png")
+    assert os.listdir(tmp_path) == []
+
+
+@pytest.mark.parametrize("existing", [None, b"old gif"])
+def test_animation_interrupted_midway_leaves_no_file(tmp_path, monkeypatch, existing) -> None:
+    target = tmp_path / "run.gif"
+    if existing is not None:
+        target.write_bytes(existing)
+    _interrupt_third_frame(monkeypatch)
+    with pytest.raises(KeyboardInterrupt):
+        save_animation(random_walk(12, 3), make_grid(), target, every=2, dpi=30)
+    if existing is None:
+        assert os.listdir(tmp_path) == []
+    else:
+        assert os.listdir(tmp_path) == ["run.gif"] and target.read_bytes() == existing
+
+
+def _save_png(target) -> None:
+    save_figure(plot_time_series([0, 1], [1.0, 0.5], [0.0, 1.0], dt=0.01), target, dpi=30)
+
+
+def _save_gif(target) -> None:
+    save_animation(random_walk(6, 3), make_grid(), target, every=2, dpi=30)
+
+
+@pytest.mark.parametrize(("save", "name"), [(_save_png, "f.png"), (_save_gif, "a.gif")])
+def test_figure_writes_are_fsynced_before_the_rename(tmp_path, monkeypatch, save, name) -> None:
+    from adoc_cvx.io import atomic
+
+    events: list[tuple[str, int]] = []
+    real_fsync, real_replace = os.fsync, os.replace
+
+    def fsync(fd):
+        events.append(("fsync", os.fstat(fd).st_ino))
+        real_fsync(fd)
+
+    def replace(src, dst):
+        events.append(("replace", os.stat(src).st_ino))
+        real_replace(src, dst)
+
+    monkeypatch.setattr(atomic.os, "fsync", fsync)
+    monkeypatch.setattr(atomic.os, "replace", replace)
+    target = tmp_path / name
+    save(target)
+    file_inode = target.stat().st_ino  # os.replace keeps the temporary file's inode
+    assert ("replace", file_inode) in events
+    renamed_at = events.index(("replace", file_inode))
+    assert ("fsync", file_inode) in events[:renamed_at]  # the content reached the disk first
+    if os.name == "posix":  # then the directory entry
+        assert ("fsync", tmp_path.stat().st_ino) in events[renamed_at + 1 :]
+    assert os.listdir(tmp_path) == [name]

@@ -195,6 +195,46 @@ def test_atomic_write_files_removes_the_stale_marker_and_writes_it_last(tmp_path
         atomic_write_files(tmp_path, {"x": b""}, last="metrics.json")
 
 
+def test_atomic_write_json_round_trips_and_leaves_no_temp_file(tmp_path) -> None:
+    target = tmp_path / "sub" / "bench.json"
+    payload = {"median_ms": np.float64(1.5), "rows": [1, 2]}
+    assert atomic.atomic_write_json(target, payload, default=float) == target
+    assert json.loads(target.read_text(encoding="utf-8")) == {"median_ms": 1.5, "rows": [1, 2]}
+    assert target.read_text(encoding="utf-8").endswith("}\n")
+    with pytest.raises(TypeError):  # not serialisable: the earlier file stays
+        atomic.atomic_write_json(target, {"x": object()})
+    assert json.loads(target.read_text(encoding="utf-8"))["rows"] == [1, 2]
+    assert [p.name for p in target.parent.iterdir()] == ["bench.json"]
+
+
+def test_atomic_write_files_syncs_every_file_before_any_rename(tmp_path, monkeypatch) -> None:
+    events: list[tuple[str, int]] = []
+    real_fsync, real_replace = os.fsync, os.replace
+
+    def fsync(fd):
+        events.append(("fsync", os.fstat(fd).st_ino))
+        real_fsync(fd)
+
+    def replace(src, dst):
+        events.append(("replace", os.stat(src).st_ino))
+        real_replace(src, dst)
+
+    monkeypatch.setattr(atomic.os, "fsync", fsync)
+    monkeypatch.setattr(atomic.os, "replace", replace)
+    files = {METRICS_FILE: b"{}", "a.bin": b"1", "b.bin": b"2"}
+    atomic_write_files(tmp_path, files, last=METRICS_FILE)
+    inode = {name: (tmp_path / name).stat().st_ino for name in files}
+    first_rename = next(i for i, (kind, _) in enumerate(events) if kind == "replace")
+    assert {("fsync", inode[name]) for name in files} <= set(events[:first_rename])
+    renames = [ino for kind, ino in events if kind == "replace"]
+    assert renames == [inode["a.bin"], inode["b.bin"], inode[METRICS_FILE]]
+    if os.name == "posix":  # the directory is synced before the marker's rename and after it
+        directory = ("fsync", tmp_path.stat().st_ino)
+        marker_at = events.index(("replace", inode[METRICS_FILE]))
+        assert directory in events[first_rename:marker_at]
+        assert directory in events[marker_at + 1 :]
+
+
 def test_non_finite_metrics_are_written_as_null(tmp_path) -> None:
     data = config_to_dict(load_config("small"))
     data["robots"]["count"], data["time"]["max_steps"] = 1, 10

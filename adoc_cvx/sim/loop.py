@@ -32,8 +32,9 @@ Decisions
 
 from __future__ import annotations
 
+import contextlib
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -44,9 +45,9 @@ from adoc_cvx.control import APFController
 from adoc_cvx.exceptions import SolverError, UnreachableGoalError
 from adoc_cvx.mapping import make_mapper
 from adoc_cvx.ot import GMM
-from adoc_cvx.planning.arrival import check_success
+from adoc_cvx.planning import SuccessCheck, SwarmEstimator, check_success
 from adoc_cvx.sim.metrics import summarize
-from adoc_cvx.sim.protocol import MethodFactory
+from adoc_cvx.sim.protocol import MethodFactory, SwarmMethod
 from adoc_cvx.world import OccupancyGrid, rasterize
 
 __all__ = [
@@ -176,6 +177,53 @@ def simulate(
     """
     rng = np.random.default_rng(config.seed)
     t_start = time.perf_counter()
+    setup = _set_up(config, method_factory, rng)
+    record = _Record(every=_record_every(config.time.max_steps))
+    swarm = _start(setup, record)
+    status, message = _run_steps(config, setup, swarm, record, t_start, progress)
+    record.snapshots.append((len(record.frames) - 1, swarm.obstacle_map))
+    trajectory = np.stack(record.frames)
+    solution_time = time.perf_counter() - t_start
+    metrics = _metrics(config, setup, swarm, record, trajectory, solution_time, status, message)
+    return SimulationResult(
+        method=setup.method.name,
+        status=status,
+        message=message,
+        positions=trajectory,
+        metrics=metrics,
+        series_steps=np.asarray(record.series_steps, dtype=int),
+        wg_distance_series=np.asarray(record.wg_series, dtype=float),
+        arrived_series=np.asarray(record.arrived_series, dtype=float),
+        planned_pdfs=record.planned,
+        map_snapshots=record.snapshots,
+        replan_records=list(setup.method.replan_records),
+        timings=record.timings,
+        truth=setup.truth,
+        prior=setup.prior,
+    )
+
+
+@dataclass(frozen=True)
+class _Setup:
+    """What one run is made of, built once before the first step."""
+
+    truth: OccupancyGrid
+    prior: OccupancyGrid
+    mapper: Any
+    initial_positions: np.ndarray
+    method: SwarmMethod
+    controller: APFController
+    measure: SwarmEstimator
+
+
+def _set_up(
+    config: ScenarioConfig, method_factory: MethodFactory, rng: np.random.Generator
+) -> _Setup:
+    """The true and prior maps, the mapper, the robots' start, the method and the controller.
+
+    The order of the draws from ``rng`` is part of the result: first the initial positions,
+    then whatever the method factory draws (the same seed gives the same run).
+    """
     res = config.mapping.resolution
     truth = rasterize(config.obstacles.truth, config.region, res)
     prior = rasterize(config.obstacles.prior, config.region, res)
@@ -189,130 +237,183 @@ def simulate(
     )
     positions = sample_initial_positions(config.initial, config.robots.count, truth, rng)
     method = method_factory(config, rng=rng)
-    controller = APFController(apf_params(config))
-    goal = config.goal
-    sc = config.success
+    return _Setup(
+        truth=truth,
+        prior=prior,
+        mapper=mapper,
+        initial_positions=positions,
+        method=method,
+        controller=APFController(apf_params(config)),
+        measure=swarm_estimator(config),
+    )
 
-    timings = {"mapping_s": 0.0, "planning_s": 0.0, "control_s": 0.0, "metrics_s": 0.0}
-    frames = [positions.copy()]
-    series_steps: list[int] = []
-    wg_series: list[float] = []
-    arrived_series: list[float] = []
-    planned: list[tuple[int, GMM]] = []
-    snapshots: list[tuple[int, OccupancyGrid]] = []
-    every = _record_every(config.time.max_steps)
-    measure = swarm_estimator(config)
 
-    t0 = time.perf_counter()
-    update = mapper.update(positions)
-    obstacle_map = mapper.obstacle_map()
-    snapshots.append((0, obstacle_map))
-    method.reset(positions, obstacle_map)
-    timings["mapping_s"] += time.perf_counter() - t0
+@dataclass
+class _Swarm:
+    """The state carried from one step to the next (mutable, private to the loop)."""
 
-    status, message = "max_steps", f"stopped at max_steps = {config.time.max_steps}"
-    n_records_seen = 0
+    positions: np.ndarray  # shape (N, 2), km
+    obstacle_map: OccupancyGrid  # the learned map m_k
+    update: Any  # the mapper's last update (what changed), handed to the method
+
+
+@dataclass
+class _Record:
+    """What a run records as it goes: frames, series, PDFs, map snapshots, timings."""
+
+    every: int  # the series are recorded every ``every`` steps (and at success)
+    frames: list[np.ndarray] = field(default_factory=list)
+    series_steps: list[int] = field(default_factory=list)
+    wg_series: list[float] = field(default_factory=list)
+    arrived_series: list[float] = field(default_factory=list)
+    planned: list[tuple[int, GMM]] = field(default_factory=list)
+    snapshots: list[tuple[int, OccupancyGrid]] = field(default_factory=list)
+    timings: dict[str, float] = field(default_factory=lambda: dict.fromkeys(_TIMED, 0.0))
+    n_replans_seen: int = 0
+
+    @contextlib.contextmanager
+    def timed(self, part: str) -> Iterator[None]:
+        """Add the wall time of the ``with`` block to ``timings[part]``."""
+        t0 = time.perf_counter()
+        yield
+        self.timings[part] += time.perf_counter() - t0
+
+
+_TIMED = ("mapping_s", "planning_s", "control_s", "metrics_s")
+
+
+def _start(setup: _Setup, record: _Record) -> _Swarm:
+    """Step 0: the first sensing and map, and the method's reset on them."""
+    positions = setup.initial_positions
+    record.frames.append(positions.copy())
+    with record.timed("mapping_s"):
+        update = setup.mapper.update(positions)
+        obstacle_map = setup.mapper.obstacle_map()
+        record.snapshots.append((0, obstacle_map))
+        setup.method.reset(positions, obstacle_map)
+    return _Swarm(positions=positions, obstacle_map=obstacle_map, update=update)
+
+
+def _run_steps(
+    config: ScenarioConfig,
+    setup: _Setup,
+    swarm: _Swarm,
+    record: _Record,
+    t_start: float,
+    progress: Callable[[StepInfo], None] | None,
+) -> tuple[str, str]:
+    """Step until success or ``max_steps``; returns ``(status, message)``.
+
+    A goal found unreachable, a failed transport solve and Ctrl-C end the run with their
+    status; what was recorded up to then is kept.
+    """
+    max_steps = config.time.max_steps
     k = 0
     try:
-        for k in range(config.time.max_steps):
+        for k in range(max_steps):
             t_step = time.perf_counter()
-            if k > 0:
-                t0 = time.perf_counter()
-                update = mapper.update(positions)
-                obstacle_map = mapper.obstacle_map()
-                timings["mapping_s"] += time.perf_counter() - t0
-            t0 = time.perf_counter()
-            target = method.target(k, positions, obstacle_map, update)
-            timings["planning_s"] += time.perf_counter() - t0
-            records = method.replan_records
-            if len(records) > n_records_seen:
-                n_records_seen = len(records)
-                snapshots.append((k, obstacle_map))
-            t0 = time.perf_counter()
-            step = controller.step(
-                positions,
-                obstacle_map,
-                target_pdf=target.pdf,
-                target_points=target.points,
-                final_target=target.final,
-            )
-            positions = step.new_positions
-            frames.append(positions.copy())
-            timings["control_s"] += time.perf_counter() - t0
-
-            t0 = time.perf_counter()
-            check = check_success(positions, goal, sc)
-            if k % every == 0 or check.success:
-                series_steps.append(k + 1)
-                wg_series.append(measure.wg_distance(positions))
-                arrived_series.append(check.arrived_fraction)
-                if target.pdf is not None:
-                    planned.append((k + 1, target.pdf))
-            timings["metrics_s"] += time.perf_counter() - t0
+            check = _step(k, config, setup, swarm, record)
             if progress is not None:
                 now = time.perf_counter()
                 progress(
                     StepInfo(
                         step=k + 1,
-                        max_steps=config.time.max_steps,
+                        max_steps=max_steps,
                         arrived_fraction=check.arrived_fraction,
-                        replans=len(records),
+                        replans=len(setup.method.replan_records),
                         step_time_s=now - t_step,
                         elapsed_s=now - t_start,
                     )
                 )
             if check.success:
-                status, message = "success", f"goal distribution reached at step {k + 1}"
-                break
+                return "success", f"goal distribution reached at step {k + 1}"
     except UnreachableGoalError as exc:
-        status, message = "unreachable", str(exc)
+        return "unreachable", str(exc)
     except SolverError as exc:
-        status, message = "solver_failed", f"step {k}: {exc}"
+        return "solver_failed", f"step {k}: {exc}"
     except KeyboardInterrupt:
-        status, message = "interrupted", f"interrupted by the user at step {k}"
+        return "interrupted", f"interrupted by the user at step {k}"
+    return "max_steps", f"stopped at max_steps = {max_steps}"
 
-    snapshots.append((len(frames) - 1, obstacle_map))
-    trajectory = np.stack(frames)
-    solution_time = time.perf_counter() - t_start
-    metrics = summarize(
+
+def _step(
+    k: int, config: ScenarioConfig, setup: _Setup, swarm: _Swarm, record: _Record
+) -> SuccessCheck:
+    """One step k: sense and map, target, APF control and integration (eq. 5), record.
+
+    Returns the success check (:func:`~adoc_cvx.planning.check_success`) of the new
+    positions.
+    """
+    if k > 0:
+        with record.timed("mapping_s"):
+            swarm.update = setup.mapper.update(swarm.positions)
+            swarm.obstacle_map = setup.mapper.obstacle_map()
+    with record.timed("planning_s"):
+        target = setup.method.target(k, swarm.positions, swarm.obstacle_map, swarm.update)
+    n_replans = len(setup.method.replan_records)
+    if n_replans > record.n_replans_seen:  # a replan: keep the map it was made on
+        record.n_replans_seen = n_replans
+        record.snapshots.append((k, swarm.obstacle_map))
+    with record.timed("control_s"):
+        step = setup.controller.step(
+            swarm.positions,
+            swarm.obstacle_map,
+            target_pdf=target.pdf,
+            target_points=target.points,
+            final_target=target.final,
+        )
+        swarm.positions = step.new_positions
+        record.frames.append(swarm.positions.copy())
+    with record.timed("metrics_s"):
+        check = check_success(swarm.positions, config.goal, config.success)
+        if k % record.every == 0 or check.success:
+            record.series_steps.append(k + 1)
+            record.wg_series.append(setup.measure.wg_distance(swarm.positions))
+            record.arrived_series.append(check.arrived_fraction)
+            if target.pdf is not None:
+                record.planned.append((k + 1, target.pdf))
+    return check
+
+
+def _metrics(
+    config: ScenarioConfig,
+    setup: _Setup,
+    swarm: _Swarm,
+    record: _Record,
+    trajectory: np.ndarray,
+    solution_time: float,
+    status: str,
+    message: str,
+) -> dict[str, Any]:
+    """The keys of ``metrics.json``, in their order.
+
+    ``trajectory`` has shape (T + 1, N, 2); ``swarm.positions`` is its last row.
+    """
+    sc = config.success
+    summary = summarize(
         trajectory,
         dt=config.time.dt,
-        truth=truth,
-        goal=goal,
+        truth=setup.truth,
+        goal=config.goal,
         speed=config.robots.speed,
         success_fraction=sc.fraction,
         mahalanobis2=sc.mahalanobis2,
         weight_tolerance=sc.weight_tolerance,
     )
-    metrics = {
-        "method": method.name,
+    records = setup.method.replan_records
+    return {
+        "method": setup.method.name,
         "status": status,
-        **metrics,
+        **summary,
         "solution_time_s": solution_time,
-        "final_wg_distance": measure.wg_distance(positions),
-        "replans": len(method.replan_records),
+        "final_wg_distance": setup.measure.wg_distance(swarm.positions),
+        "replans": len(records),
         "n_robots": int(trajectory.shape[1]),
         "message": message,
-        "timings_s": dict(timings),
-        "planning_time_by_part_s": _planning_parts(method.replan_records),
+        "timings_s": dict(record.timings),
+        "planning_time_by_part_s": _planning_parts(records),
+        "success": status == "success",
     }
-    metrics["success"] = status == "success"
-    return SimulationResult(
-        method=method.name,
-        status=status,
-        message=message,
-        positions=trajectory,
-        metrics=metrics,
-        series_steps=np.asarray(series_steps, dtype=int),
-        wg_distance_series=np.asarray(wg_series, dtype=float),
-        arrived_series=np.asarray(arrived_series, dtype=float),
-        planned_pdfs=planned,
-        map_snapshots=snapshots,
-        replan_records=list(method.replan_records),
-        timings=timings,
-        truth=truth,
-        prior=prior,
-    )
 
 
 def _planning_parts(records: list[Any]) -> dict[str, float]:

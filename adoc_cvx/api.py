@@ -143,7 +143,7 @@ class RunResult:
     ) -> Path:
         """Write the run as the CLI does; returns the directory.
 
-        The data files (see :mod:`adoc_cvx.results`) are written first, all or none; then
+        The data files (see :mod:`adoc_cvx.io.results`) are written first, all or none; then
         the figures, each atomically. Figures of an earlier run in the same directory that
         this run does not draw are removed, so the directory describes one run.
         """

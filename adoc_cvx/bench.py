@@ -353,7 +353,7 @@ def run_solver_benchmark(
     quick : bool
         N_k in (4, 50) and 3 repeats (under a minute) instead of (4, 50, 320) and 7.
     json_path : str or None
-        Where to write the results (atomically: temporary file, then ``os.replace``).
+        Where to write the results (with :func:`adoc_cvx.io.atomic_write_json`).
     repeats : int or None
         Solves per case (the default depends on ``quick``); a solver that has used up
         its time budget on a case stops early (``runs`` says how many were made).
@@ -362,7 +362,7 @@ def run_solver_benchmark(
     sizes : sequence of int, optional
         N_k values of LP (48), overriding the defaults.
     solvers : sequence of str, optional
-        Solver names (default: :func:`~adoc_cvx.transport.available_solvers`); ``"emd"``
+        Solver names (default: :func:`~adoc_cvx.ot.available_solvers`); ``"emd"``
         is always included as the reference.
 
     Returns
@@ -386,6 +386,40 @@ def run_solver_benchmark(
     lp_rows = [row for n in lp_sizes for row in _bench_lp(n, names, n_repeats, budget_s)]
     wg_rows = [row for n in wg_sizes for row in _bench_wg(n, names, n_repeats, budget_s)]
 
+    _echo_tables(w2, lp_rows, wg_rows, echo)
+    result = {
+        "meta": _meta(quick=quick, repeats=n_repeats, solvers=names),
+        "w2_squared": w2,
+        "lp48": lp_rows,
+        "wg17": wg_rows,
+    }
+    if json_path is not None:
+        atomic_write_json(json_path, result)
+        echo(f"wrote {json_path}")
+    return result
+
+
+def _meta(*, quick: bool, repeats: int, solvers: list[str]) -> dict[str, Any]:
+    """The settings and versions a benchmark result was measured with."""
+    return {
+        "quick": bool(quick),
+        "repeats": repeats,
+        "solvers": solvers,
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "cvxpy": cvxpy.__version__,
+        "cpu_count": os.cpu_count(),
+        "d_th_km": D_TH,
+    }
+
+
+def _echo_tables(
+    w2: dict[str, Any],
+    lp_rows: list[dict[str, Any]],
+    wg_rows: list[dict[str, Any]],
+    echo: Callable[[str], None],
+) -> None:
+    """Print the W2 timing and the LP (48) and WG (17) tables line by line."""
     echo(f"w2_squared {w2['pairs']} pairs: median {_fmt(w2['median_ms'], '.3f')} ms")
     echo("")
     echo("LP (48), medians in ms (cold = empty cache, warm = same pattern, new costs)")
@@ -415,23 +449,3 @@ def run_solver_benchmark(
             f"{r['n_a']:>4} {r['n_b']:>4} {r['solver']:<9} {r['status']:<18} {_ok_runs(r):>7} "
             f"{_fmt(r['total_ms'], '8.2f')} {_fmt(r['max_rel_gap'], '9.1e')}"
         )
-
-    result = {
-        "meta": {
-            "quick": bool(quick),
-            "repeats": n_repeats,
-            "solvers": names,
-            "python": platform.python_version(),
-            "numpy": np.__version__,
-            "cvxpy": cvxpy.__version__,
-            "cpu_count": os.cpu_count(),
-            "d_th_km": D_TH,
-        },
-        "w2_squared": w2,
-        "lp48": lp_rows,
-        "wg17": wg_rows,
-    }
-    if json_path is not None:
-        atomic_write_json(json_path, result)
-        echo(f"wrote {json_path}")
-    return result

@@ -1,4 +1,4 @@
-"""Tests for adoc_cvx.plotting: the drawn data equal the inputs, files are valid and atomic."""
+"""Tests for adoc_cvx.viz: the drawn data equal the inputs, files are valid and atomic."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Tests for adoc_cvx.results and RunResult.save/load: complete, atomic, round-tripping."""
+"""Tests for adoc_cvx.io and RunResult.save/load: complete, atomic, round-tripping."""
 
 from __future__ import annotations
 

@@ -19,7 +19,7 @@ Fig. 3 (a)–(d)                      :func:`plot_method_comparison`
 WG distance / arrivals over time    :func:`plot_time_series`
 ==================================  ============================================
 
-Densities are evaluated with :meth:`adoc_cvx.gmm.GMM.pdf` on the pixel centres of a regular
+Densities are evaluated with :meth:`adoc_cvx.ot.GMM.pdf` on the pixel centres of a regular
 grid over the map's extent (:func:`pdf_grid`), in one vectorised call per mixture. Obstacle
 maps are drawn from ``OccupancyGrid.occupied`` with ``origin="lower"`` and the grid's
 ``extent`` (rows are y), so the image array *is* the occupancy array

@@ -310,6 +310,11 @@ TABLE_COLUMNS = (
     ("arrived_fraction", "Arrived"),
     ("obstacle_collisions", "Collisions"),
     ("min_separation_km", "Min separation (km)"),
+    ("swept_collisions", "Swept collisions"),
+    ("oracle_distance_km", "Oracle D (km)"),
+    ("distance_ratio", "D / oracle"),
+    ("oracle_steps", "Oracle T"),
+    ("time_ratio", "T / oracle"),
 )
 
 ALL_METHODS = ("adoc", "pdf-apf", "sapf", "spp")

@@ -8,6 +8,7 @@ import pytest
 
 from adoc_cvx.ot import GMM
 from adoc_cvx.planning import success_rule
+from adoc_cvx.sim import planned_distance_km
 from adoc_cvx.sim.metrics import (
     CHI2_2DOF_95,
     ETA_KMH_TO_MS_SQUARED,
@@ -16,8 +17,10 @@ from adoc_cvx.sim.metrics import (
     mean_energy_j_per_kg,
     min_separation_km,
     obstacle_collisions,
+    separation_violations,
     step_equivalents,
     summarize,
+    swept_collisions,
 )
 from adoc_cvx.world import OccupancyGrid
 
@@ -183,6 +186,98 @@ def test_obstacle_collisions_count_robot_steps_against_the_truth() -> None:
     np.testing.assert_array_equal(obstacle_collisions(traj, truth, per_robot=True), [3, 1, 0])
 
 
+def test_swept_collisions_catch_a_cut_corner_the_step_ends_miss() -> None:
+    occupied = np.zeros((10, 10), bool)
+    occupied[0, 1] = True  # x in [0.1, 0.2), y in [0, 0.1)
+    truth = OccupancyGrid(occupied, 0.1)
+    # a diagonal step from cell (0, 0) to cell (1, 1), through the corner of cell (0, 1)
+    traj = np.array([[[0.08, 0.02], [0.5, 0.5]], [[0.14, 0.12], [0.55, 0.5]]])
+    assert obstacle_collisions(traj, truth) == 0
+    assert swept_collisions(traj, truth) == 1
+    np.testing.assert_array_equal(swept_collisions(traj, truth, per_robot=True), [1, 0])
+    # with a spacing longer than the step only the end points are looked up: missed
+    assert swept_collisions(traj, truth, spacing=0.2) == 0
+
+
+def test_swept_collisions_catch_a_long_jump_through_a_thin_wall() -> None:
+    occupied = np.zeros((10, 40), bool)
+    occupied[:, 20] = True  # a wall one cell thick at x in [1.0, 1.05)
+    truth = OccupancyGrid(occupied, 0.05)
+    rng = np.random.default_rng(1)
+    traj = np.cumsum(rng.uniform(-0.01, 0.01, size=(6, 50, 2)), axis=0) + [0.4, 0.25]
+    traj[3:, 7] = [1.6, 0.25]  # robot 7 jumps 1.2 km across the wall between t = 2 and 3
+    assert obstacle_collisions(traj, truth) == 0
+    np.testing.assert_array_equal(
+        np.flatnonzero(swept_collisions(traj, truth, per_robot=True)), [7]
+    )
+
+
+def test_swept_collisions_contain_the_end_point_collisions() -> None:
+    occupied = np.zeros((20, 20), bool)
+    occupied[5:10, 5:10] = True
+    truth = OccupancyGrid(occupied, 0.05)
+    rng = np.random.default_rng(2)
+    traj = np.cumsum(rng.normal(0.0, 0.04, size=(30, 40, 2)), axis=0) + 0.5
+    ends = obstacle_collisions(traj, truth, per_robot=True)
+    swept = swept_collisions(traj, truth, per_robot=True)
+    assert ends.sum() > 0 and np.all(swept >= ends) and swept.sum() > ends.sum()
+    with pytest.raises(ValueError, match="spacing"):
+        swept_collisions(traj, truth, spacing=0.0)
+
+
+def test_separation_violations_on_hand_made_frames() -> None:
+    traj = np.array(
+        [
+            [[0.0, 0.0], [0.0, 0.0], [5.0, 5.0], [9.0, 9.0]],  # t = 0: not counted
+            [[0.0, 0.0], [0.15, 0.0], [5.0, 5.0], [9.0, 9.0]],  # 0-1 closer than 0.2
+            [[0.0, 0.0], [0.2, 0.0], [5.0, 5.0], [9.0, 9.0]],  # exactly 0.2: no violation
+            [[0.0, 0.0], [0.19, 0.0], [0.38, 0.0], [9.0, 9.0]],  # a chain 0-1-2
+        ]
+    )
+    assert separation_violations(traj, 0.1) == 2 + 0 + 3
+    np.testing.assert_array_equal(separation_violations(traj, 0.1, per_robot=True), [2, 2, 1, 0])
+    assert separation_violations(traj, 0.001) == 0
+    assert separation_violations(traj[:, :1], 0.1) == 0
+    with pytest.raises(ValueError, match="radius"):
+        separation_violations(traj, -1.0)
+
+
+def test_separation_violations_match_brute_force() -> None:
+    rng = np.random.default_rng(6)
+    traj = rng.uniform(0, 2, size=(8, 60, 2))
+    dist = np.linalg.norm(traj[:, :, None, :] - traj[:, None, :, :], axis=3)
+    dist[:, np.arange(60), np.arange(60)] = np.inf
+    close = (dist < 2 * 0.05).any(axis=2)[1:]  # (T, N), frames 1..T
+    assert close.sum() > 0
+    assert separation_violations(traj, 0.05) == close.sum()
+    np.testing.assert_array_equal(separation_violations(traj, 0.05, per_robot=True), close.sum(0))
+
+
+def test_planned_distance_of_a_translated_gaussian() -> None:
+    start, end = np.array([1.0, 2.0]), np.array([4.0, 6.0])  # 5 km apart
+    covs = [np.eye(2), np.diag([2.0, 0.5]), np.eye(2)]  # shape changes cost no distance
+    pdfs = [GMM([1.0], [start + (end - start) * k / 7], [covs[k % 3]]) for k in range(8)]  # 7 steps
+    assert planned_distance_km(pdfs) == pytest.approx(5.0, rel=1e-12)
+    assert planned_distance_km(pdfs[:1]) == 0.0 and planned_distance_km([]) == 0.0
+    # a detour: out 3 km and back, 6 km for no net displacement
+    there = GMM([1.0], [start + [3.0, 0.0]], [np.eye(2)])
+    home = GMM([1.0], [start], [np.eye(2)])
+    assert planned_distance_km([home, there, home]) == pytest.approx(6.0)
+    with pytest.raises(TypeError, match=r"pdfs\[1\]"):
+        planned_distance_km([home, "not a GMM"])
+
+
+def test_planned_distance_of_two_components_moving_different_distances() -> None:
+    """Weights 0.3 and 0.7, 10 km apart; per step one moves 1 km and the other 2 km, so the
+    optimal coupling keeps each with itself: 3 steps x (0.3 x 1 + 0.7 x 2) = 5.1 km."""
+    cov = [0.1 * np.eye(2), 0.1 * np.eye(2)]
+    pdfs = [GMM([0.3, 0.7], [[1.0 * k, 0.0], [2.0 * k, 10.0]], cov) for k in range(4)]
+    assert planned_distance_km(pdfs) == pytest.approx(3 * (0.3 * 1 + 0.7 * 2), rel=1e-9)
+    # one component splitting into two at (+-3, 0): each half moves 3 km
+    split = GMM([0.5, 0.5], [[-3.0, 0.0], [3.0, 0.0]], cov)
+    assert planned_distance_km([GMM([1.0], [[0.0, 0.0]], [np.eye(2)]), split]) == pytest.approx(3)
+
+
 def test_min_separation_matches_brute_force() -> None:
     rng = np.random.default_rng(3)
     traj = rng.uniform(0, 2, size=(7, 40, 2))
@@ -212,6 +307,10 @@ def test_summarize_collects_the_metrics() -> None:
     assert out["min_separation_km"] == pytest.approx(min_separation_km(traj))
     assert out["moving_steps_from_distance"] == pytest.approx(10.0)
     assert out["moving_steps_from_energy"] == pytest.approx(10.0)
+    assert out["swept_collisions"] == 0
+    assert out["oracle_distance_km"] > 0 and out["oracle_steps"] >= 1
+    assert out["distance_ratio"] == pytest.approx(0.5 / out["oracle_distance_km"])
+    assert out["time_ratio"] == pytest.approx(10 / out["oracle_steps"])
     assert compute_metrics(traj, dt=0.01, truth=truth, goal=goal, speed=5.0) == out
 
 

@@ -12,6 +12,7 @@ paper                                        code
 :math:`\bar E(T)` (64), J/kg                 :func:`mean_energy_j_per_kg`
 :math:`\eta` (unit conversion)               ``eta = (1000 / 3600) ** 2`` ((km/h)^2 -> (m/s)^2)
 :math:`T` (Table I)                          ``summarize(...)["steps"]``
+oracle :math:`\bar D`, T                     :func:`adoc_cvx.sim.oracle.oracle_bound`
 ===========================================  =============================================
 
 Decisions (also in ``docs/decisions.md``)
@@ -44,19 +45,37 @@ Decisions (also in ``docs/decisions.md``)
 5. **Minimum separation** is the smallest nearest-neighbour distance over all robots and
    frames t = 0..T, by one ``cKDTree`` query per frame (no N x N matrix);
    ``frame_stride > 1`` examines every k-th frame (and always the last) for long runs.
+6. **Swept collisions** count the robot-steps (t, i), t = 1..T, whose straight segment from
+   x_i(t - 1) to x_i(t) touches an occupied truth cell or leaves the region: both end points
+   and interior points no farther apart than ``spacing`` (resolution / 4 by default) are
+   looked up. A segment that cuts an obstacle's corner over less than ``spacing`` may be
+   missed. Every step counted by :func:`obstacle_collisions` is also counted here.
+7. **Separation violations** count the robot-steps (t, i), t = 1..T, with another robot
+   closer than ``2 * radius`` (strictly) at time t: one ``cKDTree.query_pairs`` per frame.
+   Like collisions, the initial positions (t = 0) are not counted.
+8. **Oracle columns** (:mod:`adoc_cvx.sim.oracle`): :func:`summarize` matches the initial
+   positions to goal samples on the true map. Its goal samples are seeded by default from
+   the initial positions themselves (a hash of their bytes), so every method run from the
+   same starts gets the same oracle, and a run is reproducible from its trajectory.
+   ``distance_ratio`` = D̄ / ``oracle_distance_km`` and ``time_ratio`` = T /
+   ``oracle_steps`` (``inf`` when the oracle value is 0, ``nan`` when the oracle finds the
+   goal unreachable: both are written as ``null`` to ``metrics.json``).
 """
 
 from __future__ import annotations
 
+import hashlib
 import math
 
 import numpy as np
 from numpy.typing import ArrayLike
 from scipy.spatial import cKDTree
 
+from adoc_cvx.exceptions import UnreachableGoalError
 from adoc_cvx.ot import GMM
 from adoc_cvx.ot.gaussian import CHI2_2DOF_95, CHI2_2DOF_99  # noqa: F401  (re-exported)
 from adoc_cvx.planning import success_rule
+from adoc_cvx.sim.oracle import ORACLE_MAX_ROBOTS, ORACLE_RESOLUTION_KM, oracle_bound
 from adoc_cvx.world import OccupancyGrid
 
 __all__ = [
@@ -65,7 +84,9 @@ __all__ = [
     "mean_energy_j_per_kg",
     "step_equivalents",
     "obstacle_collisions",
+    "swept_collisions",
     "min_separation_km",
+    "separation_violations",
     "summarize",
     "compute_metrics",
 ]
@@ -206,6 +227,77 @@ def obstacle_collisions(
     return counts if per_robot else int(counts.sum())
 
 
+def swept_collisions(
+    trajectory: ArrayLike,
+    truth: OccupancyGrid,
+    *,
+    spacing: float | None = None,
+    per_robot: bool = False,
+) -> int | np.ndarray:
+    """Robot-steps whose straight segment passes through an obstacle (module notes, 6).
+
+    Parameters
+    ----------
+    trajectory : array_like, shape (T + 1, N, 2)
+    truth : OccupancyGrid
+        The true obstacle map; points outside it count as collisions.
+    spacing : float, keyword-only, optional
+        Largest distance between two looked-up points of a segment, km; by default a
+        quarter of ``truth.resolution``.
+    per_robot : bool, keyword-only
+        Return the count per robot, shape (N,), instead of the total.
+
+    Returns
+    -------
+    int, or ndarray of int, shape (N,)
+    """
+    traj = _as_trajectory(trajectory)
+    gap = 0.25 * truth.resolution if spacing is None else spacing
+    if isinstance(gap, bool) or not (math.isfinite(gap) and gap > 0):
+        raise ValueError(f"spacing must be a positive number of km, got {spacing!r}")
+    n_frames, n = traj.shape[0], traj.shape[1]
+    counts = np.zeros(n, dtype=np.int64)
+    chunk = max(1, 1_000_000 // n)  # steps per chunk, bounds the memory of the lookups
+    for start in range(0, n_frames - 1, chunk):
+        frames = traj[start : start + chunk + 1]
+        ends = truth.is_occupied(frames.reshape(-1, 2)).reshape(frames.shape[:2])
+        hit = (ends[:-1] | ends[1:]).ravel()
+        tail, delta = frames[:-1].reshape(-1, 2), np.diff(frames, axis=0).reshape(-1, 2)
+        hit |= _interior_hits(tail, delta, truth, gap)
+        counts += hit.reshape(-1, n).sum(axis=0)
+    return counts if per_robot else int(counts.sum())
+
+
+_SHARED_INTERVALS = 8  # segments up to this many intervals share one set of fractions
+
+
+def _interior_hits(
+    tail: np.ndarray, delta: np.ndarray, truth: OccupancyGrid, gap: float
+) -> np.ndarray:
+    """Whether an interior point of each segment ``tail + s * delta`` (0 < s < 1), no more
+    than ``gap`` from the next one, lies in an obstacle; shape (S,).
+
+    Segments needing at most ``_SHARED_INTERVALS`` intervals are all cut into the same
+    number (the largest they need), one vectorised lookup per fraction; longer ones (rare:
+    jumps) each get their own count, all their points in one ragged lookup.
+    """
+    n_intervals = np.ceil(np.linalg.norm(delta, axis=1) / gap).astype(np.intp)
+    hit = np.zeros(tail.shape[0], dtype=bool)
+    shared = int(min(n_intervals.max(initial=0), _SHARED_INTERVALS))
+    for j in range(1, shared):  # a few fractions, each over all segments of the chunk
+        hit |= truth.is_occupied(tail + (j / shared) * delta)
+    long = np.flatnonzero(n_intervals > shared)
+    if long.size:
+        n_inner = n_intervals[long] - 1
+        segment = np.repeat(long, n_inner)
+        first = np.cumsum(n_inner) - n_inner  # offset of each long segment's first point
+        j = np.arange(segment.size) - np.repeat(first, n_inner) + 1  # 1 .. n_intervals - 1
+        frac = (j / n_intervals[segment])[:, None]
+        inner = truth.is_occupied(tail[segment] + frac * delta[segment])
+        hit[segment[inner]] = True
+    return hit
+
+
 def min_separation_km(trajectory: ArrayLike, *, frame_stride: int = 1) -> float:
     """Smallest distance between two robots over the run (module notes, decision 5).
 
@@ -235,6 +327,40 @@ def min_separation_km(trajectory: ArrayLike, *, frame_stride: int = 1) -> float:
     return best
 
 
+def separation_violations(
+    trajectory: ArrayLike, radius: float, *, per_robot: bool = False
+) -> int | np.ndarray:
+    """Robot-steps with another robot closer than ``2 * radius`` (module notes, decision 7).
+
+    Parameters
+    ----------
+    trajectory : array_like, shape (T + 1, N, 2)
+    radius : float
+        Robot body radius, km.
+    per_robot : bool, keyword-only
+        Return the count per robot, shape (N,), instead of the total.
+
+    Returns
+    -------
+    int, or ndarray of int, shape (N,)
+    """
+    if isinstance(radius, bool) or not (math.isfinite(radius) and radius > 0):
+        raise ValueError(f"radius must be a positive number of km, got {radius!r}")
+    traj = _as_trajectory(trajectory)
+    n = traj.shape[1]
+    counts = np.zeros(n, dtype=np.int64)
+    reach = 2.0 * float(radius)
+    for frame in traj[1:]:  # one tree per frame: O(N log N) each, never N x N
+        pairs = cKDTree(frame).query_pairs(reach, output_type="ndarray")
+        if pairs.size == 0:
+            continue
+        close = np.linalg.norm(frame[pairs[:, 0]] - frame[pairs[:, 1]], axis=1) < reach
+        violating = np.zeros(n, dtype=bool)
+        violating[pairs[close].ravel()] = True
+        counts += violating
+    return counts if per_robot else int(counts.sum())
+
+
 def summarize(
     trajectory: ArrayLike,
     *,
@@ -247,6 +373,9 @@ def summarize(
     mahalanobis2: float = CHI2_2DOF_99,
     weight_tolerance: float = 0.05,
     frame_stride: int = 1,
+    oracle_seed: int | np.random.Generator | None = None,
+    oracle_resolution: float = ORACLE_RESOLUTION_KM,
+    oracle_max_robots: int = ORACLE_MAX_ROBOTS,
 ) -> dict:
     """The metrics of one run.
 
@@ -268,6 +397,12 @@ def summarize(
         Passed to :func:`success_rule` (``fraction=success_fraction``) on the final frame.
     frame_stride : int
         Passed to :func:`min_separation_km`.
+    oracle_seed : int, Generator or None
+        Seed of the oracle's goal samples; ``None`` derives one from the initial positions
+        (module notes, decision 8).
+    oracle_resolution, oracle_max_robots
+        Passed to :func:`~adoc_cvx.sim.oracle.oracle_bound` (``resolution``,
+        ``max_robots``).
 
     Returns
     -------
@@ -275,8 +410,9 @@ def summarize(
         ``steps`` (T), ``n_robots``, ``mean_distance_km``, ``mean_energy_j_per_kg``,
         ``success``, ``success_status``, ``arrived_fraction``, ``fraction_per_component``
         (list), ``obstacle_collisions`` (robot-steps), ``robots_collided``,
-        ``min_separation_km``, and with ``speed`` ``moving_steps_from_distance`` and
-        ``moving_steps_from_energy``.
+        ``swept_collisions`` (robot-steps), ``min_separation_km``, and with ``speed``
+        ``moving_steps_from_distance``, ``moving_steps_from_energy``,
+        ``oracle_distance_km``, ``oracle_steps``, ``distance_ratio`` and ``time_ratio``.
     """
     traj = _as_trajectory(trajectory)
     distance = mean_distance_km(traj)
@@ -300,13 +436,47 @@ def summarize(
         "fraction_per_component": [float(f) for f in check.fraction_per_component],
         "obstacle_collisions": int(collisions.sum()),
         "robots_collided": int(np.count_nonzero(collisions)),
+        "swept_collisions": swept_collisions(traj, truth),
         "min_separation_km": min_separation_km(traj, frame_stride=frame_stride),
     }
     if speed is not None:
         from_d, from_e = step_equivalents(distance, energy, speed=speed, dt=dt, eta=eta)
         out["moving_steps_from_distance"] = from_d
         out["moving_steps_from_energy"] = from_e
+        seed = _seed_from_positions(traj[0]) if oracle_seed is None else oracle_seed
+        try:
+            bound = oracle_bound(
+                traj[0],
+                goal,
+                truth,
+                speed=speed,
+                dt=dt,
+                seed=seed,
+                resolution=oracle_resolution,
+                max_robots=oracle_max_robots,
+            )
+        except UnreachableGoalError:
+            oracle_distance, oracle_steps = math.nan, math.nan
+        else:
+            oracle_distance, oracle_steps = bound.distance_km, bound.steps
+        out["oracle_distance_km"] = oracle_distance
+        out["oracle_steps"] = oracle_steps
+        out["distance_ratio"] = _ratio(distance, oracle_distance)
+        out["time_ratio"] = _ratio(out["steps"], oracle_steps)
     return out
+
+
+def _seed_from_positions(positions: np.ndarray) -> int:
+    """A 64-bit seed from the bytes of ``positions`` (module notes, decision 8)."""
+    digest = hashlib.sha256(np.ascontiguousarray(positions, dtype=float).tobytes()).digest()
+    return int.from_bytes(digest[:8], "little")
+
+
+def _ratio(value: float, oracle: float) -> float:
+    """``value / oracle``; ``inf`` for a zero oracle (``nan`` for 0 / 0 or a ``nan`` one)."""
+    if oracle == 0:
+        return math.inf if value > 0 else math.nan
+    return float(value / oracle)
 
 
 def compute_metrics(

@@ -361,6 +361,7 @@ def separation_violations(
     return counts if per_robot else int(counts.sum())
 
 
+# long: its docstring lists every key of metrics.json it computes; the body is 45 lines
 def summarize(
     trajectory: ArrayLike,
     *,
@@ -390,19 +391,17 @@ def summarize(
         Goal mixture :math:`\\wp_f`.
     speed : float, optional
         Nominal speed (km/h); when given, the two step counts of :func:`step_equivalents`
-        are added.
+        and the oracle columns (module notes, decision 8) are added.
     eta : float
         Unit conversion of (64).
     success_fraction, mahalanobis2, weight_tolerance : float
         Passed to :func:`success_rule` (``fraction=success_fraction``) on the final frame.
     frame_stride : int
         Passed to :func:`min_separation_km`.
-    oracle_seed : int, Generator or None
-        Seed of the oracle's goal samples; ``None`` derives one from the initial positions
-        (module notes, decision 8).
-    oracle_resolution, oracle_max_robots
-        Passed to :func:`~adoc_cvx.sim.oracle.oracle_bound` (``resolution``,
-        ``max_robots``).
+    oracle_seed, oracle_resolution, oracle_max_robots
+        ``seed``, ``resolution`` and ``max_robots`` of
+        :func:`~adoc_cvx.sim.oracle.oracle_bound`; ``oracle_seed=None`` derives a seed
+        from the initial positions.
 
     Returns
     -------
@@ -443,27 +442,38 @@ def summarize(
         from_d, from_e = step_equivalents(distance, energy, speed=speed, dt=dt, eta=eta)
         out["moving_steps_from_distance"] = from_d
         out["moving_steps_from_energy"] = from_e
-        seed = _seed_from_positions(traj[0]) if oracle_seed is None else oracle_seed
-        try:
-            bound = oracle_bound(
-                traj[0],
-                goal,
-                truth,
-                speed=speed,
-                dt=dt,
-                seed=seed,
-                resolution=oracle_resolution,
-                max_robots=oracle_max_robots,
-            )
-        except UnreachableGoalError:
-            oracle_distance, oracle_steps = math.nan, math.nan
-        else:
-            oracle_distance, oracle_steps = bound.distance_km, bound.steps
-        out["oracle_distance_km"] = oracle_distance
-        out["oracle_steps"] = oracle_steps
-        out["distance_ratio"] = _ratio(distance, oracle_distance)
-        out["time_ratio"] = _ratio(out["steps"], oracle_steps)
+        oracle = _oracle_metrics(
+            traj,
+            distance,
+            goal,
+            truth,
+            speed=speed,
+            dt=dt,
+            seed=oracle_seed,
+            resolution=oracle_resolution,
+            max_robots=oracle_max_robots,
+        )
+        out.update(oracle)
     return out
+
+
+def _oracle_metrics(
+    traj: np.ndarray, distance: float, goal: GMM, truth: OccupancyGrid, *, seed, **options
+) -> dict:
+    """The oracle columns (module notes, decision 8); ``nan`` when the goal is walled off."""
+    seed = _seed_from_positions(traj[0]) if seed is None else seed
+    try:
+        bound = oracle_bound(traj[0], goal, truth, seed=seed, **options)
+    except UnreachableGoalError:
+        oracle_distance, oracle_steps = math.nan, math.nan
+    else:
+        oracle_distance, oracle_steps = bound.distance_km, bound.steps
+    return {
+        "oracle_distance_km": oracle_distance,
+        "oracle_steps": oracle_steps,
+        "distance_ratio": _ratio(distance, oracle_distance),
+        "time_ratio": _ratio(traj.shape[0] - 1, oracle_steps),
+    }
 
 
 def _seed_from_positions(positions: np.ndarray) -> int:

@@ -25,7 +25,10 @@ Decisions
    ``factor = max(1, round(resolution / truth.resolution))`` fine cells per side; the
    resolution actually used is ``OracleBound.resolution``. Obstacles grow by up to one
    coarse cell, so the bound is that of a slightly more cluttered world. We do not
-   re-rasterise the shapes: :func:`~adoc_cvx.sim.metrics.summarize` receives only the grid.
+   re-rasterise the shapes: :func:`~adoc_cvx.sim.metrics.summarize` receives only the grid
+   (on the paper map, rasterising the shapes at 0.1 km instead changes ``distance_km`` by
+   2e-4 km and ``steps`` not at all). Where the factor does not divide the grid, the last
+   coarse cells hold fewer fine cells.
 2. **Geodesics** are shortest paths between cell centres in the 8-connected graph of free
    cells (:func:`adoc_cvx.planning.grid_graph`: edge lengths res and res·√2, a diagonal move
    needs both orthogonal neighbours free), one :func:`scipy.sparse.csgraph.dijkstra` per
@@ -36,7 +39,8 @@ Decisions
 3. **Cells.** A point is placed in its coarse cell; a start or goal sample whose coarse cell
    is blocked (it is free at the fine resolution, next to a wall) is moved to the nearest
    free coarse cell, at no cost. Goal samples inside true obstacles (fine grid) or outside
-   the region are re-drawn, as robot starts are.
+   the region are re-drawn, as robot starts are. The N goal samples are the first draws
+   from ``seed``; a subsample of robots (decision 5) is drawn after them.
 4. **Assignments.** Min-sum by :func:`scipy.optimize.linear_sum_assignment`; bottleneck by
    bisection over the sorted distinct costs between a lower bound (no robot or goal sample
    is matched closer than its nearest partner) and the min-sum assignment's longest edge,
@@ -61,6 +65,11 @@ Decisions
    against 4-7 s with a subsample of 1000. Over four seeds the subsample of 500 gave
    ``distance_km`` 19.00-19.29 km and ``steps`` 414-420, a subsample of 1000 19.09-19.17 km
    and 414-420 steps.
+7. **Check against the issue's audit** (paper scenario, N = 500, the simulator's starts of
+   seed 0; audit: 19.26 km, 428 steps): 19.34 km and 426 steps with the seed
+   :func:`~adoc_cvx.sim.metrics.summarize` derives; over goal-sample seeds 0-9,
+   19.14-19.39 km (mean 19.24) and 415-430 steps (mean 423). The spread is that of the
+   goal samples.
 """
 
 from __future__ import annotations
@@ -147,6 +156,7 @@ def _check_positive(name: str, value: float) -> float:
     return float(value)
 
 
+# long: a 45-line numpydoc docstring; the body is 40 lines of one pipeline
 def oracle_bound(
     starts: ArrayLike,
     goal: GMM,
@@ -192,11 +202,7 @@ def oracle_bound(
     UnreachableGoalError
         Some robot or goal sample is walled off from all partners (no finite matching).
     """
-    points = np.asarray(starts, dtype=float)
-    if points.ndim != 2 or points.shape[1] != 2 or points.shape[0] == 0:
-        raise ValueError(f"starts must have shape (N, 2) with N >= 1, got {points.shape}")
-    if not np.all(np.isfinite(points)):
-        raise ValueError("starts contains non-finite positions")
+    points = _check_starts(starts)
     step_km = _check_positive("speed", speed) * _check_positive("dt", dt)
     if isinstance(max_robots, bool) or not isinstance(max_robots, int | np.integer):
         raise ValueError(f"max_robots must be a positive int, got {max_robots!r}")
@@ -218,14 +224,7 @@ def oracle_bound(
     if not exact:
         robot_cells = robot_cells[rng.choice(n, size=m, replace=False)]
         goal_cells = goal_cells[:m]
-    cost = _geodesics(graph, robot_cells, goal_cells)
-    try:
-        rows, cols = linear_sum_assignment(cost)
-    except ValueError as exc:  # scipy: "cost matrix is infeasible"
-        raise UnreachableGoalError(f"the oracle finds no finite matching: {exc}") from exc
-    matched = cost[rows, cols]
-    distance = float(matched.mean())
-    longest = bottleneck_assignment_cost(cost, upper=float(matched.max()))
+    distance, longest = _assignments(_geodesics(graph, robot_cells, goal_cells))
     if exact:
         how = f"exact min-sum and bottleneck assignments of all {n} robots"
     else:
@@ -247,6 +246,25 @@ def oracle_bound(
         relaxed_longest_km=relaxed_longest,
         method=f"{how}; 8-connected {res:g} km grid of the true map, no corner cutting",
     )
+
+
+def _check_starts(starts: ArrayLike) -> np.ndarray:
+    points = np.asarray(starts, dtype=float)
+    if points.ndim != 2 or points.shape[1] != 2 or points.shape[0] == 0:
+        raise ValueError(f"starts must have shape (N, 2) with N >= 1, got {points.shape}")
+    if not np.all(np.isfinite(points)):
+        raise ValueError("starts contains non-finite positions")
+    return points
+
+
+def _assignments(cost: np.ndarray) -> tuple[float, float]:
+    """Mean matched cost of the min-sum assignment and the bottleneck cost (decision 4)."""
+    try:
+        rows, cols = linear_sum_assignment(cost)
+    except ValueError as exc:  # scipy: "cost matrix is infeasible"
+        raise UnreachableGoalError(f"the oracle finds no finite matching: {exc}") from exc
+    matched = cost[rows, cols]
+    return float(matched.mean()), bottleneck_assignment_cost(cost, upper=float(matched.max()))
 
 
 def bottleneck_assignment_cost(cost: ArrayLike, *, upper: float | None = None) -> float:

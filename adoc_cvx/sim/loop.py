@@ -48,6 +48,7 @@ from adoc_cvx.ot import GMM
 from adoc_cvx.planning import SuccessCheck, SwarmEstimator, check_success
 from adoc_cvx.sim.metrics import summarize
 from adoc_cvx.sim.protocol import MethodFactory, SwarmMethod
+from adoc_cvx.sim.sampling import sample_free_positions
 from adoc_cvx.world import OccupancyGrid, rasterize
 
 __all__ = [
@@ -132,18 +133,16 @@ def sample_initial_positions(
     Raises
     ------
     ValueError
-        If after 100 rounds of re-drawing some samples still fall in obstacles.
+        If after :data:`~adoc_cvx.sim.sampling.MAX_REDRAW_ROUNDS` rounds of re-drawing some
+        samples still fall in obstacles.
     """
-    positions = initial.sample(n, rng)
-    for _ in range(100):
-        bad = truth.is_occupied(positions)
-        if not bad.any():
-            return positions
-        positions[bad] = initial.sample(int(bad.sum()), rng)
-    raise ValueError(
-        "could not place the robots: the initial GMM puts almost all its mass outside the "
-        "region or inside true obstacles"
-    )
+    try:
+        return sample_free_positions(initial, n, truth, rng)
+    except ValueError as exc:
+        raise ValueError(
+            "could not place the robots: the initial GMM puts almost all its mass outside the "
+            "region or inside true obstacles"
+        ) from exc
 
 
 def _record_every(max_steps: int) -> int:

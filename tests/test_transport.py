@@ -1,6 +1,7 @@
-"""Tests for adoc_cvx.transport: WG metric (17) against POT, LP (48) across every solver
-against the exact "emd" method and an independent dense linprog formulation, a planted
-optimum, infeasibility, solver options and fallbacks, input validation."""
+"""Tests for adoc_cvx.ot (solvers, wg_metric, step_lp): WG metric (17) against POT, LP (48)
+across every solver against the exact "emd" method and an independent dense linprog
+formulation, a planted optimum, infeasibility, solver options and fallbacks, input
+validation."""
 
 from __future__ import annotations
 
@@ -28,9 +29,9 @@ from adoc_cvx.ot import (
     clear_problem_cache,
     composed_cost,
     solve_transport_lp,
-    transport,
     w2_squared,
     wg_distance,
+    wg_metric,
 )
 
 SOLVERS = available_solvers()
@@ -389,7 +390,7 @@ def test_lp_random_small_instances_agree_with_linprog(instance) -> None:
 def test_emd_without_pot_uses_highs(monkeypatch, paper_instances) -> None:
     w_now, w_goal, stage, ctg = paper_instances[50]
     with_pot = solve_transport_lp(w_now, w_goal, stage, ctg, solver=EMD)
-    monkeypatch.setattr(transport, "_ot", None)
+    monkeypatch.setattr(wg_metric, "_ot", None)
     without = solve_transport_lp(w_now, w_goal, stage, ctg, solver=EMD)
     assert without.objective == pytest.approx(with_pot.objective, rel=1e-9)
     check_step_result(without, w_now, w_goal, stage, ctg, atol=1e-9)

@@ -1,19 +1,17 @@
 """Optimal transport in Gaussian-mixture space: Gaussians (W2, Monge map, McCann
-interpolation), mixtures, the WG metric (17), the transport LP (48) and the solver registry."""
+interpolation), mixtures, the WG metric (17), the transport LP (48) and the solver registry.
+
+Modules: :mod:`~adoc_cvx.ot.gaussian` (single Gaussians), :mod:`~adoc_cvx.ot.mixture`
+(:class:`GMM`), :mod:`~adoc_cvx.ot.solvers` (solver names, fallbacks, the CVXPY solve call),
+:mod:`~adoc_cvx.ot.wg_metric` (the WG metric (17) and the exact ``"emd"`` method) and
+:mod:`~adoc_cvx.ot.step_lp` (LP (48) of one ADOC step).
+"""
 
 from .gaussian import gaussian_pdf, interpolate, monge_map, validate_covariances, w2_squared
 from .mixture import GMM
-from .transport import (
-    EMD,
-    StepLPResult,
-    TransportResult,
-    available_solvers,
-    check_solver,
-    clear_problem_cache,
-    composed_cost,
-    solve_transport_lp,
-    wg_distance,
-)
+from .solvers import EMD, available_solvers, check_solver
+from .step_lp import StepLPResult, clear_problem_cache, composed_cost, solve_transport_lp
+from .wg_metric import TransportResult, wg_distance
 
 __all__ = [
     "w2_squared",

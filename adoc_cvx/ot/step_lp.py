@@ -1,24 +1,17 @@
-r"""Optimal-transport problems of ADOC: the Wasserstein-GMM metric and the step LP (48).
+r"""The transport LP (48) of one ADOC step and its exact ``"emd"`` method.
 
-Two problems live here, both posed as CVXPY problems and solved by any installed CVXPY
-solver, or exactly by our own ``"emd"`` method (network simplex from POT, or SciPy's HiGHS
-when POT is missing):
-
-* :func:`wg_distance` -- the Wasserstein-GMM metric (17) between two mixtures, an optimal
-  transport between their weights under the pairwise squared 2-Wasserstein cost (16).
-* :func:`solve_transport_lp` -- the LP (48) of one ADOC step: move the current weights
-  :math:`\omega_k` onto the roadmap components (stage cost (37)) and from there onto the
-  goal weights :math:`\omega_f` (cost to go (30)), subject to (34)--(35) and the sparsity
-  (46), (49)--(50).
+:func:`solve_transport_lp` moves the current weights :math:`\omega_k` onto the roadmap
+components (stage cost (37)) and from there onto the goal weights :math:`\omega_f` (cost to
+go (30)), subject to (34)--(35) and the sparsity (46), (49)--(50). It is posed as a CVXPY
+problem and solved by any installed CVXPY solver (:mod:`adoc_cvx.ot.solvers`), or exactly by
+our own ``"emd"`` method (network simplex from POT, or SciPy's HiGHS when POT is missing;
+:mod:`adoc_cvx.ot.wg_metric`).
 
 Symbols
 -------
 ==================================================  ===========================================
 paper                                               code
 ==================================================  ===========================================
-:math:`d(\varphi_1, \varphi_2)` (17)                ``wg_distance(a, b).distance`` (d, not d²)
-:math:`[W_2(g_1^i, g_2^j)]^2` (16)                  :func:`adoc_cvx.gmm.w2_squared`
-:math:`\pi \in \Pi(\omega_1, \omega_2)` (17)        ``TransportResult.plan``
 :math:`\omega_k` (19)                               ``weights_now``, shape (N_k,)
 :math:`\omega_f` (20)                               ``weights_goal``, shape (L,)
 :math:`\mathcal{L}_k^{\iota, j}` (37)               ``stage_cost``, shape (N_k, J), J = L + K
@@ -82,14 +75,12 @@ Decisions
   :math:`\tilde{\mathcal{L}}^{j \jmath}` is infinite; such a pair gets no variable.
 * **The threshold convention** (``<`` in (45), ``>`` in (46), ``<=`` in (47)) is the
   caller's: this module only sees ``inf`` entries.
-* **d, not d².** :func:`wg_distance` returns :math:`d` of (17) (POT's ``gmm_ot_loss``
-  returns :math:`d^2`).
 * **Weights** must be nonnegative and sum to 1 within 1e-6; they are then divided by their
   sum so that both marginals carry exactly the same mass. Interior-point round-off
   (entries of order -1e-10) is clipped to 0 in returned plans.
 * **Solver options** go to the first solver only; fallbacks run with their defaults (the
-  option names differ between solvers). LP (48) adds ``canon_backend="COO"`` unless the
-  options name another CVXPY backend.
+  option names differ between solvers; :mod:`adoc_cvx.ot.solvers`). LP (48) adds
+  ``canon_backend="COO"`` unless the options name another CVXPY backend.
 
 Each decision is also recorded, with the test that checks it, in
 ``docs/decisions.md``.
@@ -97,80 +88,33 @@ Each decision is also recorded, with the test that checks it, in
 
 from __future__ import annotations
 
-import contextlib
-import functools
-import logging
-import os
-import sys
 import threading
 import time
-import warnings
 from collections import OrderedDict
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import cvxpy as cp
 import numpy as np
-import scipy.optimize
 import scipy.sparse as sp
 from cvxpy.reductions.solvers import defines as _cvxpy_defines
 from numpy.typing import ArrayLike
 
 from adoc_cvx.exceptions import SolverError
-from adoc_cvx.ot.gaussian import w2_squared
-from adoc_cvx.ot.mixture import GMM
+from adoc_cvx.ot.solvers import (
+    EMD,
+    _check_options,
+    _run_with_fallbacks,
+    _solve_cvxpy,
+    _solver_sequence,
+)
+from adoc_cvx.ot.wg_metric import _exact_ot
 
-try:  # POT is optional: "emd" falls back to scipy's HiGHS without it
-    import ot as _ot
-except ImportError:  # pragma: no cover - exercised by monkeypatching _ot in the tests
-    _ot = None
-
-__all__ = [
-    "EMD",
-    "TransportResult",
-    "StepLPResult",
-    "available_solvers",
-    "check_solver",
-    "wg_distance",
-    "solve_transport_lp",
-    "composed_cost",
-    "clear_problem_cache",
-]
-
-logger = logging.getLogger("adoc_cvx.ot")
-
-EMD = "emd"
-"""Name of our exact method in the solver registry."""
+__all__ = ["StepLPResult", "solve_transport_lp", "composed_cost", "clear_problem_cache"]
 
 _WEIGHT_TOL = 1e-6
-_FORBIDDEN_MASS_TOL = 1e-10
 _CACHE_SIZE = 16
-
-
-@dataclass(frozen=True)
-class TransportResult:
-    """Result of :func:`wg_distance`.
-
-    Attributes
-    ----------
-    distance : float
-        The WG metric :math:`d` of (17) (the square root of the optimal cost).
-    plan : ndarray, shape (n_a, n_b)
-        Optimal coupling of the two weight vectors.
-    status : str
-        ``"optimal"`` (anything else raises :class:`~adoc_cvx.exceptions.SolverError`).
-    solver : str
-        The solver that produced the plan.
-    solve_time_s : float
-        Wall time of building and solving the problem (CVXPY compilation included).
-    """
-
-    distance: float
-    plan: np.ndarray
-    status: str
-    solver: str
-    solve_time_s: float
 
 
 @dataclass(frozen=True)
@@ -211,169 +155,6 @@ class StepLPResult:
     build_time_s: float
     compile_time_s: float
     solve_time_s: float
-
-
-# --------------------------------------------------------------------------- registry
-
-
-def available_solvers() -> list[str]:
-    """Solvers accepted by this module: ``cvxpy.installed_solvers()`` plus ``"emd"``.
-
-    Returns
-    -------
-    list of str
-    """
-    return [*_installed_cvxpy_solvers(), EMD]
-
-
-@functools.cache
-def _installed_cvxpy_solvers() -> tuple[str, ...]:
-    # cvxpy.installed_solvers() probes imports (about 1 ms); the answer is fixed per process
-    return tuple(cp.installed_solvers())
-
-
-def check_solver(name: str) -> str:
-    """Validate a solver name and return its canonical spelling.
-
-    CVXPY names are matched case-insensitively (``"clarabel"`` -> ``"CLARABEL"``).
-
-    Parameters
-    ----------
-    name : str
-
-    Returns
-    -------
-    str
-
-    Raises
-    ------
-    ValueError
-        If ``name`` is not installed; the message lists the installed solvers.
-    """
-    installed = available_solvers()
-    if isinstance(name, str):
-        for candidate in installed:
-            if candidate.upper() == name.upper():
-                return candidate
-    raise ValueError(
-        f"unknown or uninstalled solver {name!r}; installed solvers: {', '.join(installed)}"
-    )
-
-
-def _check_options(solver_options: Mapping[str, Any] | None) -> dict[str, Any]:
-    if solver_options is None:
-        return {}
-    if not isinstance(solver_options, Mapping):
-        raise TypeError(
-            f"solver_options must be a mapping of option names to values, "
-            f"got {type(solver_options).__name__}"
-        )
-    return dict(solver_options)
-
-
-def _solver_sequence(solver: str, fallback_solvers: Sequence[str]) -> list[str]:
-    if isinstance(fallback_solvers, str):
-        raise ValueError(
-            f"fallback_solvers must be a sequence of solver names, got the string "
-            f"{fallback_solvers!r} (write ({fallback_solvers!r},))"
-        )
-    return [check_solver(solver), *(check_solver(name) for name in fallback_solvers)]
-
-
-def _run_with_fallbacks(
-    solvers: list[str],
-    solver_options: dict[str, Any],
-    attempt: Callable[[str, dict[str, Any]], Any],
-) -> Any:
-    """Call ``attempt(solver, options)`` for each solver until one succeeds."""
-    failures: list[SolverError] = []
-    for position, name in enumerate(solvers):
-        options = solver_options if position == 0 else {}
-        try:
-            return attempt(name, options)
-        except SolverError as exc:
-            failures.append(exc)
-            if position + 1 < len(solvers):
-                logger.warning(
-                    "solver %s failed with status %r (%s); trying %s",
-                    name,
-                    exc.status,
-                    exc,
-                    solvers[position + 1],
-                )
-    if len(failures) == 1:
-        raise failures[0]
-    summary = "; ".join(f"{exc.solver}: {exc.status}" for exc in failures)
-    last = failures[-1]
-    raise SolverError(
-        f"every solver failed ({summary}); last error: {last}",
-        status=last.status,
-        solver=last.solver,
-    ) from last
-
-
-#: Settings applied to a solver unless the caller's ``solver_options`` name them. Clarabel's
-#: default static KKT regularisation (1e-8) leaves a primal residual of about 2e-8 on LP
-#: (48), just above its 1e-8 feasibility tolerance, so it ended "AlmostSolved" (CVXPY:
-#: optimal_inaccurate) on instances of the paper run; 1e-10 solves them to 1e-8 relative
-#: (tests/data/lp48_*.npz).
-SOLVER_DEFAULTS: dict[str, dict[str, Any]] = {
-    "CLARABEL": {"static_regularization_constant": 1e-10},
-}
-
-
-#: Solvers whose native library writes a banner to the process's stdout (file descriptor 1)
-#: on every solve whatever its options say: highspy 1.16 prints "Running HiGHS ..." even with
-#: ``output_flag=False`` (ERGO-Code/HiGHS#2749). Their solves run with fd 1 sent to
-#: /dev/null unless the caller asks for output (``verbose=True``).
-_BANNER_SOLVERS = frozenset({"HIGHS"})
-
-
-@contextlib.contextmanager
-def _native_stdout_silenced(enabled: bool):
-    """Send file descriptor 1 to /dev/null inside the block (native-library prints)."""
-    if not enabled:
-        yield
-        return
-    try:
-        fd = sys.stdout.fileno()
-    except (AttributeError, OSError, ValueError):  # no real stdout (e.g. captured): nothing
-        yield
-        return
-    sys.stdout.flush()
-    saved = os.dup(fd)
-    try:
-        with open(os.devnull, "w") as devnull:
-            os.dup2(devnull.fileno(), fd)
-        yield
-    finally:
-        os.dup2(saved, fd)
-        os.close(saved)
-
-
-def _solve_cvxpy(problem: cp.Problem, solver: str, options: dict[str, Any]) -> tuple[float, float]:
-    """Solve in place; return (compile_time_s, solve_time_s) or raise SolverError."""
-    options = {**SOLVER_DEFAULTS.get(solver, {}), **options}
-    silence = solver in _BANNER_SOLVERS and not options.get("verbose", False)
-    start = time.perf_counter()
-    try:
-        with warnings.catch_warnings(), _native_stdout_silenced(silence):
-            # an inaccurate solution raises SolverError below; CVXPY's warning is redundant
-            warnings.filterwarnings("ignore", message="Solution may be inaccurate")
-            problem.solve(solver=solver, **options)
-    except cp.error.SolverError as exc:
-        raise SolverError(
-            f"solver {solver} raised an error: {exc}", status="solver_error", solver=solver
-        ) from exc
-    wall = time.perf_counter() - start
-    compile_time = float(problem.compilation_time or 0.0)
-    if problem.status != cp.OPTIMAL:
-        raise SolverError(
-            f"solver {solver} ended with status {problem.status!r}",
-            status=str(problem.status),
-            solver=solver,
-        )
-    return compile_time, max(wall - compile_time, 0.0)
 
 
 # --------------------------------------------------------------------------- validation
@@ -431,144 +212,6 @@ def _validate_step(
             + (f" (rows {no_move.tolist()} in all)" if no_move.size > 1 else "")
         )
     return w_now, w_goal, stage, ctg
-
-
-# --------------------------------------------------------------------------- exact OT
-
-
-def _exact_ot(
-    a: np.ndarray, b: np.ndarray, cost: np.ndarray, options: dict[str, Any]
-) -> np.ndarray:
-    """Exact OT plan between ``a`` and ``b``; ``inf`` entries of ``cost`` carry no mass.
-
-    Uses ``ot.emd`` (infinite entries replaced by an exact penalty and checked afterwards)
-    or, without POT, ``scipy.optimize.linprog(method="highs")`` over the finite entries.
-    """
-    finite = np.isfinite(cost)
-    if _ot is not None:
-        finite_values = cost[finite]
-        shifted = np.where(finite, cost - finite_values.min(), 0.0)
-        # Any plan using a forbidden pair can be rerouted along a cycle of at most
-        # 2 min(n, m) arcs; this penalty makes that rerouting always pay (exact penalty).
-        penalty = (min(cost.shape) + 1) * float(shifted.max()) + 1.0
-        shifted[~finite] = penalty
-        plan, log = _ot.emd(a, b, np.ascontiguousarray(shifted), log=True, **options)
-        if log.get("warning") is not None or int(log.get("result_code", 1)) != 1:
-            raise SolverError(
-                f"ot.emd did not reach an optimum: {log.get('warning')}",
-                status="solver_error",
-                solver=EMD,
-            )
-        plan = np.asarray(plan, dtype=float)
-        forbidden_mass = float(plan[~finite].sum())
-        if forbidden_mass > _FORBIDDEN_MASS_TOL:
-            raise SolverError(
-                f"infeasible: the weights cannot be transported without using forbidden "
-                f"pairs (mass {forbidden_mass:.3g} would need them)",
-                status="infeasible",
-                solver=EMD,
-            )
-        plan[~finite] = 0.0
-        return plan
-    rows, cols = np.nonzero(finite)
-    n_var = rows.size
-    n_a, n_b = cost.shape
-    a_eq = sp.vstack(
-        [
-            sp.csr_matrix((np.ones(n_var), (rows, np.arange(n_var))), shape=(n_a, n_var)),
-            sp.csr_matrix((np.ones(n_var), (cols, np.arange(n_var))), shape=(n_b, n_var)),
-        ]
-    ).tocsc()
-    res = scipy.optimize.linprog(
-        cost[rows, cols],
-        A_eq=a_eq,
-        b_eq=np.concatenate([a, b]),
-        bounds=(0, None),
-        method="highs",
-        options=options or None,
-    )
-    if res.status != 0:
-        status = "infeasible" if res.status == 2 else "solver_error"
-        raise SolverError(f"HiGHS (emd fallback): {res.message}", status=status, solver=EMD)
-    plan = np.zeros_like(cost)
-    plan[rows, cols] = np.maximum(res.x, 0.0)
-    return plan
-
-
-# --------------------------------------------------------------------------- WG metric
-
-
-def wg_distance(
-    a: GMM,
-    b: GMM,
-    *,
-    solver: str = "CLARABEL",
-    solver_options: Mapping[str, Any] | None = None,
-) -> TransportResult:
-    r"""Wasserstein-GMM distance (17) between two Gaussian mixtures.
-
-    :math:`d(\varphi_a, \varphi_b)^2 = \min_{\pi \in \Pi(\omega_a, \omega_b)} \sum_{ij}
-    W_2(g_a^i, g_b^j)^2 \pi(i, j)`, posed as a CVXPY problem over the coupling.
-
-    Parameters
-    ----------
-    a, b : GMM
-        Mixtures of the same dimension with ``n_a`` and ``n_b`` components.
-    solver : str, keyword-only
-        A name from :func:`available_solvers`; ``"emd"`` solves exactly.
-    solver_options : mapping, optional
-        Passed straight to ``problem.solve(solver=solver, **solver_options)`` (to
-        ``ot.emd`` for ``"emd"``).
-
-    Returns
-    -------
-    TransportResult
-        ``distance`` is :math:`d` (not :math:`d^2`); ``plan`` has shape (n_a, n_b).
-
-    Raises
-    ------
-    ValueError
-        Unknown solver, or mixtures of different dimensions.
-    SolverError
-        The solver did not report an optimal solution.
-
-    Examples
-    --------
-    >>> g = GMM([1.0], [[0.0, 0.0]], [np.eye(2)])
-    >>> h = GMM([1.0], [[3.0, 4.0]], [np.eye(2)])
-    >>> round(wg_distance(g, h, solver="emd").distance, 9)
-    5.0
-    """
-    name = check_solver(solver)
-    options = _check_options(solver_options)
-    if not isinstance(a, GMM) or not isinstance(b, GMM):
-        raise TypeError(
-            f"a and b must be GMM instances, got {type(a).__name__} and {type(b).__name__}"
-        )
-    if a.dim != b.dim:
-        raise ValueError(f"mixtures differ in dimension: a.dim = {a.dim}, b.dim = {b.dim}")
-    start = time.perf_counter()
-    cost = w2_squared(a.means, a.covariances, b.means, b.covariances)  # (16)
-    wa, wb = a.weights / a.weights.sum(), b.weights / b.weights.sum()
-    if name == EMD:
-        plan = _exact_ot(wa, wb, cost, options)
-        value = float(np.sum(plan * cost))
-    else:
-        coupling = cp.Variable(cost.shape, nonneg=True)
-        problem = cp.Problem(
-            cp.Minimize(cp.sum(cp.multiply(cost, coupling))),  # (17)
-            [cp.sum(coupling, axis=1) == wa, cp.sum(coupling, axis=0) == wb],
-        )
-        _solve_cvxpy(problem, name, options)
-        plan = np.maximum(np.asarray(coupling.value, dtype=float), 0.0)
-        value = float(problem.value)
-    return TransportResult(
-        distance=float(np.sqrt(max(value, 0.0))),
-        plan=plan,
-        status="optimal",
-        solver=name,
-        solve_time_s=time.perf_counter() - start,
-    )
 
 
 # --------------------------------------------------------------------------- LP (48)

@@ -1,0 +1,215 @@
+r"""The Wasserstein-GMM metric (17) and the exact optimal-transport method ``"emd"``.
+
+:func:`wg_distance` is the optimal transport between the weights of two mixtures under the
+pairwise squared 2-Wasserstein cost (16), posed as a CVXPY problem over the coupling and
+solved by any installed CVXPY solver, or exactly by our own ``"emd"`` method:
+:func:`_exact_ot`, the network simplex of POT (``ot.emd``), or SciPy's HiGHS
+(``scipy.optimize.linprog(method="highs")``) when POT is missing. :func:`_exact_ot` is also
+the ``"emd"`` path of the step LP (48) (:mod:`adoc_cvx.ot.step_lp`).
+
+Symbols
+-------
+==================================================  ===========================================
+paper                                               code
+==================================================  ===========================================
+:math:`d(\varphi_1, \varphi_2)` (17)                ``wg_distance(a, b).distance`` (d, not d²)
+:math:`[W_2(g_1^i, g_2^j)]^2` (16)                  :func:`adoc_cvx.ot.w2_squared`
+:math:`\pi \in \Pi(\omega_1, \omega_2)` (17)        ``TransportResult.plan``
+==================================================  ===========================================
+
+Decisions
+---------
+* **d, not d².** :func:`wg_distance` returns :math:`d` of (17) (POT's ``gmm_ot_loss``
+  returns :math:`d^2`).
+* **Forbidden pairs** (``inf`` entries of an exact-OT cost) carry no mass: ``ot.emd`` sees
+  them replaced by an exact penalty and the plan is checked afterwards; without POT they
+  get no variable. An instance that cannot avoid them raises
+  :class:`~adoc_cvx.exceptions.SolverError` with ``status="infeasible"``. Interior-point
+  round-off (entries of order -1e-10) is clipped to 0 in returned plans.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import cvxpy as cp
+import numpy as np
+import scipy.optimize
+import scipy.sparse as sp
+
+from adoc_cvx.exceptions import SolverError
+from adoc_cvx.ot.gaussian import w2_squared
+from adoc_cvx.ot.mixture import GMM
+from adoc_cvx.ot.solvers import EMD, _check_options, _solve_cvxpy, check_solver
+
+try:  # POT is optional: "emd" falls back to scipy's HiGHS without it
+    import ot as _ot
+except ImportError:  # pragma: no cover - exercised by monkeypatching _ot in the tests
+    _ot = None
+
+__all__ = ["TransportResult", "wg_distance"]
+
+_FORBIDDEN_MASS_TOL = 1e-10
+
+
+@dataclass(frozen=True)
+class TransportResult:
+    """Result of :func:`wg_distance`.
+
+    Attributes
+    ----------
+    distance : float
+        The WG metric :math:`d` of (17) (the square root of the optimal cost).
+    plan : ndarray, shape (n_a, n_b)
+        Optimal coupling of the two weight vectors.
+    status : str
+        ``"optimal"`` (anything else raises :class:`~adoc_cvx.exceptions.SolverError`).
+    solver : str
+        The solver that produced the plan.
+    solve_time_s : float
+        Wall time of building and solving the problem (CVXPY compilation included).
+    """
+
+    distance: float
+    plan: np.ndarray
+    status: str
+    solver: str
+    solve_time_s: float
+
+
+def _exact_ot(
+    a: np.ndarray, b: np.ndarray, cost: np.ndarray, options: dict[str, Any]
+) -> np.ndarray:
+    """Exact OT plan between ``a`` and ``b``; ``inf`` entries of ``cost`` carry no mass.
+
+    Uses ``ot.emd`` (infinite entries replaced by an exact penalty and checked afterwards)
+    or, without POT, ``scipy.optimize.linprog(method="highs")`` over the finite entries.
+    """
+    finite = np.isfinite(cost)
+    if _ot is not None:
+        finite_values = cost[finite]
+        shifted = np.where(finite, cost - finite_values.min(), 0.0)
+        # Any plan using a forbidden pair can be rerouted along a cycle of at most
+        # 2 min(n, m) arcs; this penalty makes that rerouting always pay (exact penalty).
+        penalty = (min(cost.shape) + 1) * float(shifted.max()) + 1.0
+        shifted[~finite] = penalty
+        plan, log = _ot.emd(a, b, np.ascontiguousarray(shifted), log=True, **options)
+        if log.get("warning") is not None or int(log.get("result_code", 1)) != 1:
+            raise SolverError(
+                f"ot.emd did not reach an optimum: {log.get('warning')}",
+                status="solver_error",
+                solver=EMD,
+            )
+        plan = np.asarray(plan, dtype=float)
+        forbidden_mass = float(plan[~finite].sum())
+        if forbidden_mass > _FORBIDDEN_MASS_TOL:
+            raise SolverError(
+                f"infeasible: the weights cannot be transported without using forbidden "
+                f"pairs (mass {forbidden_mass:.3g} would need them)",
+                status="infeasible",
+                solver=EMD,
+            )
+        plan[~finite] = 0.0
+        return plan
+    rows, cols = np.nonzero(finite)
+    n_var = rows.size
+    n_a, n_b = cost.shape
+    a_eq = sp.vstack(
+        [
+            sp.csr_matrix((np.ones(n_var), (rows, np.arange(n_var))), shape=(n_a, n_var)),
+            sp.csr_matrix((np.ones(n_var), (cols, np.arange(n_var))), shape=(n_b, n_var)),
+        ]
+    ).tocsc()
+    res = scipy.optimize.linprog(
+        cost[rows, cols],
+        A_eq=a_eq,
+        b_eq=np.concatenate([a, b]),
+        bounds=(0, None),
+        method="highs",
+        options=options or None,
+    )
+    if res.status != 0:
+        status = "infeasible" if res.status == 2 else "solver_error"
+        raise SolverError(f"HiGHS (emd fallback): {res.message}", status=status, solver=EMD)
+    plan = np.zeros_like(cost)
+    plan[rows, cols] = np.maximum(res.x, 0.0)
+    return plan
+
+
+# --------------------------------------------------------------------------- WG metric
+
+
+def wg_distance(
+    a: GMM,
+    b: GMM,
+    *,
+    solver: str = "CLARABEL",
+    solver_options: Mapping[str, Any] | None = None,
+) -> TransportResult:
+    r"""Wasserstein-GMM distance (17) between two Gaussian mixtures.
+
+    :math:`d(\varphi_a, \varphi_b)^2 = \min_{\pi \in \Pi(\omega_a, \omega_b)} \sum_{ij}
+    W_2(g_a^i, g_b^j)^2 \pi(i, j)`, posed as a CVXPY problem over the coupling.
+
+    Parameters
+    ----------
+    a, b : GMM
+        Mixtures of the same dimension with ``n_a`` and ``n_b`` components.
+    solver : str, keyword-only
+        A name from :func:`available_solvers`; ``"emd"`` solves exactly.
+    solver_options : mapping, optional
+        Passed straight to ``problem.solve(solver=solver, **solver_options)`` (to
+        ``ot.emd`` for ``"emd"``).
+
+    Returns
+    -------
+    TransportResult
+        ``distance`` is :math:`d` (not :math:`d^2`); ``plan`` has shape (n_a, n_b).
+
+    Raises
+    ------
+    ValueError
+        Unknown solver, or mixtures of different dimensions.
+    SolverError
+        The solver did not report an optimal solution.
+
+    Examples
+    --------
+    >>> g = GMM([1.0], [[0.0, 0.0]], [np.eye(2)])
+    >>> h = GMM([1.0], [[3.0, 4.0]], [np.eye(2)])
+    >>> round(wg_distance(g, h, solver="emd").distance, 9)
+    5.0
+    """
+    name = check_solver(solver)
+    options = _check_options(solver_options)
+    if not isinstance(a, GMM) or not isinstance(b, GMM):
+        raise TypeError(
+            f"a and b must be GMM instances, got {type(a).__name__} and {type(b).__name__}"
+        )
+    if a.dim != b.dim:
+        raise ValueError(f"mixtures differ in dimension: a.dim = {a.dim}, b.dim = {b.dim}")
+    start = time.perf_counter()
+    cost = w2_squared(a.means, a.covariances, b.means, b.covariances)  # (16)
+    wa, wb = a.weights / a.weights.sum(), b.weights / b.weights.sum()
+    if name == EMD:
+        plan = _exact_ot(wa, wb, cost, options)
+        value = float(np.sum(plan * cost))
+    else:
+        coupling = cp.Variable(cost.shape, nonneg=True)
+        problem = cp.Problem(
+            cp.Minimize(cp.sum(cp.multiply(cost, coupling))),  # (17)
+            [cp.sum(coupling, axis=1) == wa, cp.sum(coupling, axis=0) == wb],
+        )
+        _solve_cvxpy(problem, name, options)
+        plan = np.maximum(np.asarray(coupling.value, dtype=float), 0.0)
+        value = float(problem.value)
+    return TransportResult(
+        distance=float(np.sqrt(max(value, 0.0))),
+        plan=plan,
+        status="optimal",
+        solver=name,
+        solve_time_s=time.perf_counter() - start,
+    )

@@ -1,6 +1,14 @@
-"""Online obstacle maps: the mapper protocol, the log-odds grid and the Hilbert map (eq. 1)."""
+"""Online obstacle maps: the mapper protocol, the log-odds grid and the Hilbert map (eq. 1).
 
-from .mappers import MAPPER_OPTIONS, GridMapper, HilbertMapper, Mapper, MapUpdate, make_mapper
+Modules: :mod:`~adoc_cvx.mapping.base` (:class:`MapUpdate`, the :class:`Mapper` protocol, the
+shared sensing bookkeeping, :func:`make_mapper`, :data:`MAPPER_OPTIONS`),
+:mod:`~adoc_cvx.mapping.grid_mapper` (:class:`GridMapper`) and
+:mod:`~adoc_cvx.mapping.hilbert` (:class:`HilbertMapper`).
+"""
+
+from .base import MAPPER_OPTIONS, Mapper, MapUpdate, make_mapper
+from .grid_mapper import GridMapper
+from .hilbert import HilbertMapper
 
 __all__ = [
     "MapUpdate",

@@ -42,7 +42,7 @@ occluders skips every segment whose bounding box holds none).
 The decisions behind these rules are recorded in ``docs/decisions.md``.
 """
 
-from .gaussian_mass import ObstacleField, obstacle_mass, smoothed_obstacle_field
+from .gaussian_mass import ObstacleField, obstacle_mass, smoothed_obstacle_field, validate_means
 from .grid import OccupancyGrid
 from .sensing import sensed_mask
 from .shapes import SHAPE_KINDS, Circle, Polygon, Rect, Region, Shape, parse_obstacles, rasterize
@@ -51,6 +51,7 @@ __all__ = [
     "obstacle_mass",
     "ObstacleField",
     "smoothed_obstacle_field",
+    "validate_means",
     "OccupancyGrid",
     "sensed_mask",
     "Region",

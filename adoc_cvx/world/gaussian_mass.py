@@ -1,24 +1,37 @@
-"""Gaussian-obstacle inner products <g, m> (see :mod:`adoc_cvx.world`)."""
+r"""Gaussian-obstacle inner products :math:`\langle g, m_k\rangle` (eqs. 37 and 42).
+
+:func:`obstacle_mass` computes :math:`\langle g, m\rangle = \int_W \mathcal{N}(x; \mu, \Sigma)
+m(x)\,dx` with :math:`m` piecewise constant on the cells. Mass outside :math:`W` counts as
+free (the region boundary is not an obstacle for this term; robots are kept inside by the
+controller). Gaussians are truncated at 5 standard deviations (error < 1e-6).
+
+Fast path, for many means sharing a covariance (:class:`ObstacleField`): the grid is
+convolved (FFT) once with the exact cell-integral kernel :math:`K[d_r, d_c] =
+\int_{\mathrm{cell}(d_r, d_c)} \mathcal{N}(x; 0, \Sigma)\,dx` (erf products for diagonal
+:math:`\Sigma`; otherwise x is conditioned on y, exact erf in x and 3-point Gauss-Legendre
+in y within each row), which gives the exact inner product for a mean at any cell centre;
+other means are interpolated bilinearly, with error at most
+:math:`\tfrac{h^2}{8}\, 4\varphi(1)\,[(\Sigma^{-1})_{xx} + (\Sigma^{-1})_{yy}]`
+(about 1.2e-3 for 0.05 km cells and :math:`\Sigma = 0.5 I`; 3e-4 measured).
+
+Exact path, for covariances shared by too few means to pay for a convolution (chosen per
+covariance group by a measured cost model): per mean, the rows within 5 standard deviations,
+conditioning x on y; the row integral is exact (erf) for diagonal :math:`\Sigma` and 3-point
+Gauss-Legendre otherwise, and the x integral over each run of occupied cells in a row is
+exact (erf).
+"""
 
 from __future__ import annotations
 
 import math
-from functools import lru_cache
 
 import numpy as np
 from numpy.typing import ArrayLike
 from scipy import fft as sp_fft
 from scipy import ndimage
 from scipy.special import ndtr
-from threadpoolctl import ThreadpoolController
 
 from adoc_cvx.world.grid import OccupancyGrid
-
-
-@lru_cache(maxsize=1)
-def _blas_controller() -> ThreadpoolController:
-    return ThreadpoolController()
-
 
 _TRUNCATION_SIGMAS = 5.0  # Gaussian kernels and windows extend this many std devs
 _GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(3)
@@ -161,7 +174,7 @@ class ObstacleField:
         -------
         ndarray, shape (n,)
         """
-        mu = _as_means(means)
+        mu = validate_means(means)
         res = self.grid.resolution
         x0, y0 = self.grid.origin
         py, px = self._pad
@@ -226,7 +239,23 @@ def _bbox_to_slices(
     return r0, r1, c0, c1
 
 
-def _as_means(means: ArrayLike) -> np.ndarray:
+def validate_means(means: ArrayLike) -> np.ndarray:
+    """Check an array of 2-D points (Gaussian means) and return it as floats.
+
+    Parameters
+    ----------
+    means : array_like, shape (n, 2) or (2,)
+        A single point is read as shape (1, 2).
+
+    Returns
+    -------
+    ndarray, shape (n, 2)
+
+    Raises
+    ------
+    ValueError
+        On another shape or non-finite values.
+    """
     mu = np.asarray(means, dtype=float)
     if mu.ndim == 1 and mu.shape == (2,):
         mu = mu[None, :]
@@ -336,6 +365,21 @@ def _exact_mass(grid: OccupancyGrid, means: np.ndarray, covs: np.ndarray) -> np.
     return np.clip(out, 0.0, 1.0)
 
 
+def _check_distinct_covariances(unique: np.ndarray, first: np.ndarray, cov: np.ndarray) -> None:
+    """Raise on the first distinct covariance (rows of ``unique``, shape (u, 4), first met at
+    ``cov[first]``) that is not symmetric positive definite."""
+    a, b, c, d = unique.T
+    bad = ~(
+        np.isfinite(unique).all(axis=1)
+        & (np.abs(b - c) <= 1e-9 * np.maximum(1.0, np.abs(unique).max(axis=1)))
+        & (a > 0)
+        & (a * d - b * c > 0)
+    )
+    if bad.any():
+        k = int(first[np.flatnonzero(bad)[0]])
+        _as_covariance(cov[k], name=f"covariances[{k}]")  # raises with the reason
+
+
 def obstacle_mass(grid: OccupancyGrid, means: ArrayLike, covariances: ArrayLike) -> np.ndarray:
     r"""Obstacle mass :math:`\langle g, m\rangle = \int_W \mathcal{N}(x; \mu, \Sigma)\, m(x)\,dx`
     of many Gaussians (eqs. 37 and 42).
@@ -357,7 +401,7 @@ def obstacle_mass(grid: OccupancyGrid, means: ArrayLike, covariances: ArrayLike)
     ndarray, shape (n,)
         Values in [0, 1].
     """
-    mu = _as_means(means)
+    mu = validate_means(means)
     n = mu.shape[0]
     cov = np.asarray(covariances, dtype=float)
     if cov.shape == (2, 2):
@@ -377,16 +421,7 @@ def obstacle_mass(grid: OccupancyGrid, means: ArrayLike, covariances: ArrayLike)
         flat, axis=0, return_index=True, return_inverse=True, return_counts=True
     )
     inverse = inverse.ravel()
-    a, b, c, d = unique.T
-    bad = ~(
-        np.isfinite(unique).all(axis=1)
-        & (np.abs(b - c) <= 1e-9 * np.maximum(1.0, np.abs(unique).max(axis=1)))
-        & (a > 0)
-        & (a * d - b * c > 0)
-    )
-    if bad.any():
-        k = int(first[np.flatnonzero(bad)[0]])
-        _as_covariance(cov[k], name=f"covariances[{k}]")  # raises with the reason
+    _check_distinct_covariances(unique, first, cov)
     out = np.zeros(n)
     if not grid.occupied.any():
         return out
@@ -418,8 +453,3 @@ def obstacle_mass(grid: OccupancyGrid, means: ArrayLike, covariances: ArrayLike)
         idx = np.flatnonzero(~use_fft[inverse])
         out[idx] = _exact_mass(grid, mu[idx], cov[idx])
     return out
-
-
-# --------------------------------------------------------------------------------------
-# Mappers
-# --------------------------------------------------------------------------------------

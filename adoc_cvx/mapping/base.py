@@ -1,0 +1,279 @@
+r"""Online obstacle maps: what a mapper is, the sensing bookkeeping they share, and
+:func:`make_mapper`.
+
+Symbols
+-------
+=====================================  ==============================================
+paper                                  code
+=====================================  ==============================================
+:math:`h(\mathbf{x}, t)` (before 1)      :meth:`Mapper.occupancy_probability`
+:math:`m(\mathbf{x}, t)` (1)             :meth:`Mapper.obstacle_map` (``h > 0.5``)
+:math:`\mathcal{S}(t)` (Section II)      :func:`adoc_cvx.world.sensed_mask`
+:math:`\hat{\mathcal{B}}_0`              ``prior`` (an :class:`~adoc_cvx.world.OccupancyGrid`)
+=====================================  ==============================================
+
+Mappers
+-------
+A mapper owns the obstacle map the robots know. :func:`make_mapper` builds one by name:
+``"hilbert"`` (default; :class:`~adoc_cvx.mapping.hilbert.HilbertMapper`, Ramos & Ott 2016,
+the paper's ref. [26]) or ``"grid"`` (:class:`~adoc_cvx.mapping.grid_mapper.GridMapper`, a
+Bayesian log-odds grid); their options and defaults are :data:`MAPPER_OPTIONS`.
+
+``update(positions)`` returns a frozen :class:`MapUpdate` whose ``bbox`` covers every cell of
+:math:`m` that changed during that call (changes of h that leave m unchanged are not
+reported).
+
+Decisions about the paper are recorded in ``docs/decisions.md``: the prior enters
+the Hilbert map as a logit offset; training is local Newton rather than SGD; labels are the
+true occupancy of sensed cells; mass outside W is free; ``MapUpdate`` reports changes of m.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Protocol
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from adoc_cvx.world import OccupancyGrid, sensed_mask
+
+if TYPE_CHECKING:
+    from adoc_cvx.mapping.grid_mapper import GridMapper
+    from adoc_cvx.mapping.hilbert import HilbertMapper
+
+__all__ = ["MapUpdate", "Mapper", "MAPPER_OPTIONS", "make_mapper"]
+
+
+@dataclass(frozen=True)
+class MapUpdate:
+    """What one :meth:`Mapper.update` changed in the obstacle map m.
+
+    Attributes
+    ----------
+    changed : bool
+        Whether any cell of m changed.
+    bbox : tuple (x0, y0, x1, y1) of float, or None
+        Km box covering every changed cell (cell edges); None when nothing changed.
+    n_changed_cells : int
+    """
+
+    changed: bool
+    bbox: tuple[float, float, float, float] | None
+    n_changed_cells: int
+
+
+class Mapper(Protocol):
+    """What the simulation and planner use of a mapper."""
+
+    def update(self, robot_positions: ArrayLike) -> MapUpdate: ...
+
+    def occupancy_probability(self) -> np.ndarray: ...
+
+    def obstacle_map(self) -> OccupancyGrid: ...
+
+
+MAPPER_OPTIONS: dict[str, dict[str, object]] = {
+    "hilbert": {
+        "feature_spacing": 0.25,
+        "length_scale": 0.25,
+        "cutoff": 3.0,
+        "prior_logit": 2.0,
+        "regularization": 0.5,
+        "newton_iterations": 8,
+        "newton_tol": 5.0,
+        "hessian_stride": 2,
+        "max_block": 24,
+        "max_rounds": 3,
+    },
+    "grid": {
+        "prior_logit": 2.0,
+        "hit_logit": 2.5,
+        "miss_logit": -2.5,
+        "clamp_logit": 5.0,
+    },
+}
+"""Each mapper kind's options and their defaults (:func:`make_mapper` accepts exactly these)."""
+
+
+class _BaseMapper:
+    """Sensing, bookkeeping of observed cells and the MapUpdate contract."""
+
+    kind = "base"
+
+    def __init__(
+        self,
+        truth: OccupancyGrid,
+        prior: OccupancyGrid,
+        sensor_radius: float,
+        occlusion: bool,
+    ) -> None:
+        if not isinstance(truth, OccupancyGrid) or not isinstance(prior, OccupancyGrid):
+            raise TypeError("truth and prior must be OccupancyGrid instances")
+        if (
+            truth.shape != prior.shape
+            or truth.resolution != prior.resolution
+            or truth.origin != prior.origin
+        ):
+            raise ValueError(
+                f"prior must have the geometry of truth: truth shape {truth.shape}, resolution "
+                f"{truth.resolution}, origin {truth.origin}; prior shape {prior.shape}, "
+                f"resolution {prior.resolution}, origin {prior.origin}"
+            )
+        if not (
+            isinstance(sensor_radius, numbers.Real)
+            and not isinstance(sensor_radius, bool)
+            and math.isfinite(sensor_radius)
+            and sensor_radius > 0
+        ):
+            raise ValueError(
+                f"sensor_radius must be a positive finite number, got {sensor_radius!r}"
+            )
+        self.truth = truth
+        self.prior = prior
+        self.sensor_radius = float(sensor_radius)
+        self.occlusion = bool(occlusion)
+        self._labels = truth.occupied
+        self._observed = np.zeros(truth.shape, dtype=bool)
+        self._map = prior.occupied.copy()
+        self._map_grid: OccupancyGrid | None = prior
+
+    # -- public API ----------------------------------------------------------------------
+    def update(self, robot_positions: ArrayLike) -> MapUpdate:
+        """Sense from the robots' positions and update the map.
+
+        Parameters
+        ----------
+        robot_positions : array_like, shape (n, 2)
+
+        Returns
+        -------
+        MapUpdate
+            The cells of m changed by this call.
+        """
+        sensed = sensed_mask(
+            self.truth,
+            robot_positions,
+            self.sensor_radius,
+            occlusion=self.occlusion,
+            truth=self.truth,
+        )
+        new = sensed & ~self._observed
+        self._observed |= new
+        window = self._incorporate(sensed, new)
+        if window is None:
+            return MapUpdate(False, None, 0)
+        before, (r0, r1, c0, c1) = window
+        diff = before[r0:r1, c0:c1] != self._map[r0:r1, c0:c1]
+        n_changed = int(np.count_nonzero(diff))
+        if n_changed == 0:
+            return MapUpdate(False, None, 0)
+        self._map_grid = None
+        rows = np.flatnonzero(diff.any(axis=1))
+        cols = np.flatnonzero(diff.any(axis=0))
+        res = self.truth.resolution
+        ox, oy = self.truth.origin
+        bbox = (
+            float(ox + (c0 + cols[0]) * res),
+            float(oy + (r0 + rows[0]) * res),
+            float(ox + (c0 + cols[-1] + 1) * res),
+            float(oy + (r0 + rows[-1] + 1) * res),
+        )
+        return MapUpdate(True, bbox, n_changed)
+
+    def obstacle_map(self) -> OccupancyGrid:
+        """The OMF m = (h > 0.5) as a grid with the geometry of ``truth``."""
+        if self._map_grid is None:
+            self._map_grid = OccupancyGrid(self._map, self.truth.resolution, self.truth.origin)
+        return self._map_grid
+
+    def observed_mask(self) -> np.ndarray:
+        """Cells sensed at least once, shape (ny, nx) (a copy)."""
+        return self._observed.copy()
+
+    def occupancy_probability(self) -> np.ndarray:  # pragma: no cover - overridden
+        raise NotImplementedError
+
+    # -- to implement --------------------------------------------------------------------
+    def _incorporate(
+        self, sensed: np.ndarray, new: np.ndarray
+    ) -> tuple[np.ndarray, tuple[int, int, int, int]] | None:
+        """Learn from this sensing (``sensed`` cells, of which ``new`` were never seen).
+
+        Returns (a copy of m before, window (r0, r1, c0, c1) holding every changed cell), or
+        None if m cannot have changed.
+        """
+        raise NotImplementedError
+
+
+def _positive(name: str, value: object) -> None:
+    if not (isinstance(value, numbers.Real) and not isinstance(value, bool)):
+        raise ValueError(f"{name} must be a number, got {value!r}")
+    if not (math.isfinite(value) and value > 0):
+        raise ValueError(f"{name} must be > 0, got {value!r}")
+
+
+def _positive_int(name: str, value: object) -> None:
+    """Accept an integer >= 1 (an integral float such as 3.0 from YAML counts)."""
+    integral = isinstance(value, numbers.Integral) or (
+        isinstance(value, numbers.Real) and float(value).is_integer()
+    )
+    if isinstance(value, bool) or not integral or value < 1:
+        raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+
+
+def _mapper_classes() -> dict[str, type[_BaseMapper]]:
+    # imported here, not at the top: both mappers subclass _BaseMapper, defined above
+    from adoc_cvx.mapping.grid_mapper import GridMapper
+    from adoc_cvx.mapping.hilbert import HilbertMapper
+
+    return {"hilbert": HilbertMapper, "grid": GridMapper}
+
+
+def make_mapper(
+    kind: str,
+    *,
+    truth: OccupancyGrid,
+    prior: OccupancyGrid,
+    sensor_radius: float,
+    occlusion: bool = False,
+    **options: object,
+) -> HilbertMapper | GridMapper:
+    """Build a mapper by name.
+
+    Parameters
+    ----------
+    kind : {"hilbert", "grid"}
+    truth : OccupancyGrid
+        The true obstacles (what the sensors measure).
+    prior : OccupancyGrid
+        The prior map B_0, same geometry as ``truth``.
+    sensor_radius : float
+        Range r of the sensors (km).
+    occlusion : bool
+        Line-of-sight sensing (see :func:`adoc_cvx.world.sensed_mask`).
+    **options
+        The kind's options, listed with defaults in :data:`MAPPER_OPTIONS`.
+
+    Returns
+    -------
+    HilbertMapper or GridMapper
+
+    Raises
+    ------
+    ValueError
+        Unknown kind (lists the kinds) or option (lists the kind's options).
+    """
+    mappers = _mapper_classes()
+    if kind not in mappers:
+        raise ValueError(f"unknown mapper kind {kind!r}; expected one of {', '.join(mappers)}")
+    allowed = MAPPER_OPTIONS[kind]
+    unknown = sorted(set(options) - set(allowed))
+    if unknown:
+        raise ValueError(
+            f"unknown option(s) {', '.join(map(repr, unknown))} for mapper {kind!r}; "
+            f"allowed: {', '.join(allowed)}"
+        )
+    return mappers[kind](truth, prior, sensor_radius, occlusion, **options)  # type: ignore[arg-type]

@@ -1,0 +1,98 @@
+r"""Shortest paths on the roadmap: the cost to go :math:`\tilde{\mathcal{L}}_k^{j, \jmath}` (30).
+
+The shortest-path length from node :math:`j` to goal node :math:`\jmath` under the edge costs
+(42)/(52) is :math:`\tilde{\mathcal{L}}_k^{j, \jmath}` of (30); their mixture (31) is the upper
+bound :math:`\tilde{\mathcal{V}}_k` of Theorem 1. It is computed with L single-source
+Dijkstra runs from the goal nodes on the reversed graph (not :math:`|\mathcal{I}_k| L` pair
+queries), by one of two backends (``method=``-style strings, checked before any work):
+
+``"networkx"``
+    ``networkx.single_source_dijkstra_path_length`` on a reversed view of the roadmap's
+    ``DiGraph`` (edge attribute ``"weight"``).
+``"scipy"``
+    ``scipy.sparse.csgraph.dijkstra`` on the reversed cost matrix; edges of ``inf`` cost
+    (blocked) and self-edges are left out of the matrix.
+
+Decisions
+---------
+* **Unreachable** goal components get :math:`+\infty`; blocked edges (``inf`` weight) stay in
+  the networkx graph and are dropped from the scipy matrix.
+* **Self-edges** cost :math:`\langle g^j, m\rangle \ge 0`, so they never shorten a path:
+  Dijkstra ignores them in effect and the scipy backend leaves them out.
+"""
+
+from __future__ import annotations
+
+import networkx as nx
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.csgraph import dijkstra as _csgraph_dijkstra
+
+__all__ = ["SHORTEST_PATH_BACKENDS", "cost_to_go_table", "shortest_path"]
+
+SHORTEST_PATH_BACKENDS = ("networkx", "scipy")
+
+
+def _check_backend(backend: str) -> str:
+    if backend not in SHORTEST_PATH_BACKENDS:
+        raise ValueError(
+            f"shortest_path_backend must be one of {SHORTEST_PATH_BACKENDS}, got {backend!r}"
+        )
+    return backend
+
+
+def cost_to_go_table(
+    graph: nx.DiGraph,
+    goal_nodes: np.ndarray,
+    edges: np.ndarray,
+    edge_costs: np.ndarray,
+    backend: str,
+) -> np.ndarray:
+    r"""Shortest-path costs (30) from every node to every goal node.
+
+    Parameters
+    ----------
+    graph : networkx.DiGraph
+        Nodes ``0 .. n - 1``, edge attribute ``"weight"`` equal to ``edge_costs``.
+    goal_nodes : ndarray of int, shape (L,)
+    edges : ndarray of int, shape (E, 2)
+        (source, target) of every edge of ``graph``, in the order of ``edge_costs``.
+    edge_costs : ndarray, shape (E,)
+        ``inf`` on blocked edges.
+    backend : {"networkx", "scipy"}
+
+    Returns
+    -------
+    ndarray, shape (n, L), read-only
+        :math:`\tilde{\mathcal{L}}^{j, \jmath}`; ``inf`` where no finite path exists.
+    """
+    n_nodes = graph.number_of_nodes()
+    table = np.full((n_nodes, goal_nodes.shape[0]), np.inf)
+    if _check_backend(backend) == "networkx":
+        reverse = graph.reverse(copy=False)
+        # L single-source runs on the reversed graph, not |I_k| * L pair queries
+        for col, goal_node in enumerate(goal_nodes.tolist()):
+            lengths = nx.single_source_dijkstra_path_length(reverse, goal_node, weight="weight")
+            nodes = np.fromiter(lengths.keys(), dtype=np.intp, count=len(lengths))
+            table[nodes, col] = np.fromiter(lengths.values(), dtype=float, count=len(lengths))
+    else:
+        src, dst = edges[:, 0], edges[:, 1]
+        keep = np.isfinite(edge_costs) & (src != dst)
+        reverse = sp.csr_matrix(
+            (edge_costs[keep], (dst[keep], src[keep])),
+            shape=(n_nodes, n_nodes),
+        )
+        table = _csgraph_dijkstra(reverse, directed=True, indices=goal_nodes).T.copy()
+    table.setflags(write=False)
+    return table
+
+
+def shortest_path(graph: nx.DiGraph, source: int, target: int) -> list[int]:
+    """A shortest path from ``source`` to ``target`` under the ``"weight"`` attribute.
+
+    Returns
+    -------
+    list of int
+        Node indices from ``source`` to ``target``.
+    """
+    return nx.dijkstra_path(graph, source, target, weight="weight")

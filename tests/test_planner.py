@@ -10,6 +10,7 @@ import pytest
 from adoc_cvx.exceptions import UnreachableGoalError
 from adoc_cvx.ot import GMM, solve_transport_lp, wg_distance
 from adoc_cvx.planning import ADOCPlanner, Roadmap, collocation_components
+from adoc_cvx.planning.pruning import prune_coupling
 from adoc_cvx.world import OccupancyGrid, Rect, Region, obstacle_mass, rasterize
 
 REGION = Region(10.0, 8.0)
@@ -301,7 +302,7 @@ def test_pruning_keeps_the_source_marginal_exact():
         ]
     )
     source = plan.sum(axis=1)
-    pruned, moved = ADOCPlanner._prune(plan, source, 1e-3)
+    pruned, moved = prune_coupling(plan, source, 1e-3)
     np.testing.assert_allclose(pruned.sum(axis=1), source, rtol=1e-12)
     assert pruned[0, 1] == 0.0 and pruned[1, 1] == 0.0
     assert pruned[2, 1] == pytest.approx(0.0002)  # kept: nowhere else to go
@@ -309,7 +310,7 @@ def test_pruning_keeps_the_source_marginal_exact():
     lp = solve_transport_lp(
         [0.5, 0.5], [1.0], [[1.0, np.inf], [np.inf, 1.0]], [[1.0], [2.0]], solver="emd"
     )
-    kept, _ = ADOCPlanner._prune(lp.plan, np.array([0.5, 0.5]), 1e-3)
+    kept, _ = prune_coupling(lp.plan, np.array([0.5, 0.5]), 1e-3)
     np.testing.assert_allclose(kept, lp.plan)
 
 

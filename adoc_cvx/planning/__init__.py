@@ -1,26 +1,26 @@
 """Planning in Wasserstein-GMM space: collocation (62), the roadmap and its edge costs
 (45)(42)(52), cost-to-go (30), the ADOC planner (Algorithm 1), grid shortest paths, the
-arrival rule and the swarm estimate on the roadmap components."""
+arrival rule and the swarm estimate on the roadmap components.
 
-from .adoc_planner import (
-    PACE_RULES,
-    REPLAN_REASONS,
-    ADOCPlanner,
-    ReplanRecord,
-    mass_quantile_length,
-)
+Modules: :mod:`~adoc_cvx.planning.collocation` (62); :mod:`~adoc_cvx.planning.roadmap` (the
+graph (45)), :mod:`~adoc_cvx.planning.interpolants` (52), :mod:`~adoc_cvx.planning.edge_costs`
+(42)/(52)/(37) and :mod:`~adoc_cvx.planning.cost_to_go` (30); the planner
+:mod:`~adoc_cvx.planning.adoc_planner` (Algorithm 1) with :mod:`~adoc_cvx.planning.pruning`,
+:mod:`~adoc_cvx.planning.pacing`, :mod:`~adoc_cvx.planning.segments` and
+:mod:`~adoc_cvx.planning.records`; :mod:`~adoc_cvx.planning.grid_paths`,
+:mod:`~adoc_cvx.planning.arrival` and :mod:`~adoc_cvx.planning.estimation`.
+"""
+
+from .adoc_planner import ADOCPlanner
 from .arrival import SuccessCheck, check_success, success_rule
 from .collocation import collocation_components
+from .cost_to_go import SHORTEST_PATH_BACKENDS
+from .edge_costs import CostUpdate, TransportCosts, changed_bbox
 from .estimation import SwarmEstimator, estimate_component_weights
 from .grid_paths import GridPathPlanner, grid_graph
-from .roadmap import (
-    GOAL_EDGE_RULES,
-    SHORTEST_PATH_BACKENDS,
-    CostUpdate,
-    Roadmap,
-    TransportCosts,
-    changed_bbox,
-)
+from .pacing import PACE_RULES, mass_quantile_length
+from .records import REPLAN_REASONS, ReplanRecord
+from .roadmap import GOAL_EDGE_RULES, Roadmap
 
 __all__ = [
     "ADOCPlanner",

@@ -8,7 +8,7 @@ At a replan (step k) the planner
    (47), ``inf`` elsewhere;
 3. takes the cost to go :math:`\tilde{\mathcal{L}}_k^{j, \jmath}` (30) from the roadmap's
    shortest paths;
-4. solves the LP (48) with :func:`adoc_cvx.transport.solve_transport_lp`;
+4. solves the LP (48) with :func:`adoc_cvx.ot.solve_transport_lp`;
 5. forms :math:`\hat\varphi^*_{k+T_k}` by (44) from the LP's coupling, pruned;
 6. sets :math:`T_k = \lceil d(\varphi_k, \hat\varphi^*_{k+T_k}) / D\rceil` and returns, one
    step at a time, the displacement interpolants
@@ -45,40 +45,24 @@ Decisions
   like an edge of the roadmap; we add the interpolated obstacle terms (and the hard-wall
   rule) of the modified (42), so the LP cannot buy a cheap jump across a wall that the
   roadmap would charge for. A component identical to a roadmap node gets that node's edge
-  costs (:meth:`adoc_cvx.roadmap.Roadmap.transport_costs`). Under
+  costs (:meth:`adoc_cvx.planning.Roadmap.transport_costs`). Under
   ``goal_edge_rule="paper"`` a move into a goal costs (37) literally.
 * **Staying is not free.** In free space staying at a node and moving one hop along its
   shortest path cost the same (:math:`\langle g, m\rangle = 0`, and the path's cost to go
   drops by exactly the hop's cost), so the LP may legitimately plan to stand still for
   ever. A stay on a collocation node costs an extra ``stay_penalty`` (default
   :math:`D^2`, the energy of one step); staying on a goal node is free.
-* **Pruning keeps the source marginal exact.** Coupling entries below ``prune`` and
-  target components whose weight falls below ``prune`` are dropped; each source row is then
-  rescaled over its remaining entries, so the interpolation starts exactly at
-  :math:`\varphi_k` and the target weights are the column sums of the coupling actually
-  interpolated (a row with nothing left keeps its largest entry). ``pruned_mass`` records
-  how much mass was moved by this. If pruning undid every move the LP made, the coupling is
-  pruned again at ``prune * 1e-3``; if the plan still stands still,
-  :class:`~adoc_cvx.exceptions.SolverError` (``status="stalled"``) is raised, never a loop.
-* **T_k from the LP's coupling.** :math:`d(\varphi_k, \hat\varphi^*)` is computed from
-  the pruned LP coupling, :math:`\tilde d^2 = \sum \pi(\iota, j) W_2^2(g^\iota_k, g^j)`
-  (the :math:`\tilde d` of (22), which (38) equates with the WG metric): it is the distance
-  the interpolated PDFs actually travel, and the LP chose that coupling to avoid
-  obstacles, whereas the optimal WG coupling could pair components across a wall. With
-  ``pace="max_pair"`` :math:`T_k` is set instead so that no component moves more than
-  :math:`D` per step (beyond the paper: under the WG rule a light component can move much
-  faster than :math:`D` per step). ``pace="mass_quantile"`` (the scenario default) sets
-  :math:`T_k` so that the moving pairs carrying ``pace_quantile`` (0.5) of the moving mass
-  move at most :math:`D` per step and no pair more than ``pace_max_speedup`` (1.5)
-  :math:`D`: under ``max_pair`` one light diagonal hop (:math:`\sqrt2` km) paced every
-  segment it shared with straight hops (1 km), so the bulk of the mass moved at 0.7 D.
+* **Pruning keeps the source marginal exact** (:mod:`adoc_cvx.planning.pruning`); a plan
+  that still stands still after pruning raises :class:`~adoc_cvx.exceptions.SolverError`
+  (``status="stalled"``), never a loop.
+* **T_k from the LP's coupling**, by the ``pace`` rule (:mod:`adoc_cvx.planning.pacing`).
 * **Obstacle bound.** Every planned per-step PDF's obstacle mass is evaluated under
   :math:`m_k`; if its maximum exceeds ``obstacle_mass_bound`` (default 0.05: a
   collocation Gaussian, :math:`\sigma = 0.71` km, centred 1.5 km from a wall carries about
   0.02) the record is flagged and a warning is logged on ``"adoc_cvx.planning"``.
-* **Map-change trigger.** "Raises the cost of the segment" means: the summed obstacle mass
-  of the remaining planned PDFs under the new map exceeds that under the map of the plan by
-  more than ``replan_tolerance``, or a remaining planned mean now lies in an occupied cell.
+* **Map-change trigger** (:mod:`adoc_cvx.planning.segments`): the remaining planned PDFs'
+  obstacle mass rises by more than ``replan_tolerance``, or a remaining planned mean now lies
+  in an occupied cell.
 * **Unreachable goals** raise :class:`~adoc_cvx.exceptions.UnreachableGoalError` naming the
   goal components (index and mean) that no admissible move followed by a roadmap path
   reaches, instead of returning a plan or looping.
@@ -95,107 +79,30 @@ import logging
 import math
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
 from typing import Any, Literal
 
 import numpy as np
 
 from adoc_cvx.exceptions import SolverError, UnreachableGoalError
 from adoc_cvx.mapping import MapUpdate
-from adoc_cvx.ot import EMD, GMM, check_solver, interpolate, solve_transport_lp, wg_distance
-from adoc_cvx.planning.roadmap import Roadmap, changed_bbox
+from adoc_cvx.ot import EMD, GMM, StepLPResult, check_solver, solve_transport_lp, wg_distance
+from adoc_cvx.planning.cost_to_go import check_reachable, goal_list
+from adoc_cvx.planning.edge_costs import TransportCosts
+from adoc_cvx.planning.pacing import PACE_RULES, coupling_distance, segment_length, segment_steps
+from adoc_cvx.planning.pruning import plan_stalls, prune_coupling
+from adoc_cvx.planning.records import ReplanRecord, lp_cost_terms
+from adoc_cvx.planning.roadmap import Roadmap
+from adoc_cvx.planning.segments import (
+    _Segment,
+    interpolate_pairs,
+    merged_target,
+    remaining_cost_raised,
+)
 from adoc_cvx.world import OccupancyGrid
 
-__all__ = ["ADOCPlanner", "ReplanRecord", "REPLAN_REASONS", "PACE_RULES", "mass_quantile_length"]
+__all__ = ["ADOCPlanner"]
 
 logger = logging.getLogger("adoc_cvx.planning")
-
-REPLAN_REASONS = ("initial", "scheduled", "map_change")
-PACE_RULES = ("wg", "max_pair", "mass_quantile")
-_STEP_MARGIN = 1e-9
-
-
-@dataclass(frozen=True)
-class ReplanRecord:
-    r"""One replan of :class:`ADOCPlanner` (Algorithm 1, lines 4--11).
-
-    Attributes
-    ----------
-    step : int
-        k at which the plan was made.
-    reason : {"initial", "scheduled", "map_change"}
-    n_active_nodes : int
-        :math:`|\mathcal{I}_k|` of (51).
-    n_components : int
-        :math:`N_k`, components of the PDF planned from.
-    n_target_components : int
-        Components of :math:`\hat\varphi^*_{k+T_k}` after pruning.
-    n_steps : int
-        :math:`T_k`.
-    distance : float
-        :math:`\tilde d(\varphi_k, \hat\varphi^*_{k+T_k})` from the pruned coupling, km.
-    objective : float
-        Optimal value of LP (48): stage cost plus :math:`\tilde{\mathcal{V}}_k`.
-    stage_cost : float
-        :math:`\sum \mathcal{L}_k^{\iota j} \hat\pi_k(\iota, j)`.
-    value_bound : float
-        :math:`\tilde{\mathcal{V}}_k = \sum \tilde{\mathcal{L}}^{j\jmath}\tilde\pi_k(j,
-        \jmath)`, the upper bound (31) of Theorem 1 (the predicted cost to go).
-    solver, status : str
-        As reported by :func:`~adoc_cvx.transport.solve_transport_lp`.
-    obstacle_mass : float
-        :math:`\langle \hat\varphi^*_{k+T_k}, m_k\rangle`.
-    max_obstacle_mass : float
-        Largest :math:`\langle \varphi_{k+l}, m_k\rangle` over the planned steps.
-    obstacle_bound_exceeded : bool
-        ``max_obstacle_mass > obstacle_mass_bound``: the plan could not avoid known
-        obstacles (also logged as a warning).
-    pruned_mass : float
-        Coupling mass moved by pruning.
-    reaches_goal : bool
-        The target is :math:`\varphi_f` within ``goal_tolerance``.
-    time_edge_costs_s, time_stage_costs_s, time_shortest_paths_s, time_lp_s, time_total_s : float
-        Wall times: roadmap cost update, stage costs (37), cost to go (30), LP (48), all.
-    """
-
-    step: int
-    reason: str
-    n_active_nodes: int
-    n_components: int
-    n_target_components: int
-    n_steps: int
-    distance: float
-    objective: float
-    stage_cost: float
-    value_bound: float
-    solver: str
-    status: str
-    obstacle_mass: float
-    max_obstacle_mass: float
-    obstacle_bound_exceeded: bool
-    pruned_mass: float
-    reaches_goal: bool
-    time_edge_costs_s: float
-    time_stage_costs_s: float
-    time_shortest_paths_s: float
-    time_lp_s: float
-    time_total_s: float
-
-
-@dataclass
-class _Segment:
-    """The plan being followed: pairs (source component, target node) interpolated."""
-
-    start_step: int
-    n_steps: int
-    weights: np.ndarray  # (P,)
-    nodes: np.ndarray  # (P,) target node of each pair
-    means: np.ndarray  # (T, P, 2) planned means at l = 1..T
-    covariances: np.ndarray  # (T, P, 2, 2)
-    masses: np.ndarray  # (T, P) obstacle masses under obstacle_map
-    target: GMM
-    reaches_goal: bool
-    obstacle_map: OccupancyGrid
 
 
 class ADOCPlanner:
@@ -482,64 +389,91 @@ class ADOCPlanner:
         ):
             raised = True  # another grid: the old masses say nothing
         else:
-            raised = self._remaining_cost_increase(seg, obstacle_map)
+            raised = remaining_cost_raised(
+                seg, self._offset, obstacle_map, self.roadmap, self.replan_tolerance
+            )
         self._check = (obstacle_map, self.step, raised)
         return raised
 
-    def _remaining_cost_increase(self, seg: _Segment, obstacle_map: OccupancyGrid) -> bool:
-        bbox = changed_bbox(seg.obstacle_map, obstacle_map)
-        if bbox is None:
-            return False
-        rest = slice(self._offset, seg.n_steps)
-        means = seg.means[rest].reshape(-1, 2)
-        covs = seg.covariances[rest].reshape(-1, 2, 2)
-        old = seg.masses[rest].reshape(-1)
-        weights = np.tile(seg.weights, seg.n_steps - self._offset)
-        reach = (
-            self.roadmap.support_sigmas * np.sqrt(np.linalg.eigvalsh(covs)[:, -1])
-            + 3.0 * obstacle_map.resolution
-        )
-        x0, y0, x1, y1 = bbox
-        near = (
-            (means[:, 0] >= x0 - reach)
-            & (means[:, 0] <= x1 + reach)
-            & (means[:, 1] >= y0 - reach)
-            & (means[:, 1] <= y1 + reach)
-        )
-        if not near.any():
-            return False
-        if self.roadmap.block_occupied_paths:
-            now = obstacle_map.is_occupied(means[near])
-            before = seg.obstacle_map.is_occupied(means[near])
-            if np.any(now & ~before):
-                return True
-        new = self.roadmap.obstacle_masses(means[near], covs[near], obstacle_map)
-        increase = float(np.dot(weights[near], new - old[near]))
-        return increase > self.replan_tolerance
-
     def _replan(self, start: GMM, obstacle_map: OccupancyGrid, reason: str) -> None:
+        """Algorithm 1, lines 4--11: plan a new segment from ``start`` under ``obstacle_map``."""
         t_start = time.perf_counter()
-        roadmap = self.roadmap
-        roadmap.update_costs(obstacle_map)
+        self.roadmap.update_costs(obstacle_map)  # edge costs (42)/(52) under m_k
         t_edges = time.perf_counter()
 
         if self._at_goal(start):
             self.finished = True
             return
 
+        costs, cols = self._stage_costs(start)
+        t_stage = time.perf_counter()
+
+        ctg = self.roadmap.cost_to_go(cols)  # (30)
+        t_paths = time.perf_counter()
+
+        result, stage, ctg, cols = self._solve_lp(start, costs.cost, ctg, cols)
+        t_lp = time.perf_counter()
+
+        plan, pruned_mass = self._pruned_coupling(result, start, costs.node_match, cols)
+        segment, distance, step_mass, exceeded = self._new_segment(
+            start, plan, cols, costs.w2_squared, obstacle_map
+        )
+        self._segment = segment
+        self._offset = 0
+        stage_cost, value_bound = lp_cost_terms(result, stage, ctg)
+        t_end = time.perf_counter()
+        record = ReplanRecord(
+            step=self.step,
+            reason=reason,
+            n_active_nodes=int(costs.active.any(axis=0).sum()),
+            n_components=start.n_components,
+            n_target_components=segment.target.n_components,
+            n_steps=segment.n_steps,
+            distance=distance,
+            objective=float(result.objective),
+            stage_cost=stage_cost,
+            value_bound=value_bound,
+            solver=result.solver,
+            status=result.status,
+            obstacle_mass=float(step_mass[-1]),
+            max_obstacle_mass=float(step_mass.max()),
+            obstacle_bound_exceeded=bool(exceeded),
+            pruned_mass=pruned_mass,
+            reaches_goal=segment.reaches_goal,
+            time_edge_costs_s=t_edges - t_start,
+            time_stage_costs_s=t_stage - t_edges,
+            time_shortest_paths_s=t_paths - t_stage,
+            time_lp_s=t_lp - t_paths,
+            time_total_s=t_end - t_start,
+        )
+        self.records.append(record)
+        logger.debug("replan %s", record)
+
+    def _stage_costs(self, start: GMM) -> tuple[TransportCosts, np.ndarray]:
+        """Stage costs (37) from every component of ``start`` on the active sets (47), a stay
+        on a collocation node charged ``stay_penalty``; and the columns J that some component
+        may move to."""
+        roadmap = self.roadmap
         costs = roadmap.transport_costs(start.means, start.covariances, d_th=self.d_th)
         stage = costs.cost
         match = costs.node_match
         stays = np.flatnonzero((match >= 0) & ~roadmap.node_is_goal[np.maximum(match, 0)])
         stage[stays, match[stays]] += self.stay_penalty
-        n_active = int(costs.active.any(axis=0).sum())
         cols = np.flatnonzero(np.isfinite(stage).any(axis=0))
-        t_stage = time.perf_counter()
+        return costs, cols
 
-        ctg = roadmap.cost_to_go(cols)
-        t_paths = time.perf_counter()
+    def _solve_lp(
+        self, start: GMM, stage: np.ndarray, ctg: np.ndarray, cols: np.ndarray
+    ) -> tuple[StepLPResult, np.ndarray, np.ndarray, np.ndarray]:
+        """LP (48) over the columns ``cols`` that lead to some goal; returns the result and
+        the stage costs, cost to go and columns it was solved on.
 
-        self._check_reachable(start, stage[:, cols], ctg)
+        Raises
+        ------
+        UnreachableGoalError
+            Some goal (or some source) has no admissible route, or the LP is infeasible.
+        """
+        check_reachable(start, self.goal, stage[:, cols], ctg)
         useful = np.isfinite(ctg).any(axis=1)
         cols, ctg = cols[useful], ctg[useful]
         stage = stage[:, cols]
@@ -558,62 +492,85 @@ class ADOCPlanner:
                 everything = range(self.goal.n_components)
                 raise UnreachableGoalError(
                     "the goal mixture cannot be reached from the current PDF: LP (48) is "
-                    f"infeasible ({exc}); goal components {self._goal_list(everything)}",
+                    f"infeasible ({exc}); goal components {goal_list(self.goal, everything)}",
                     goal_indices=tuple(everything),
                 ) from exc
             raise
-        t_lp = time.perf_counter()
+        return result, stage, ctg, cols
 
-        plan, pruned_mass = self._prune(result.plan, start.weights, self.prune)
-        if self._stalled(plan, match, cols):
+    def _pruned_coupling(
+        self, result: StepLPResult, start: GMM, match: np.ndarray, cols: np.ndarray
+    ) -> tuple[np.ndarray, float]:
+        """The LP's coupling pruned (module notes), again at ``prune * 1e-3`` if pruning undid
+        every move; raises SolverError (``status="stalled"``) if the plan still stands still."""
+        plan, pruned_mass = prune_coupling(result.plan, start.weights, self.prune)
+        if plan_stalls(plan, match, cols):
             # pruning undid every move the LP made; keep the small moves this time
-            plan, pruned_mass = self._prune(result.plan, start.weights, self.prune * 1e-3)
-            if self._stalled(plan, match, cols):
+            plan, pruned_mass = prune_coupling(result.plan, start.weights, self.prune * 1e-3)
+            if plan_stalls(plan, match, cols):
                 raise SolverError(
                     f"step {self.step}: the planned PDF does not move (LP objective "
                     f"{result.objective:.6g}) and is not the goal PDF; the plan stalls",
                     status="stalled",
                     solver=result.solver,
                 )
+        return plan, pruned_mass
+
+    def _new_segment(
+        self,
+        start: GMM,
+        plan: np.ndarray,
+        cols: np.ndarray,
+        w2sq_all: np.ndarray,
+        obstacle_map: OccupancyGrid,
+    ) -> tuple[_Segment, float, np.ndarray, bool]:
+        """The segment of the pruned coupling ``plan`` (N_k, |cols|): its pairs, T_k by the
+        pace rule, the interpolated PDFs (52) and the merged target (44).
+
+        Returns
+        -------
+        segment : _Segment
+        distance : float
+            :math:`\\tilde d` of the coupling, km.
+        step_mass : ndarray, shape (T_k,)
+            :math:`\\langle \\varphi_{k+l}, m_k\\rangle` of the planned PDFs.
+        exceeded : bool
+            ``max(step_mass) > obstacle_mass_bound`` (logged).
+        """
         rows, pick = np.nonzero(plan)
         weights = plan[rows, pick]
         nodes = cols[pick]
-        w2sq = costs.w2_squared[rows, nodes]
-        distance = math.sqrt(float(np.dot(weights, w2sq)))
-        if self.pace == "wg":
-            length = distance
-        elif self.pace == "max_pair":
-            length = math.sqrt(float(w2sq.max()))
-        else:
-            length = mass_quantile_length(
-                np.sqrt(w2sq),
-                weights,
-                quantile=self.pace_quantile,
-                max_speedup=self.pace_max_speedup,
-            )
-        n_steps = max(1, math.ceil(length / self.step_length - _STEP_MARGIN))
-
-        times = np.arange(1, n_steps + 1) / n_steps
-        means, covs = interpolate(
-            start.means[rows],
-            start.covariances[rows],
-            roadmap.node_means[nodes],
-            roadmap.node_covariances[nodes],
-            times,
+        w2sq = w2sq_all[rows, nodes]
+        distance = coupling_distance(weights, w2sq)
+        length = segment_length(
+            self.pace,
+            weights,
+            w2sq,
+            distance,
+            quantile=self.pace_quantile,
+            max_speedup=self.pace_max_speedup,
         )
-        means[-1] = roadmap.node_means[nodes]
-        covs[-1] = roadmap.node_covariances[nodes]
-        masses = roadmap.obstacle_masses(means.reshape(-1, 2), covs.reshape(-1, 2, 2))
-        masses = masses.reshape(n_steps, -1)
-        target_nodes, inverse = np.unique(nodes, return_inverse=True)
-        target_weights = np.bincount(inverse.reshape(-1), weights=weights)
-        target = GMM(
-            target_weights,
-            roadmap.node_means[target_nodes],
-            roadmap.node_covariances[target_nodes],
-            normalize=True,
-        )
+        n_steps = segment_steps(length, self.step_length)
+        means, covs, masses = interpolate_pairs(start, rows, nodes, n_steps, self.roadmap)
+        target = merged_target(nodes, weights, self.roadmap)
         step_mass = masses @ weights
+        exceeded = self._flag_obstacle_mass(step_mass)
+        segment = _Segment(
+            start_step=self.step,
+            n_steps=n_steps,
+            weights=weights,
+            nodes=nodes,
+            means=means,
+            covariances=covs,
+            masses=masses,
+            target=target,
+            reaches_goal=self._at_goal(target),
+            obstacle_map=obstacle_map,
+        )
+        return segment, distance, step_mass, exceeded
+
+    def _flag_obstacle_mass(self, step_mass: np.ndarray) -> bool:
+        """Whether a planned PDF exceeds ``obstacle_mass_bound`` (logged: module notes)."""
         max_mass = float(step_mass.max())
         exceeded = max_mass > self.obstacle_mass_bound
         if exceeded:
@@ -631,103 +588,9 @@ class ADOCPlanner:
                 max_mass,
                 self.obstacle_mass_bound,
                 int(step_mass.argmax()) + 1,
-                n_steps,
+                step_mass.shape[0],
             )
-        reaches_goal = self._at_goal(target)
-        self._segment = _Segment(
-            start_step=self.step,
-            n_steps=n_steps,
-            weights=weights,
-            nodes=nodes,
-            means=means,
-            covariances=covs,
-            masses=masses,
-            target=target,
-            reaches_goal=reaches_goal,
-            obstacle_map=obstacle_map,
-        )
-        self._offset = 0
-        stage_cost = float(np.sum(result.plan[result.plan > 0] * stage[result.plan > 0]))
-        to_goal = result.plan_to_goal > 0
-        value_bound = float(np.sum(result.plan_to_goal[to_goal] * ctg[to_goal]))
-        t_end = time.perf_counter()
-        record = ReplanRecord(
-            step=self.step,
-            reason=reason,
-            n_active_nodes=n_active,
-            n_components=start.n_components,
-            n_target_components=target.n_components,
-            n_steps=n_steps,
-            distance=distance,
-            objective=float(result.objective),
-            stage_cost=stage_cost,
-            value_bound=value_bound,
-            solver=result.solver,
-            status=result.status,
-            obstacle_mass=float(step_mass[-1]),
-            max_obstacle_mass=max_mass,
-            obstacle_bound_exceeded=bool(exceeded),
-            pruned_mass=pruned_mass,
-            reaches_goal=reaches_goal,
-            time_edge_costs_s=t_edges - t_start,
-            time_stage_costs_s=t_stage - t_edges,
-            time_shortest_paths_s=t_paths - t_stage,
-            time_lp_s=t_lp - t_paths,
-            time_total_s=t_end - t_start,
-        )
-        self.records.append(record)
-        logger.debug("replan %s", record)
-
-    def _goal_list(self, indices: Sequence[int] | range) -> str:
-        return ", ".join(f"{i} (mean {self.goal.means[i].tolist()})" for i in indices)
-
-    def _check_reachable(self, start: GMM, stage: np.ndarray, ctg: np.ndarray) -> None:
-        """Raise UnreachableGoalError if some goal (or some source) has no admissible route."""
-        allowed = np.isfinite(stage)  # (N_k, J)
-        reach = np.isfinite(ctg)  # (J, L)
-        carrying = start.weights > 0
-        # goal l is reachable from source i iff some j with finite stage and finite ctg
-        source_goal = (allowed.astype(np.int64) @ reach.astype(np.int64)) > 0  # (N_k, L)
-        orphan = np.flatnonzero((self.goal.weights > 0) & ~source_goal[carrying].any(axis=0))
-        if orphan.size:
-            raise UnreachableGoalError(
-                f"goal component(s) {self._goal_list(orphan.tolist())} cannot be reached: "
-                "no admissible move from the current PDF leads to a roadmap path to them "
-                "(enclosed by known obstacles, or farther than d_th from every node)",
-                goal_indices=tuple(int(i) for i in orphan),
-            )
-        stuck = np.flatnonzero(carrying & ~source_goal.any(axis=1))
-        if stuck.size:
-            where = ", ".join(f"{i} (mean {start.means[i].tolist()})" for i in stuck.tolist())
-            raise UnreachableGoalError(
-                f"component(s) {where} of the current PDF reach no goal component "
-                f"({self._goal_list(range(self.goal.n_components))})",
-                goal_indices=tuple(range(self.goal.n_components)),
-            )
-
-    @staticmethod
-    def _stalled(plan: np.ndarray, match: np.ndarray, cols: np.ndarray) -> bool:
-        """Every kept pair is a stay (source identical to its target node)."""
-        rows, pick = np.nonzero(plan)
-        return bool(np.all(match[rows] == cols[pick]))
-
-    @staticmethod
-    def _prune(
-        plan: np.ndarray, source_weights: np.ndarray, threshold: float
-    ) -> tuple[np.ndarray, float]:
-        """Drop small entries and small targets; rescale rows to the source weights."""
-        keep = plan > 0
-        if threshold > 0:
-            keep &= plan >= threshold
-            column = np.where(keep, plan, 0.0).sum(axis=0)
-            keep &= (column >= threshold)[None, :]
-        empty = np.flatnonzero(~keep.any(axis=1))
-        keep[empty, np.argmax(plan[empty], axis=1)] = True
-        kept = np.where(keep, plan, 0.0)
-        row = kept.sum(axis=1)
-        scale = np.divide(source_weights, row, out=np.zeros_like(row), where=row > 0)
-        pruned = kept * scale[:, None]
-        return pruned, float(plan.sum() - kept.sum())
+        return exceeded
 
     def _at_goal(self, pdf: GMM) -> bool:
         """All components are goal components, and d(pdf, goal) <= goal_tolerance or every
@@ -743,39 +606,3 @@ class ADOCPlanner:
         if np.abs(weights - self.goal.weights).max() <= self.prune:
             return True  # within the pruning tolerance: a correction would be pruned away
         return wg_distance(pdf, self.goal, solver=EMD).distance <= self.goal_tolerance
-
-
-def mass_quantile_length(
-    pair_distances: np.ndarray, weights: np.ndarray, *, quantile: float, max_speedup: float
-) -> float:
-    """Segment length for ``pace="mass_quantile"``: the ``quantile`` of the moving pairs'
-    distances weighted by their mass (the smallest distance with at least that share of
-    the moving mass at or below it), but at least the longest pair's distance over
-    ``max_speedup``.
-
-    Parameters
-    ----------
-    pair_distances : ndarray, shape (P,)
-        :math:`W_2` distance of each coupled pair (0 for a component that stays).
-    weights : ndarray, shape (P,)
-        Mass of each pair.
-    quantile : float, keyword-only
-        In (0, 1].
-    max_speedup : float, keyword-only
-        >= 1: no pair moves faster than ``max_speedup * D`` per step.
-
-    Returns
-    -------
-    float
-        The length (km) that ``T_k = ceil(length / D)`` is computed from; 0 when
-        nothing moves.
-    """
-    moving = pair_distances > 0
-    if not moving.any():
-        return 0.0
-    d, w = pair_distances[moving], weights[moving]
-    order = np.argsort(d, kind="stable")
-    cumulative = np.cumsum(w[order])
-    k = int(np.searchsorted(cumulative, quantile * cumulative[-1] - 1e-12))
-    length = float(d[order][min(k, d.size - 1)])
-    return max(length, float(d.max()) / max_speedup)

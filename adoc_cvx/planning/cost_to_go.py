@@ -23,12 +23,23 @@ Decisions
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import networkx as nx
 import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import dijkstra as _csgraph_dijkstra
 
-__all__ = ["SHORTEST_PATH_BACKENDS", "cost_to_go_table", "shortest_path"]
+from adoc_cvx.exceptions import UnreachableGoalError
+from adoc_cvx.ot import GMM
+
+__all__ = [
+    "SHORTEST_PATH_BACKENDS",
+    "cost_to_go_table",
+    "shortest_path",
+    "check_reachable",
+    "goal_list",
+]
 
 SHORTEST_PATH_BACKENDS = ("networkx", "scipy")
 
@@ -96,3 +107,51 @@ def shortest_path(graph: nx.DiGraph, source: int, target: int) -> list[int]:
         Node indices from ``source`` to ``target``.
     """
     return nx.dijkstra_path(graph, source, target, weight="weight")
+
+
+def goal_list(goal: GMM, indices: Sequence[int] | range) -> str:
+    """``"i (mean [x, y])"`` for each goal component index, comma-separated (for messages)."""
+    return ", ".join(f"{i} (mean {goal.means[i].tolist()})" for i in indices)
+
+
+def check_reachable(start: GMM, goal: GMM, stage: np.ndarray, ctg: np.ndarray) -> None:
+    r"""Raise if some goal (or some source) has no admissible route: a move of finite stage
+    cost followed by a roadmap path of finite cost to go.
+
+    Parameters
+    ----------
+    start : GMM
+        :math:`\varphi_k`, N_k components.
+    goal : GMM
+        :math:`\varphi_f`, L components.
+    stage : ndarray, shape (N_k, J)
+        Stage costs (37); ``inf`` where a move is not admissible.
+    ctg : ndarray, shape (J, L)
+        Cost to go (30) of the same J nodes.
+
+    Raises
+    ------
+    UnreachableGoalError
+        Naming the goal components (index and mean) that cannot be reached.
+    """
+    allowed = np.isfinite(stage)  # (N_k, J)
+    reach = np.isfinite(ctg)  # (J, L)
+    carrying = start.weights > 0
+    # goal l is reachable from source i iff some j with finite stage and finite ctg
+    source_goal = (allowed.astype(np.int64) @ reach.astype(np.int64)) > 0  # (N_k, L)
+    orphan = np.flatnonzero((goal.weights > 0) & ~source_goal[carrying].any(axis=0))
+    if orphan.size:
+        raise UnreachableGoalError(
+            f"goal component(s) {goal_list(goal, orphan.tolist())} cannot be reached: "
+            "no admissible move from the current PDF leads to a roadmap path to them "
+            "(enclosed by known obstacles, or farther than d_th from every node)",
+            goal_indices=tuple(int(i) for i in orphan),
+        )
+    stuck = np.flatnonzero(carrying & ~source_goal.any(axis=1))
+    if stuck.size:
+        where = ", ".join(f"{i} (mean {start.means[i].tolist()})" for i in stuck.tolist())
+        raise UnreachableGoalError(
+            f"component(s) {where} of the current PDF reach no goal component "
+            f"({goal_list(goal, range(goal.n_components))})",
+            goal_indices=tuple(range(goal.n_components)),
+        )

@@ -69,7 +69,6 @@ from numpy.typing import ArrayLike
 from adoc_cvx.exceptions import UnreachableGoalError
 from adoc_cvx.ot import GMM, validate_covariances, w2_squared
 from adoc_cvx.planning.cost_to_go import (
-    SHORTEST_PATH_BACKENDS,
     _check_backend,
     cost_to_go_table,
     shortest_path,
@@ -85,14 +84,7 @@ from adoc_cvx.planning.edge_costs import (
 from adoc_cvx.planning.interpolants import _segment_index, _steps
 from adoc_cvx.world import OccupancyGrid
 
-__all__ = [
-    "changed_bbox",
-    "Roadmap",
-    "CostUpdate",
-    "TransportCosts",
-    "GOAL_EDGE_RULES",
-    "SHORTEST_PATH_BACKENDS",
-]
+__all__ = ["Roadmap", "GOAL_EDGE_RULES"]
 
 GOAL_EDGE_RULES = ("interpolated", "paper")
 

@@ -1,4 +1,6 @@
-"""Deprecated: ``adoc_cvx.transport`` moved to :mod:`adoc_cvx.ot`; import from there."""
+"""Deprecated: ``adoc_cvx.transport`` moved to :mod:`adoc_cvx.ot` (its modules
+:mod:`~adoc_cvx.ot.solvers`, :mod:`~adoc_cvx.ot.wg_metric` and :mod:`~adoc_cvx.ot.step_lp`);
+import from :mod:`adoc_cvx.ot`."""
 
 import warnings
 

@@ -87,7 +87,7 @@ from adoc_cvx.exceptions import SolverError, UnreachableGoalError
 from adoc_cvx.mapping import MapUpdate
 from adoc_cvx.ot import EMD, GMM, StepLPResult, check_solver, solve_transport_lp, wg_distance
 from adoc_cvx.planning.cost_to_go import check_reachable, goal_list
-from adoc_cvx.planning.edge_costs import TransportCosts
+from adoc_cvx.planning.edge_costs import TransportCosts, _same_geometry
 from adoc_cvx.planning.pacing import PACE_RULES, coupling_distance, segment_length, segment_steps
 from adoc_cvx.planning.pruning import plan_stalls, prune_coupling
 from adoc_cvx.planning.records import ReplanRecord, lp_cost_terms
@@ -381,12 +381,7 @@ class ADOCPlanner:
             return False
         if self._check is not None and self._check[0] is obstacle_map:
             return self._check[2]
-        old = seg.obstacle_map
-        if (old.shape, old.resolution, old.origin) != (
-            obstacle_map.shape,
-            obstacle_map.resolution,
-            obstacle_map.origin,
-        ):
+        if not _same_geometry(seg.obstacle_map, obstacle_map):
             raised = True  # another grid: the old masses say nothing
         else:
             raised = remaining_cost_raised(

@@ -356,6 +356,30 @@ def test_mass_quantile_length_matches_its_definition():
     assert mass_quantile_length(hops, mass, quantile=0.5, max_speedup=1.2) == np.sqrt(2) / 1.2
 
 
+def test_segment_length_and_steps_follow_the_pace_rules():
+    """ "wg" paces by the coupling's d~ of (22), "max_pair" by the longest pair, and
+    "mass_quantile" by mass_quantile_length; T_k = ceil(length / D) with exact multiples of D
+    not rounded up, and at least one step."""
+    from adoc_cvx.planning.pacing import (
+        coupling_distance,
+        mass_quantile_length,
+        segment_length,
+        segment_steps,
+    )
+
+    weights, w2sq = np.array([0.25, 0.75]), np.array([4.0, 1.0])
+    distance = coupling_distance(weights, w2sq)
+    assert distance == pytest.approx(np.sqrt(0.25 * 4.0 + 0.75 * 1.0), rel=1e-15)
+    kw = {"quantile": 0.5, "max_speedup": 1.5}
+    assert segment_length("wg", weights, w2sq, distance, **kw) == distance
+    assert segment_length("max_pair", weights, w2sq, distance, **kw) == 2.0
+    expected = mass_quantile_length(np.sqrt(w2sq), weights, **kw)
+    assert segment_length("mass_quantile", weights, w2sq, distance, **kw) == expected
+    assert segment_steps(0.3, 0.1) == 3  # 0.3 / 0.1 = 2.9999999999999996 in floats
+    assert segment_steps(0.31, 0.1) == 4
+    assert segment_steps(0.0, 0.1) == 1
+
+
 @pytest.mark.parametrize("pace", ["max_pair", "mass_quantile"])
 def test_pace_bounds_how_fast_each_planned_component_moves(pace):
     """Within a segment each coupled pair moves along its W2 geodesic at constant speed

@@ -351,3 +351,14 @@ def test_occlusion_equals_the_sampled_segment_rule_brute_force() -> None:
             hit &= ~((sr == r) & (sc == c)) & ~((sr == rr) & (sc == rc))
             expected[r, c] |= not hit.any()
     np.testing.assert_array_equal(sensed_mask(truth, robots, radius, occlusion=True), expected)
+
+
+def test_validate_means_reads_points_and_names_the_problem():
+    from adoc_cvx.world import validate_means
+
+    np.testing.assert_array_equal(validate_means([1.0, 2.0]), [[1.0, 2.0]])
+    assert validate_means(np.zeros((0, 2))).shape == (0, 2)
+    with pytest.raises(ValueError, match=r"means must have shape \(n, 2\), got \(3,\)"):
+        validate_means([1.0, 2.0, 3.0])
+    with pytest.raises(ValueError, match="non-finite"):
+        validate_means([[0.0, np.nan]])

@@ -353,6 +353,10 @@ class _EdgeCosts:
         """The map the current costs were computed from (None: obstacle-free)."""
         return self.fields.map
 
+    def replace_map(self, grid: OccupancyGrid) -> None:
+        """Take ``grid``, equal in every cell to the current map: nothing to recompute."""
+        self.fields.map = grid
+
     def assemble(self, edges: np.ndarray) -> np.ndarray:
         """Cost of the given edges from the cached masses (modified (42))."""
         cost = self.edge_w2_squared[edges] + np.where(

@@ -346,7 +346,7 @@ class Roadmap:
         if not rebuild:
             region = _changed_region(previous, obstacle_map, bbox)
             if region is None:
-                self._costs.fields.map = obstacle_map  # same cells: nothing to recompute
+                self._costs.replace_map(obstacle_map)
                 return CostUpdate(False, None, 0, 0, 0, time.perf_counter() - start)
         n_interp, n_nodes, changed = self._costs.update(obstacle_map, region)
         data = self._edge_data

@@ -10,6 +10,7 @@ import pytest
 from adoc_cvx.exceptions import UnreachableGoalError
 from adoc_cvx.ot import GMM, solve_transport_lp, wg_distance
 from adoc_cvx.planning import ADOCPlanner, Roadmap, collocation_components
+from adoc_cvx.planning.pruning import prune_coupling
 from adoc_cvx.world import OccupancyGrid, Rect, Region, obstacle_mass, rasterize
 
 REGION = Region(10.0, 8.0)
@@ -301,7 +302,7 @@ def test_pruning_keeps_the_source_marginal_exact():
         ]
     )
     source = plan.sum(axis=1)
-    pruned, moved = ADOCPlanner._prune(plan, source, 1e-3)
+    pruned, moved = prune_coupling(plan, source, 1e-3)
     np.testing.assert_allclose(pruned.sum(axis=1), source, rtol=1e-12)
     assert pruned[0, 1] == 0.0 and pruned[1, 1] == 0.0
     assert pruned[2, 1] == pytest.approx(0.0002)  # kept: nowhere else to go
@@ -309,7 +310,7 @@ def test_pruning_keeps_the_source_marginal_exact():
     lp = solve_transport_lp(
         [0.5, 0.5], [1.0], [[1.0, np.inf], [np.inf, 1.0]], [[1.0], [2.0]], solver="emd"
     )
-    kept, _ = ADOCPlanner._prune(lp.plan, np.array([0.5, 0.5]), 1e-3)
+    kept, _ = prune_coupling(lp.plan, np.array([0.5, 0.5]), 1e-3)
     np.testing.assert_allclose(kept, lp.plan)
 
 
@@ -353,6 +354,30 @@ def test_mass_quantile_length_matches_its_definition():
     hops, mass = np.array([1.0, np.sqrt(2.0)]), np.array([0.9, 0.1])
     assert mass_quantile_length(hops, mass, quantile=0.5, max_speedup=1.5) == 1.0
     assert mass_quantile_length(hops, mass, quantile=0.5, max_speedup=1.2) == np.sqrt(2) / 1.2
+
+
+def test_segment_length_and_steps_follow_the_pace_rules():
+    """ "wg" paces by the coupling's d~ of (22), "max_pair" by the longest pair, and
+    "mass_quantile" by mass_quantile_length; T_k = ceil(length / D) with exact multiples of D
+    not rounded up, and at least one step."""
+    from adoc_cvx.planning.pacing import (
+        coupling_distance,
+        mass_quantile_length,
+        segment_length,
+        segment_steps,
+    )
+
+    weights, w2sq = np.array([0.25, 0.75]), np.array([4.0, 1.0])
+    distance = coupling_distance(weights, w2sq)
+    assert distance == pytest.approx(np.sqrt(0.25 * 4.0 + 0.75 * 1.0), rel=1e-15)
+    kw = {"quantile": 0.5, "max_speedup": 1.5}
+    assert segment_length("wg", weights, w2sq, distance, **kw) == distance
+    assert segment_length("max_pair", weights, w2sq, distance, **kw) == 2.0
+    expected = mass_quantile_length(np.sqrt(w2sq), weights, **kw)
+    assert segment_length("mass_quantile", weights, w2sq, distance, **kw) == expected
+    assert segment_steps(0.3, 0.1) == 3  # 0.3 / 0.1 = 2.9999999999999996 in floats
+    assert segment_steps(0.31, 0.1) == 4
+    assert segment_steps(0.0, 0.1) == 1
 
 
 @pytest.mark.parametrize("pace", ["max_pair", "mass_quantile"])

@@ -4,7 +4,8 @@ A thin layer over the package's Python API (:mod:`adoc_cvx.api`)::
 
     adoc-cvx run CONFIG [--method M] [--solver S] [--robots N] [--seed K] [--out DIR]
     adoc-cvx compare CONFIG [--methods M ...] [--out DIR]
-    adoc-cvx scenarios
+    adoc-cvx scenarios [--family F [--seed K] [--param NAME=VALUE ...] [--set KEY=VALUE ...]
+                       [--out FILE]]
     adoc-cvx bench solvers [--quick] [--json PATH] [--repeats R]
 
 ``CONFIG`` is a YAML file or a built-in scenario name (``adoc-cvx scenarios`` lists them).
@@ -174,10 +175,33 @@ def build_parser() -> argparse.ArgumentParser:
 
     scen = sub.add_parser(
         "scenarios",
-        help="list the built-in scenarios",
-        description="List the built-in scenarios usable as CONFIG.",
+        help="list the built-in scenarios and families, or generate a scenario",
+        description="Without --family: list the built-in scenarios usable as CONFIG and the "
+        "scenario families with their parameters. With --family: generate one scenario of "
+        "the family and write it as YAML (to edit and 'adoc-cvx run FILE').",
         parents=[verbosity],
     )
+    scen.add_argument("--family", metavar="F", help="the family to generate a scenario of")
+    scen.add_argument(
+        "--seed", type=_seed, default=0, metavar="K", help="generator seed (>= 0, default 0)"
+    )
+    scen.add_argument(
+        "--param",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="a family parameter, e.g. --param n_discs=20 (VALUE is YAML); repeatable",
+    )
+    scen.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        dest="scenario_settings",
+        metavar="KEY=VALUE",
+        help="set a scenario key in the generated YAML, e.g. --set robots.count=100 "
+        "(dotted path, VALUE is YAML); repeatable",
+    )
+    scen.add_argument("--out", metavar="FILE", help="write the YAML to FILE (default: stdout)")
     scen.set_defaults(handler=_cmd_scenarios)
 
     bench = sub.add_parser(
@@ -441,10 +465,32 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     return EXIT_FAILURE if failed else EXIT_OK
 
 
-def _cmd_scenarios(args: argparse.Namespace) -> int:
+def _scenarios_assignment(text: str, option: str) -> tuple[str, Any]:
+    """``NAME=VALUE`` of ``--param``/``--set``, VALUE parsed as YAML (with YAML 1.2 floats
+    such as ``1e-3``)."""
+    import re
+
+    import yaml
+
+    name, sep, raw = text.partition("=")
+    if not sep or not name.strip():
+        raise UsageError(f"argument {option}: expected NAME=VALUE, got {text!r}")
+    try:
+        value = yaml.safe_load(raw) if raw.strip() else None
+    except yaml.YAMLError as exc:
+        raise UsageError(f"argument {option}: {name}: VALUE is not YAML ({exc})") from None
+    if isinstance(value, str) and re.fullmatch(
+        r"[-+]?[0-9][0-9_]*(\.[0-9_]*)?[eE][-+]?[0-9]+", value
+    ):
+        value = float(value)
+    return name.strip(), value
+
+
+def _scenarios_list() -> None:
     from importlib import resources
 
     from adoc_cvx.config import builtin_scenarios, load_config
+    from adoc_cvx.scenarios import FAMILIES, family_parameters
 
     for name in builtin_scenarios():
         cfg = load_config(name)
@@ -457,6 +503,59 @@ def _cmd_scenarios(args: argparse.Namespace) -> int:
             f"{len(cfg.obstacles.truth)} obstacles, max {cfg.time.max_steps} steps"
             + (f"  - {description}" if description else "")
         )
+    print()
+    print("families (adoc-cvx scenarios --family F [--seed K] [--param NAME=VALUE ...]):")
+    for family in FAMILIES.values():
+        print(f"  {family.name:<9} {family.summary}")
+        for p in family_parameters(family.name):
+            default = "null" if p.default is None else repr(p.default)
+            if isinstance(p.default, bool):
+                default = default.lower()
+            print(f"      {p.name + ' = ' + default:<28} {p.doc}")
+
+
+def _cmd_scenarios(args: argparse.Namespace) -> int:
+    if args.family is None:
+        given = [
+            o
+            for o, v in (
+                ("--param", args.param),
+                ("--set", args.scenario_settings),
+                ("--out", args.out),
+            )
+            if v
+        ]
+        if given:
+            raise UsageError(f"{', '.join(given)} need(s) --family")
+        _scenarios_list()
+        return EXIT_OK
+
+    from adoc_cvx.config import dump_config, load_config
+    from adoc_cvx.io import atomic_write
+    from adoc_cvx.scenarios import scenario_document
+
+    params = dict(_scenarios_assignment(text, "--param") for text in args.param)
+    document = scenario_document(args.family, args.seed, **params)
+    for text in args.scenario_settings:
+        key, value = _scenarios_assignment(text, "--set")
+        *parents, leaf = key.split(".")
+        node = document
+        for i, part in enumerate(parents):
+            node = node.setdefault(part, {})
+            if not isinstance(node, dict):
+                where = ".".join(parents[: i + 1])
+                raise UsageError(f"argument --set: {key}: {where} is not a mapping")
+        node[leaf] = value
+    text = dump_config(load_config(document))
+    if args.out is None:
+        print(text, end="")
+        return EXIT_OK
+    out = Path(args.out)
+    if out.is_dir():
+        raise UsageError(f"argument --out: {str(out)!r} is a directory; give a file name")
+    with atomic_write(out, "w") as handle:
+        handle.write(text)
+    print(f"wrote {out}", file=sys.stderr)
     return EXIT_OK
 
 

@@ -288,8 +288,19 @@ def test_unexpected_error_is_one_line_and_verbose_shows_the_traceback(
 def test_scenarios_lists_the_builtin_scenarios(capsys) -> None:
     code, out, _ = _main(capsys, "scenarios")
     assert code == 0
-    names = [line.split()[0] for line in out.splitlines()]
-    assert names == ["paper", "small"]
+    builtins = out.split("\n\n")[0]  # the families follow (tests/test_scenarios.py)
+    names = [line.split()[0] for line in builtins.splitlines()]
+    assert names == [
+        "clutter",
+        "crossing",
+        "crowd",
+        "goals",
+        "narrow",
+        "paper",
+        "prior-open",
+        "serpentine",
+        "small",
+    ]
     assert "8 x 6 km, 60 robots" in out and "20 x 16 km, 500 robots" in out
 
 

@@ -51,10 +51,10 @@ def _check_obstacles(p: Any, box: tuple[float, float, float, float], n: int) -> 
     """Radii, clearance, unknown fraction and room for ``n`` obstacles in ``box``."""
     family = p.family
     require(
-        0.1 <= p.radius_min <= p.radius_max <= 2.0,
+        0.2 <= p.radius_min <= p.radius_max <= 2.0,
         family,
         "radius_max",
-        f"need 0.1 <= radius_min <= radius_max <= 2 km (got {p.radius_min!r}, {p.radius_max!r})",
+        f"need 0.2 <= radius_min <= radius_max <= 2 km (got {p.radius_min!r}, {p.radius_max!r})",
     )
     require(
         0.5 <= p.clearance <= 5.0, family, "clearance", f"must lie in [0.5, 5] km ({p.clearance!r})"

@@ -49,6 +49,7 @@ from ._fields import ClutterParams, CrossingParams, CrowdParams, GoalsParams, cr
 from ._registry import (
     BUILTIN_RECIPES,
     FAMILIES,
+    BuiltinRecipe,
     Family,
     FamilyParameter,
     builtin_recipe_yaml,
@@ -71,6 +72,7 @@ __all__ = [
     "Family",
     "FamilyParameter",
     "BUILTIN_RECIPES",
+    "BuiltinRecipe",
     "builtin_recipe_yaml",
     "Solvability",
     "solvability",

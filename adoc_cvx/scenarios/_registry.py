@@ -32,6 +32,7 @@ __all__ = [
     "FamilyParameter",
     "FAMILIES",
     "BUILTIN_RECIPES",
+    "BuiltinRecipe",
     "family_names",
     "family_parameters",
     "make_params",
@@ -178,7 +179,10 @@ def generate(family: str, seed: int, **params: Any) -> ScenarioConfig:
 
 
 @dataclass(frozen=True)
-class _Recipe:
+class BuiltinRecipe:
+    """How a built-in scenario is generated: family, seed, parameters, and the description
+    written on the first line of its file."""
+
     family: str
     seed: int
     params: Mapping[str, Any]
@@ -187,37 +191,37 @@ class _Recipe:
 
 #: The built-in scenarios made by the families (adoc_cvx/scenarios/<name>.yaml): family, seed
 #: and parameters, and the description written on the file's first line.
-BUILTIN_RECIPES: Mapping[str, _Recipe] = MappingProxyType(
+BUILTIN_RECIPES: Mapping[str, BuiltinRecipe] = MappingProxyType(
     {
-        "narrow": _Recipe(
+        "narrow": BuiltinRecipe(
             "narrow", 1, {"robots": 500, "gap_width": 1.2}, "one 1.2 km gap in one wall"
         ),
-        "clutter": _Recipe(
+        "clutter": BuiltinRecipe(
             "clutter",
             1,
             {"robots": 400, "n_discs": 28, "n_polygons": 0, "unknown_fraction": 0.5},
             "28 discs, half of them unknown",
         ),
-        "goals": _Recipe(
+        "goals": BuiltinRecipe(
             "goals",
             1,
             {"robots": 800, "n_goals": 5, "width": 30.0, "height": 20.0},
             "one start, five unequal goals",
         ),
-        "prior-open": _Recipe(
+        "prior-open": BuiltinRecipe(
             "walls",
             1,
             {"robots": 500, "n_walls": 2, "gaps_per_wall": 1, "prior_open_gap": True},
             "the prior shows a passage open that is closed",
         ),
-        "serpentine": _Recipe(
+        "serpentine": BuiltinRecipe(
             "maze",
             1,
             {"robots": 500, "prior_closed_gap": True},
             "serpentine; the prior shows its short cut closed",
         ),
-        "crowd": _Recipe("crowd", 1, {"robots": 3000}, "3000 robots, phi 0.1 sqrt(500/N)"),
-        "crossing": _Recipe("crossing", 1, {"robots": 400}, "two groups swap sides"),
+        "crowd": BuiltinRecipe("crowd", 1, {"robots": 3000}, "3000 robots, phi 0.1 sqrt(500/N)"),
+        "crossing": BuiltinRecipe("crossing", 1, {"robots": 400}, "two groups swap sides"),
     }
 )
 

@@ -456,7 +456,7 @@ def test_far_field_rule_moves_stragglers_toward_the_unfilled_target() -> None:
     ctl = APFController(only_far)
     assert ctl._far_robots(pos, grid, target).tolist() == [40]  # only the straggler is far
     assert APFController(literal)._far_robots(pos, grid, target).size == 0
-    from adoc_cvx.control._apf import _deficit_target
+    from adoc_cvx.control.rules import _deficit_target
 
     np.testing.assert_allclose(_deficit_target(pos, target).weights, [0.0, 1.0])
     off_move = off.new_positions[-1] - straggler[0]
@@ -471,7 +471,8 @@ def test_surplus_rule_sends_the_outer_robots_of_an_overfilled_component_to_the_e
     """Decision 10b: component 0 holds every robot but only half the weight; exactly its
     outermost robots beyond weight + tolerance (brute-force Mahalanobis ranking) are
     redirected, toward the empty component, while an exactly filled mixture has none."""
-    from adoc_cvx.control._apf import APFController, APFParams, _surplus_robots
+    from adoc_cvx.control import APFController, APFParams
+    from adoc_cvx.control.rules import _surplus_robots
     from adoc_cvx.ot import GMM
     from adoc_cvx.world import OccupancyGrid
 
@@ -624,7 +625,8 @@ def test_single_move_changes_equal_brute_force_potential_differences(step_length
 def test_final_target_counts_only_robots_inside_a_component_as_filling_it() -> None:
     """Decision 10d: a crowd stuck 1.2 km from component B (outside its 99 % ellipse) fills B
     when every robot counts at its nearest component, but not once the target is final."""
-    from adoc_cvx.control._apf import APFController, APFParams, _deficit_target
+    from adoc_cvx.control import APFController, APFParams
+    from adoc_cvx.control.rules import _deficit_target
     from adoc_cvx.ot import GMM
     from adoc_cvx.world import OccupancyGrid
 
@@ -641,7 +643,7 @@ def test_final_target_counts_only_robots_inside_a_component_as_filling_it() -> N
     assert inside.weights[1] > 0.9  # B is (almost) all that is missing
     # the flag reaches the rule: with it the straggler is a far-field robot steered by the
     # inside-only deficit, i.e. exactly the direction computed from `inside`
-    from adoc_cvx.control._apf import _far_field_direction
+    from adoc_cvx.control.rules import _far_field_direction
 
     ctrl = APFController(APFParams(surplus_tolerance=1.0, far_field_grid=0.0))
     out = ctrl.step(pos, grid, target_pdf=target, final_target=True)

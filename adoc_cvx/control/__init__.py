@@ -14,7 +14,7 @@ Symbols
 ===============================================  =========================================
 paper                                            code
 ===============================================  =========================================
-:math:`\hat\wp^*_{k+1}` (target PDF)               ``target_pdf`` (a :class:`~adoc_cvx.gmm.GMM`)
+:math:`\hat\wp^*_{k+1}` (target PDF)               ``target_pdf`` (a :class:`~adoc_cvx.ot.GMM`)
 :math:`\tilde\wp_{k+1}` (KDE of the robots)        ``kde``; bandwidth ``APFParams.kde_bandwidth``
 :math:`\gamma`                                     ``APFParams.gamma``
 :math:`U_{att}` (53)                               :func:`attraction_potential`
@@ -26,6 +26,19 @@ paper                                            code
 :math:`w_1, w_2` (55)                              ``APFParams.w1``, ``APFParams.w2``
 :math:`u_{k,i}` (57), :math:`\|u_i\| = 5` km/h     ``ControlStep.velocities``, ``APFParams.speed``
 ===============================================  =========================================
+
+Modules
+-------
+=====================  ==================================================================
+``params``             :class:`APFParams`, :class:`ControlStep`
+``density``            :class:`DensityGrid` (decision 1)
+``potentials``         the potentials (53)–(56) and their gradients (decisions 1–5)
+``projection``         :func:`project_steps` (decision 7)
+``rules``              the rules beyond the paper: far field, surplus, deficit, final target
+                       (decisions 10–10d)
+``controller``         :class:`APFController`: the paper's law with the stop rule (6, 12),
+                       the rules and the projection, composed in :meth:`APFController.step`
+=====================  ==================================================================
 
 Decisions (also in ``docs/decisions.md``)
 ----------------------------------------------------
@@ -115,7 +128,7 @@ Decisions (also in ``docs/decisions.md``)
     10c. **Far field along shortest paths.** Heading straight for the component pressed
     stragglers against walls for ever (seed 2 of the paper scenario: 12 % of the robots
     stuck on the blocked passage). Far-field robots follow the shortest path on a coarse grid
-    (``far_field_grid``, 0.25 km; :class:`adoc_cvx.navigation.GridPathPlanner`, soft
+    (``far_field_grid``, 0.25 km; :class:`adoc_cvx.planning.GridPathPlanner`, soft
     clearance ``rho_obstacle``) to the chosen component's mean, and go straight where the
     segment toward it is free for the next 2 km. 0 keeps the straight rule.
     10d. **Filled means inside, once the target is final.** When the target is the goal
@@ -143,21 +156,20 @@ Decisions (also in ``docs/decisions.md``)
     descent rule stays for PDF targets, where no robot has a target of its own.
 """
 
-from ._apf import (
-    APFController,
-    APFParams,
-    ControlStep,
-    DensityGrid,
+from .controller import APFController
+from .density import DensityGrid
+from .params import APFParams, ControlStep
+from .potentials import (
     attraction_gradient,
     attraction_potential,
     obstacle_gradient,
     obstacle_potential,
-    project_steps,
     robot_repulsion_gradient,
     robot_repulsion_potential,
     target_points_gradient,
     target_points_potential,
 )
+from .projection import project_steps
 
 __all__ = [
     "APFParams",

@@ -1,7 +1,14 @@
 """Optimal transport in Gaussian-mixture space: Gaussians (W2, Monge map, McCann
 interpolation), mixtures, the WG metric (17), the transport LP (48) and the solver registry."""
 
-from .gaussian import gaussian_pdf, interpolate, monge_map, validate_covariances, w2_squared
+from .gaussian import (
+    gaussian_pdf,
+    interpolate,
+    mahalanobis_squared,
+    monge_map,
+    validate_covariances,
+    w2_squared,
+)
 from .mixture import GMM
 from .transport import (
     EMD,
@@ -21,6 +28,7 @@ __all__ = [
     "interpolate",
     "validate_covariances",
     "gaussian_pdf",
+    "mahalanobis_squared",
     "GMM",
     "EMD",
     "TransportResult",

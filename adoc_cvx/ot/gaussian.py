@@ -1,4 +1,5 @@
-"""Single Gaussians: W2 (closed form), Monge maps, McCann interpolation, densities."""
+"""Single Gaussians: W2 (closed form), Monge maps, McCann interpolation, densities and
+Mahalanobis distances."""
 
 from __future__ import annotations
 
@@ -58,6 +59,46 @@ def validate_covariances(covariances: ArrayLike, *, name: str = "covariances") -
     return covs
 
 
+def mahalanobis_squared(points: ArrayLike, means: ArrayLike, covariances: ArrayLike) -> np.ndarray:
+    r"""Squared Mahalanobis distances of many points to many Gaussians.
+
+    :math:`d^2_{ml} = (x_m - \mu_l)^\top \Sigma_l^{-1} (x_m - \mu_l)`. A point lies inside
+    the 95 % (99 %) ellipse of a 2-D Gaussian when :math:`d^2 \le` ``CHI2_2DOF_95``
+    (``CHI2_2DOF_99``).
+
+    This is the package's one implementation of the quadratic form (arrival rule, component
+    estimation, the control's component shares and :func:`gaussian_pdf` all call it); its
+    arithmetic (explicit inverse, one three-operand ``einsum``) is what those callers used,
+    so their results are unchanged to the bit.
+
+    Parameters
+    ----------
+    points : array_like, shape (m, d)
+    means : array_like, shape (L, d)
+    covariances : array_like, shape (L, d, d)
+        Symmetric positive definite (not checked here; see :func:`validate_covariances`).
+
+    Returns
+    -------
+    ndarray, shape (m, L)
+
+    Examples
+    --------
+    >>> mahalanobis_squared([[2.0, 0.0]], [[0.0, 0.0]], [4.0 * np.eye(2)]).tolist()
+    [[1.0]]
+    """
+    x = np.atleast_2d(np.asarray(points, dtype=float))
+    mu = np.atleast_2d(np.asarray(means, dtype=float))
+    covs = np.asarray(covariances, dtype=float).reshape(-1, mu.shape[1], mu.shape[1])
+    if x.shape[1] != mu.shape[1] or covs.shape[0] != mu.shape[0]:
+        raise ValueError(
+            f"shapes disagree: points {x.shape}, means {mu.shape}, covariances {covs.shape}"
+        )
+    prec = np.linalg.inv(covs)
+    diff = x[:, None, :] - mu[None, :, :]
+    return np.einsum("mli,lij,mlj->ml", diff, prec, diff)
+
+
 def gaussian_pdf(points: ArrayLike, means: ArrayLike, covariances: ArrayLike) -> np.ndarray:
     """Densities of many Gaussians at many points.
 
@@ -75,10 +116,8 @@ def gaussian_pdf(points: ArrayLike, means: ArrayLike, covariances: ArrayLike) ->
     mu = np.atleast_2d(np.asarray(means, dtype=float))
     covs = np.asarray(covariances, dtype=float).reshape(-1, mu.shape[1], mu.shape[1])
     d = mu.shape[1]
-    prec = np.linalg.inv(covs)
     _, logdet = np.linalg.slogdet(covs)
-    diff = x[:, None, :] - mu[None, :, :]
-    maha = np.einsum("mni,nij,mnj->mn", diff, prec, diff)
+    maha = mahalanobis_squared(x, mu, covs)
     return np.exp(-0.5 * maha - 0.5 * logdet[None, :] - 0.5 * d * np.log(2.0 * np.pi))
 
 

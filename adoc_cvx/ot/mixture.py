@@ -7,7 +7,13 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from adoc_cvx.ot.gaussian import _WEIGHT_TOL, _as_float_array, gaussian_pdf, validate_covariances
+from adoc_cvx.ot.gaussian import (
+    _WEIGHT_TOL,
+    _as_float_array,
+    gaussian_pdf,
+    mahalanobis_squared,
+    validate_covariances,
+)
 
 
 @dataclass(frozen=True, init=False)
@@ -117,6 +123,20 @@ class GMM:
         points = np.atleast_2d(points)
         dens = gaussian_pdf(points, self.means, self.covariances) @ self.weights
         return dens[0] if single else dens
+
+    def mahalanobis_squared(self, points: ArrayLike) -> np.ndarray:
+        """Squared Mahalanobis distance of each point to each component
+        (:func:`~adoc_cvx.ot.gaussian.mahalanobis_squared`).
+
+        Parameters
+        ----------
+        points : array_like, shape (m, d)
+
+        Returns
+        -------
+        ndarray, shape (m, n_components)
+        """
+        return mahalanobis_squared(points, self.means, self.covariances)
 
     def sample(self, n: int, rng: int | np.random.Generator | None = None) -> np.ndarray:
         """Draw ``n`` points.

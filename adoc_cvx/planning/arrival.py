@@ -42,13 +42,6 @@ class SuccessCheck:
         return iter((self.success, self.arrived_fraction))
 
 
-def _mahalanobis2(points: np.ndarray, goal: GMM) -> np.ndarray:
-    """(N, L) squared Mahalanobis distances."""
-    prec = np.linalg.inv(goal.covariances)
-    diff = points[:, None, :] - goal.means[None, :, :]
-    return np.einsum("nli,lij,nlj->nl", diff, prec, diff)
-
-
 def success_rule(
     positions: ArrayLike,
     goal: GMM,
@@ -87,7 +80,7 @@ def success_rule(
     if not (math.isfinite(weight_tolerance) and weight_tolerance >= 0):
         raise ValueError(f"weight_tolerance must be >= 0, got {weight_tolerance!r}")
     n = p.shape[0]
-    maha = _mahalanobis2(p, goal)
+    maha = goal.mahalanobis_squared(p)
     nearest = np.argmin(maha, axis=1)
     arrived = maha[np.arange(n), nearest] <= mahalanobis2
     counts = np.bincount(nearest[arrived], minlength=goal.n_components)

@@ -41,9 +41,7 @@ def estimate_component_weights(
     ndarray, shape (K + L,)
     """
     n = positions.shape[0]
-    prec = np.linalg.inv(goal.covariances)
-    diff = positions[:, None, :] - goal.means[None, :, :]
-    maha2 = np.einsum("nli,lij,nlj->nl", diff, prec, diff)
+    maha2 = goal.mahalanobis_squared(positions)
     best_goal = np.argmin(maha2, axis=1)
     in_goal = maha2[np.arange(n), best_goal] <= CHI2_2DOF_95
     ny, nx = grid_shape

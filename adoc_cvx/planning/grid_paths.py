@@ -164,9 +164,10 @@ class GridPathPlanner:
         n_samples = int(np.ceil(reach.max(initial=0.0) / (0.5 * self._res))) + 1
         t = np.linspace(0.0, 1.0, n_samples)
         scale = np.where(length > 0, reach / np.maximum(length, 1e-300), 0.0)
-        points = starts[:, None, :] + (t[None, :, None] * scale[:, None, None]) * delta[:, None, :]
-        cells = self._cells(points.reshape(-1, 2)).reshape(points.shape[:2])
-        return ~self._blocked.flat[cells].any(axis=1)
+        coarse = OccupancyGrid(self._blocked, self._res, self._origin)
+        return ~coarse.segments_blocked(
+            starts, delta, fractions=t[None, :] * scale[:, None], outside="nearest"
+        )
 
     @property
     def n_sources(self) -> int:

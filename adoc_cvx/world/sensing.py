@@ -151,6 +151,7 @@ def _visible_cells(
     off = np.arange(-half, half + 1)
     d_rows, d_cols = (a.ravel() for a in np.meshgrid(off, off, indexing="ij"))
     n_samples = int(math.ceil(3.0 * radius / res)) + 1
+    occluder_grid = OccupancyGrid(occluders, res, grid.origin)
     t = np.arange(1, n_samples) / n_samples  # interior points of each segment
     batch = max(1, _OCCLUSION_BATCH_ELEMENTS // (d_rows.size * 8))
     out_rows, out_cols = [], []
@@ -180,15 +181,13 @@ def _visible_cells(
         seen = in_box == 0
         check = np.flatnonzero(~seen)
         if check.size:
-            sx = p[robot[check], 0:1] + t[None, :] * dx_k[check, None]
-            sy = p[robot[check], 1:2] + t[None, :] * dy_k[check, None]
-            s_flat = (np.floor((sy - y0) / res).astype(np.int64) + pad) * width + (
-                np.floor((sx - x0) / res).astype(np.int64) + pad
+            seen[check] = ~occluder_grid.segments_blocked(
+                p[robot[check]],
+                np.column_stack([dx_k[check], dy_k[check]]),
+                fractions=t,
+                outside="free",  # the padding: free space
+                skip_end_cells=True,
             )
-            blocked = occ_flat[s_flat]
-            blocked &= s_flat != target_flat[check, None]
-            blocked &= s_flat != robot_flat[check, None]
-            seen[check] = ~blocked.any(axis=1)
         out_rows.append(rows_k[seen])
         out_cols.append(cols_k[seen])
     if not out_rows:

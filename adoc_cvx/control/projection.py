@@ -1,0 +1,64 @@
+"""Projection of the robots' steps onto the free part of the map (decision 7 of
+:mod:`adoc_cvx.control`)."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from adoc_cvx.control.params import _as_positions
+from adoc_cvx.world import OccupancyGrid
+
+__all__ = ["project_steps"]
+
+
+def project_steps(
+    positions: ArrayLike, steps: ArrayLike, obstacle_map: OccupancyGrid
+) -> tuple[np.ndarray, np.ndarray]:
+    """Keep steps out of occupied cells and inside the region by sliding.
+
+    Each segment ``x -> x + step`` is sampled every half map cell
+    (:meth:`OccupancyGrid.segments_blocked`, one sample count for all robots). A step that
+    enters a cell occupied in ``obstacle_map`` or leaves the grid is replaced by its x-only
+    or y-only component (the longer one that stays free), else by zero. A robot standing in
+    an occupied cell is only kept inside the region.
+
+    Parameters
+    ----------
+    positions, steps : array_like, shape (N, 2)
+        Current positions and intended displacements (km).
+    obstacle_map : OccupancyGrid
+
+    Returns
+    -------
+    new_positions : ndarray, shape (N, 2)
+    projected : ndarray of bool, shape (N,)
+        Robots whose step was changed.
+    """
+    p = _as_positions(positions)
+    s = _as_positions(steps, "steps")
+    if s.shape != p.shape:
+        raise ValueError(f"steps has shape {s.shape}, positions {p.shape}")
+    n = p.shape[0]
+    if n == 0:
+        return p.copy(), np.zeros(0, dtype=bool)
+    # the full steps and their slides are sampled at the same fractions
+    fractions = obstacle_map.segment_fractions(s)
+    blocked = np.any(s != 0, axis=1) & obstacle_map.segments_blocked(
+        p, s, fractions=fractions, leave_occupied=True
+    )
+    new = p + s
+    if blocked.any():
+        b = np.flatnonzero(blocked)
+        sx = np.column_stack([s[b, 0], np.zeros(b.size)])
+        sy = np.column_stack([np.zeros(b.size), s[b, 1]])
+        slide_blocked = obstacle_map.segments_blocked(
+            np.vstack([p[b], p[b]]), np.vstack([sx, sy]), fractions=fractions, leave_occupied=True
+        )
+        ok_x, ok_y = ~slide_blocked[: b.size], ~slide_blocked[b.size :]
+        prefer_x = np.abs(s[b, 0]) >= np.abs(s[b, 1])
+        use_x = ok_x & (prefer_x | ~ok_y)
+        use_y = ok_y & ~use_x
+        slide = np.where(use_x[:, None], sx, np.where(use_y[:, None], sy, 0.0))
+        new[b] = p[b] + slide
+    return new, blocked

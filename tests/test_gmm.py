@@ -8,7 +8,14 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from adoc_cvx.ot import GMM, gaussian_pdf, interpolate, monge_map, w2_squared
+from adoc_cvx.ot import (
+    GMM,
+    gaussian_pdf,
+    interpolate,
+    mahalanobis_squared,
+    monge_map,
+    w2_squared,
+)
 
 
 def random_spd(rng: np.random.Generator, n: int, d: int = 2) -> np.ndarray:
@@ -186,3 +193,38 @@ def test_gmm_equality_is_by_value() -> None:
     c = GMM([0.5, 0.5], [[0.0, 0.0], [1.0, 2.0]], [np.eye(2), np.eye(2)])
     assert a == b and hash(a) == hash(b)
     assert a != c
+
+
+@pytest.mark.parametrize("d", [1, 2, 3])
+def test_mahalanobis_squared_matches_the_per_point_formula(d: int) -> None:
+    """(x - mu)^T Sigma^-1 (x - mu), point by point with a linear solve; the GMM method and
+    the densities use the same numbers."""
+    rng = np.random.default_rng(d)
+    covs = random_spd(rng, 4, d)
+    means = rng.normal(size=(4, d))
+    points = 3.0 * rng.normal(size=(25, d))
+    got = mahalanobis_squared(points, means, covs)
+    expected = np.array(
+        [
+            [(x - m) @ np.linalg.solve(c, x - m) for m, c in zip(means, covs, strict=True)]
+            for x in points
+        ]
+    )
+    assert got.shape == (25, 4)
+    np.testing.assert_allclose(got, expected, rtol=1e-10, atol=1e-12)
+    g = GMM(np.full(4, 0.25), means, covs)
+    np.testing.assert_array_equal(g.mahalanobis_squared(points), got)
+    _, logdet = np.linalg.slogdet(covs)
+    density = np.exp(-0.5 * got - 0.5 * logdet - 0.5 * d * np.log(2 * np.pi))
+    np.testing.assert_array_equal(gaussian_pdf(points, means, covs), density)
+
+
+def test_mahalanobis_squared_closed_forms() -> None:
+    """Isotropic: |x - mu|^2 / s^2; diagonal: sum of squared standardised coordinates; the
+    mean itself is at distance 0."""
+    got = mahalanobis_squared([[3.0, 4.0], [0.0, 0.0]], [[0.0, 0.0]], [4.0 * np.eye(2)])
+    np.testing.assert_allclose(got, [[25.0 / 4.0], [0.0]], rtol=1e-15)
+    diag = mahalanobis_squared([[1.0, 2.0]], [[0.0, 0.0]], [np.diag([0.25, 16.0])])
+    np.testing.assert_allclose(diag, [[4.0 + 0.25]], rtol=1e-15)
+    with pytest.raises(ValueError, match="shapes disagree"):
+        mahalanobis_squared(np.zeros((3, 2)), np.zeros((2, 3)), np.stack([np.eye(3)] * 2))

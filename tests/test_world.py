@@ -351,3 +351,148 @@ def test_occlusion_equals_the_sampled_segment_rule_brute_force() -> None:
             hit &= ~((sr == r) & (sc == c)) & ~((sr == rr) & (sc == rc))
             expected[r, c] |= not hit.any()
     np.testing.assert_array_equal(sensed_mask(truth, robots, radius, occlusion=True), expected)
+
+
+# --------------------------------------------------------------------------------------
+# OccupancyGrid.segments_blocked: the one "sample a segment against a grid" primitive
+
+
+def _brute_force_blocked(grid: OccupancyGrid, start, end, n_samples: int = 2000) -> bool:
+    """Fine sampling, point by point: a sample t = k / n (0 < k <= n) outside the grid or in
+    an occupied cell blocks."""
+    (ny, nx), res, (x0, y0) = grid.shape, grid.resolution, grid.origin
+    for k in range(1, n_samples + 1):
+        x = start[0] + k / n_samples * (end[0] - start[0])
+        y = start[1] + k / n_samples * (end[1] - start[1])
+        col, row = math.floor((x - x0) / res), math.floor((y - y0) / res)
+        if not (0 <= col < nx and 0 <= row < ny) or grid.occupied[row, col]:
+            return True
+    return False
+
+
+def _chord(start, end, box) -> float | None:
+    """Parameter length of the segment's part inside the closed box (x0, x1, y0, y1)
+    (Liang-Barsky), None if they do not meet."""
+    lo, hi = 0.0, 1.0
+    for axis, (b0, b1) in enumerate((box[:2], box[2:])):
+        d = end[axis] - start[axis]
+        if d == 0.0:
+            if not b0 <= start[axis] <= b1:
+                return None
+            continue
+        ta, tb = sorted(((b0 - start[axis]) / d, (b1 - start[axis]) / d))
+        lo, hi = max(lo, ta), min(hi, tb)
+    return hi - lo if lo <= hi else None
+
+
+def test_segments_blocked_agrees_with_brute_force_sampling_and_exact_geometry() -> None:
+    """Random segments from free cells on a small grid: a segment that stays clear of every
+    occupied cell is free, one whose crossing of an occupied cell is longer (L1) than the
+    sample spacing (half a cell) is blocked; fine point-by-point sampling agrees on both.
+    Segments with shorter crossings (corner clips) are the documented blind spot."""
+    rng = np.random.default_rng(5)
+    res, origin = 0.5, (-1.0, 0.5)
+    grid = OccupancyGrid(rng.random((8, 8)) < 0.25, res, origin)
+    boxes = [
+        (
+            origin[0] + c * res,
+            origin[0] + (c + 1) * res,
+            origin[1] + r * res,
+            origin[1] + (r + 1) * res,
+        )
+        for r, c in zip(*np.nonzero(grid.occupied), strict=True)
+    ]
+    lo, hi = np.array(origin) + 1e-6, np.array(origin) + 8 * res - 1e-6
+    starts = rng.uniform(lo, hi, size=(600, 2))
+    starts = starts[~grid.is_occupied(starts)][:300]
+    ends = rng.uniform(lo, hi, size=starts.shape)
+    got = grid.segments_blocked(starts, ends - starts)
+    spacing = 0.5 * res
+    n_blocked = n_free = 0
+    for start, end, blocked in zip(starts, ends, got, strict=True):
+        l1 = float(np.abs(end - start).sum())
+        chords = [c for c in (_chord(start, end, box) for box in boxes) if c is not None]
+        if any(c * l1 > spacing * (1 + 1e-9) for c in chords):
+            assert blocked and _brute_force_blocked(grid, start, end), (start, end)
+            n_blocked += 1
+        elif not any(
+            _chord(start, end, (b[0] - 1e-9, b[1] + 1e-9, b[2] - 1e-9, b[3] + 1e-9)) is not None
+            for b in boxes
+        ):
+            assert not blocked and not _brute_force_blocked(grid, start, end), (start, end)
+            n_free += 1
+    assert n_blocked > 100 and n_free > 20  # both kinds are exercised
+
+
+def test_segments_blocked_lets_a_diagonal_cut_between_corner_touching_cells() -> None:
+    """Point sampling, half-open cells: the diagonal from cell (0, 0) to cell (1, 1) passes
+    exactly through the common corner of the occupied cells (0, 1) and (1, 0), which belongs
+    to the free cell (1, 1): not blocked, either way, as fine sampling says too; a parallel
+    diagonal 0.3 cells higher crosses the occupied cell (1, 0) and is blocked."""
+    occ = np.zeros((4, 4), dtype=bool)
+    occ[0, 1] = occ[1, 0] = True
+    grid = OccupancyGrid(occ, 1.0)
+    starts = np.array([[0.5, 0.5], [1.5, 1.5], [0.2, 0.5]])
+    ends = np.array([[1.5, 1.5], [0.5, 0.5], [1.5, 1.8]])
+    got = grid.segments_blocked(starts, ends - starts)
+    assert got.tolist() == [False, False, True]
+    brute = [_brute_force_blocked(grid, s, e) for s, e in zip(starts, ends, strict=True)]
+    assert brute == got.tolist()
+    # the same corner cut with a step of any length in that direction
+    for spacing in (0.01, 0.3, 0.5, 2.0):
+        assert not grid.segments_blocked(starts[:2], ends[:2] - starts[:2], spacing=spacing).any()
+
+
+def test_segments_blocked_keywords() -> None:
+    """outside, leave_occupied, skip_end_cells and explicit fractions, each on a case whose
+    answer is known by construction."""
+    occ = np.zeros((4, 6), dtype=bool)
+    occ[:, 3] = True  # a wall at x in [3, 4)
+    occ[3, 5] = True  # an occupied corner cell
+    grid = OccupancyGrid(occ, 1.0)
+    start = np.array([[1.5, 1.5]])
+    # through the wall / short of it
+    assert grid.segments_blocked(start, [[3.0, 0.0]])[0]
+    assert not grid.segments_blocked(start, [[1.4, 0.0]])[0]
+    # leaving the region upwards: blocked, free, or the nearest (free) edge cell
+    up = [[0.0, 3.0]]
+    assert grid.segments_blocked(start, up)[0]
+    assert not grid.segments_blocked(start, up, outside="free")[0]
+    assert not grid.segments_blocked(start, up, outside="nearest")[0]
+    # leaving above cell (3, 4), then passing above the occupied corner cell (3, 5)
+    corner = np.array([[4.5, 3.9]]), np.array([[1.0, 0.5]])
+    assert grid.segments_blocked(*corner)[0]
+    assert not grid.segments_blocked(*corner, outside="free")[0]
+    assert grid.segments_blocked(*corner, outside="nearest")[0]
+    # a robot standing in the wall may leave it, but not the region
+    inside_wall = np.array([[3.5, 1.5]])
+    assert grid.segments_blocked(inside_wall, [[0.3, 0.0]])[0]
+    assert not grid.segments_blocked(inside_wall, [[0.3, 0.0]], leave_occupied=True)[0]
+    assert grid.segments_blocked(inside_wall, [[0.0, 3.0]], leave_occupied=True)[0]
+    # line of sight: the end cell (in the wall) is seen, a wall cell before it is not skipped
+    assert grid.segments_blocked(start, [[2.0, 0.0]])[0]
+    assert not grid.segments_blocked(start, [[2.0, 0.0]], skip_end_cells=True)[0]
+    assert grid.segments_blocked(start, [[3.6, 0.0]], skip_end_cells=True)[0]
+    # fractions: only the given samples count, per segment when two-dimensional
+    two = np.array([[1.5, 1.5], [1.5, 2.5]])
+    steps = np.array([[3.0, 0.0], [3.0, 0.0]])
+    assert grid.segments_blocked(two, steps, fractions=[0.6]).tolist() == [True, True]
+    assert grid.segments_blocked(two, steps, fractions=[[0.6], [0.1]]).tolist() == [True, False]
+    assert grid.segments_blocked(np.zeros((0, 2)), np.zeros((0, 2))).shape == (0,)
+
+
+def test_segment_fractions_bound_the_sample_spacing() -> None:
+    """t = k / m with m = ceil(max L1 length / spacing): consecutive samples are at most
+    ``spacing`` apart in L1; a zero step still gets its end sampled."""
+    grid = OccupancyGrid(np.zeros((10, 10), dtype=bool), 0.1)
+    steps = np.array([[0.3, 0.4], [0.0, 0.0], [-0.1, 0.05]])
+    t = grid.segment_fractions(steps)
+    assert t.tolist() == (np.arange(1, 15) / 14).tolist()  # ceil(0.7 / 0.05) = 14
+    assert grid.segment_fractions(np.zeros((2, 2))).tolist() == [1.0]
+    assert grid.segment_fractions(steps, spacing=0.7).tolist() == [1.0]
+    with pytest.raises(ValueError, match="spacing"):
+        grid.segment_fractions(steps, spacing=0.0)
+    with pytest.raises(ValueError, match="outside"):
+        grid.segments_blocked(steps, steps, outside="wrap")
+    with pytest.raises(ValueError, match="starts and displacements"):
+        grid.segments_blocked(steps, steps[:2])

@@ -81,13 +81,37 @@ class OccupancyGrid:
             Whether the point lies inside the grid's extent.
         """
         p = np.atleast_2d(np.asarray(points, dtype=float))
+        rows, cols, inside = self._cell_coordinates(p[:, 0], p[:, 1])
+        return rows.astype(np.intp), cols.astype(np.intp), inside
+
+    def _cell_coordinates(
+        self, xs: np.ndarray, ys: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Row and column (as floats, clipped into the grid) of the cell holding each point,
+        and whether it is inside, for coordinate arrays of any (equal) shape."""
         ny, nx = self.shape
-        cols_f = np.floor((p[:, 0] - self.origin[0]) / self.resolution)
-        rows_f = np.floor((p[:, 1] - self.origin[1]) / self.resolution)
-        inside = (cols_f >= 0) & (cols_f < nx) & (rows_f >= 0) & (rows_f < ny)
-        cols = np.clip(cols_f, 0, nx - 1).astype(np.intp)
-        rows = np.clip(rows_f, 0, ny - 1).astype(np.intp)
+        cols = np.subtract(xs, self.origin[0])
+        cols /= self.resolution
+        np.floor(cols, out=cols)
+        rows = np.subtract(ys, self.origin[1])
+        rows /= self.resolution
+        np.floor(rows, out=rows)
+        inside = cols >= 0
+        inside &= cols < nx
+        inside &= rows >= 0
+        inside &= rows < ny
+        if not inside.all():
+            np.clip(cols, 0, nx - 1, out=cols)
+            np.clip(rows, 0, ny - 1, out=rows)
         return rows, cols, inside
+
+    def _flat_cell_index(self, xs: np.ndarray, ys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``row * nx + col`` of the cell of :meth:`cell_index` and whether the point is
+        inside, for coordinate arrays of any (equal) shape."""
+        rows, cols, inside = self._cell_coordinates(xs, ys)
+        rows *= self.shape[1]
+        rows += cols
+        return rows.astype(np.intp), inside
 
     def is_occupied(self, points: ArrayLike) -> np.ndarray:
         """Whether each point lies in an occupied cell; points outside the grid count as
@@ -111,8 +135,8 @@ class OccupancyGrid:
 
         ``t = k / m`` for ``k = 1..m``, one set for all segments, with
         ``m = max(1, ceil(max_i |d_i|_1 / spacing))``: consecutive samples of every segment
-        are at most ``spacing`` apart along each axis (the L1 length bounds the number of
-        cell crossings).
+        are at most ``spacing`` apart in L1 distance (so along each axis too), and every
+        stretch of a segment longer than that (L1) holds a sample.
 
         Parameters
         ----------
@@ -132,7 +156,6 @@ class OccupancyGrid:
         n_samples = max(1, math.ceil(longest / step))
         return np.arange(1, n_samples + 1) / n_samples
 
-    # long: one vectorised pass; the keyword variants are a few masks on the same samples
     def segments_blocked(
         self,
         starts: ArrayLike,
@@ -146,33 +169,30 @@ class OccupancyGrid:
     ) -> np.ndarray:
         """Whether each segment ``start -> start + displacement`` meets an occupied cell.
 
-        Each segment is sampled at the points ``start + t * displacement``, all segments
-        at once; it is blocked when a sample lies in an occupied cell (or outside the grid,
-        see ``outside``). Points are sampled, not cells traversed: cells are half-open
-        (module docstring), so a diagonal through the common corner of two occupied cells
-        only touches the free cell that owns the corner and is not blocked, and a segment
-        that cuts across a cell's corner for less than the sample spacing can be missed.
+        Each segment is sampled at the points ``start + t * displacement``, all segments at
+        once; it is blocked when a sample lies in an occupied cell (or outside the grid, see
+        ``outside``). Points are sampled, not cells traversed: a segment may cut between two
+        occupied cells that touch at a corner (cells are half-open, the corner point belongs
+        to one of the four cells only), and it may miss a cell it crosses for less than the
+        sample spacing (a clipped corner).
 
         Parameters
         ----------
         starts : array_like, shape (n, 2)
         displacements : array_like, shape (n, 2)
-            ``end - start`` of each segment (km); given rather than the ends so that callers
-            that move by a displacement sample exactly the points they move to.
+            ``end - start`` of each segment (km); given rather than the ends so that a
+            caller moving by a displacement samples exactly the points it moves to.
         spacing : float, optional
-            Sample spacing (km) for the default fractions, see :meth:`segment_fractions`
-            (half a cell by default: samples ``t = 1/m, ..., 1``, the start itself is not
-            sampled).
+            Sample spacing (km, L1) of the default fractions ``t = 1/m, ..., 1`` (the start
+            itself is not sampled); half a cell by default (:meth:`segment_fractions`).
         fractions : array_like, shape (m,) or (n, m), optional
-            The sample fractions ``t`` instead (per segment when two-dimensional), e.g.
-            including 0 to check the start, or excluding 1.
+            The fractions ``t`` instead (per segment when two-dimensional).
         outside : {"blocked", "free", "nearest"}
-            A sample outside the grid blocks (``"blocked"``: robots may not leave the
-            region), never blocks (``"free"``), or counts as the nearest edge cell
-            (``"nearest"``).
+            A sample outside the grid blocks (robots may not leave the region), never
+            blocks, or counts as the nearest edge cell.
         leave_occupied : bool
-            A segment that starts in an occupied cell is blocked only by samples outside the
-            grid (``outside="blocked"``), so that a robot can leave an obstacle.
+            A segment starting in an occupied cell is blocked only by samples outside the
+            grid (with ``outside="blocked"``): a robot may leave an obstacle.
         skip_end_cells : bool
             Samples in the start's or the end's own cell never block (line of sight: the
             target cell is seen, whatever it holds).
@@ -187,36 +207,42 @@ class OccupancyGrid:
         d = np.atleast_2d(np.asarray(displacements, dtype=float))
         if p.ndim != 2 or p.shape[1] != 2 or d.shape != p.shape:
             raise ValueError(f"starts and displacements must be (n, 2), got {p.shape}, {d.shape}")
-        if fractions is None:
-            t = self.segment_fractions(d, spacing=spacing)[None, :]
-        else:
-            t = np.asarray(fractions, dtype=float)
-            t = t[None, :] if t.ndim == 1 else t
-            if t.ndim != 2 or t.shape[0] not in (1, p.shape[0]):
-                raise ValueError(f"fractions must be (m,) or ({p.shape[0]}, m), got {t.shape}")
-        n, n_samples = p.shape[0], t.shape[1]
-        if n == 0 or n_samples == 0:
-            return np.zeros(n, dtype=bool)
-        points = (p[:, None, :] + t[:, :, None] * d[:, None, :]).reshape(-1, 2)
-        rows, cols, inside = self.cell_index(points)
-        hit = self.occupied[rows, cols]
+        t = self._fractions(d, spacing, fractions)
+        if p.shape[0] == 0 or t.shape[1] == 0:
+            return np.zeros(p.shape[0], dtype=bool)
+        xs = t * d[:, 0:1]  # the samples p + t d, coordinate by coordinate
+        xs += p[:, 0:1]
+        ys = t * d[:, 1:2]
+        ys += p[:, 1:2]
+        cell, inside = self._flat_cell_index(xs, ys)
+        hit = np.take(self.occupied.ravel(), cell)
         if outside != "nearest":
             hit &= inside
-        hit = hit.reshape(n, n_samples)
-        inside = inside.reshape(n, n_samples)
         if leave_occupied or skip_end_cells:
-            r0, c0, in0 = self.cell_index(p)
+            start_cell, start_inside = self._flat_cell_index(p[:, 0], p[:, 1])
         if leave_occupied:
-            hit &= ~(in0 & self.occupied[r0, c0])[:, None]
+            hit &= ~(start_inside & self.occupied.ravel()[start_cell])[:, None]
         if skip_end_cells:
-            nx = self.shape[1]
-            r1, c1, in1 = self.cell_index(p + d)
-            cell = (rows * nx + cols).reshape(n, n_samples)
-            hit &= cell != np.where(in0, r0 * nx + c0, -1)[:, None]
-            hit &= cell != np.where(in1, r1 * nx + c1, -1)[:, None]
+            end = p + d
+            end_cell, end_inside = self._flat_cell_index(end[:, 0], end[:, 1])
+            hit &= cell != np.where(start_inside, start_cell, -1)[:, None]
+            hit &= cell != np.where(end_inside, end_cell, -1)[:, None]
         if outside == "blocked":
             hit |= ~inside
         return hit.any(axis=1)
+
+    def _fractions(
+        self, displacements: np.ndarray, spacing: float | None, fractions: ArrayLike | None
+    ) -> np.ndarray:
+        """The sample fractions of :meth:`segments_blocked` as an array (1 or n, m)."""
+        if fractions is None:
+            return self.segment_fractions(displacements, spacing=spacing)[None, :]
+        t = np.asarray(fractions, dtype=float)
+        t = t[None, :] if t.ndim == 1 else t
+        n = displacements.shape[0]
+        if t.ndim != 2 or t.shape[0] not in (1, n):
+            raise ValueError(f"fractions must be (m,) or ({n}, m), got {t.shape}")
+        return t
 
     @cached_property
     def distance_field(self) -> np.ndarray:

@@ -168,6 +168,8 @@ class DensityGrid:
             r1 = min(self.shape[0], math.ceil((my + half - self.origin[1]) / res) + 1)
             if c0 >= c1 or r0 >= r1:
                 continue
+            # the quadratic form on the window's (dx, dy) grid; adoc_cvx.ot.mahalanobis_squared
+            # would need every cell as a point and rounds differently (other positions)
             prec = np.linalg.inv(covs[comp])
             dx = xs[c0:c1][None, :] - mx
             dy = ys[r0:r1][:, None] - my

@@ -114,7 +114,8 @@ def _far_field_log_gradient(
     The squared Mahalanobis distances here are a by-product of the gradient's
     precision-weighted differences, ``d . (P d)``; :func:`adoc_cvx.ot.mahalanobis_squared`
     sums the same quadratic form in another order (``d_i P_ij d_j``), which differs in the
-    last bits, so it is not used here (the robots' positions would change)."""
+    last bits, so it is not used here: the robots' positions would change (measured: by up
+    to 0.7 km after 500 PDF-APF steps on the paper scenario, the differences grow)."""
     covs = target.covariances + bandwidth**2 * np.eye(2)
     prec = np.linalg.inv(covs)
     diff = points[:, None, :] - target.means[None, :, :]

@@ -17,6 +17,7 @@ Decisions are numbered as in :mod:`adoc_cvx.control`.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import NamedTuple
 
 import numpy as np
@@ -54,7 +55,8 @@ class _PotentialState(NamedTuple):
     """U and its gradient at the current positions, with what the stop rule reuses."""
 
     gradient: np.ndarray  # dU/dy_i, (N, 2)
-    attraction_change: object  # (idx, trial) -> change of the attraction term, (len(idx),)
+    # (idx, trial) -> change of the attraction term when robot idx[m] alone moves to trial[m]
+    attraction_change: Callable[[np.ndarray, np.ndarray], np.ndarray]
     obstacle_value: np.ndarray  # U_obs^i, (N,)
     pairs: _Pairs  # robot pairs within rho_robot
     tree: cKDTree | None  # of the positions (None for a single robot)

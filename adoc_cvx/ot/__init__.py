@@ -7,7 +7,14 @@ Modules: :mod:`~adoc_cvx.ot.gaussian` (single Gaussians), :mod:`~adoc_cvx.ot.mix
 :mod:`~adoc_cvx.ot.step_lp` (LP (48) of one ADOC step).
 """
 
-from .gaussian import gaussian_pdf, interpolate, monge_map, validate_covariances, w2_squared
+from .gaussian import (
+    gaussian_pdf,
+    interpolate,
+    mahalanobis_squared,
+    monge_map,
+    validate_covariances,
+    w2_squared,
+)
 from .mixture import GMM
 from .solvers import EMD, available_solvers, check_solver
 from .step_lp import StepLPResult, clear_problem_cache, composed_cost, solve_transport_lp
@@ -19,6 +26,7 @@ __all__ = [
     "interpolate",
     "validate_covariances",
     "gaussian_pdf",
+    "mahalanobis_squared",
     "GMM",
     "EMD",
     "TransportResult",

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -80,13 +81,37 @@ class OccupancyGrid:
             Whether the point lies inside the grid's extent.
         """
         p = np.atleast_2d(np.asarray(points, dtype=float))
+        rows, cols, inside = self._cell_coordinates(p[:, 0], p[:, 1])
+        return rows.astype(np.intp), cols.astype(np.intp), inside
+
+    def _cell_coordinates(
+        self, xs: np.ndarray, ys: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Row and column (as floats, clipped into the grid) of the cell holding each point,
+        and whether it is inside, for coordinate arrays of any (equal) shape."""
         ny, nx = self.shape
-        cols_f = np.floor((p[:, 0] - self.origin[0]) / self.resolution)
-        rows_f = np.floor((p[:, 1] - self.origin[1]) / self.resolution)
-        inside = (cols_f >= 0) & (cols_f < nx) & (rows_f >= 0) & (rows_f < ny)
-        cols = np.clip(cols_f, 0, nx - 1).astype(np.intp)
-        rows = np.clip(rows_f, 0, ny - 1).astype(np.intp)
+        cols = np.subtract(xs, self.origin[0])
+        cols /= self.resolution
+        np.floor(cols, out=cols)
+        rows = np.subtract(ys, self.origin[1])
+        rows /= self.resolution
+        np.floor(rows, out=rows)
+        inside = cols >= 0
+        inside &= cols < nx
+        inside &= rows >= 0
+        inside &= rows < ny
+        if not inside.all():
+            np.clip(cols, 0, nx - 1, out=cols)
+            np.clip(rows, 0, ny - 1, out=rows)
         return rows, cols, inside
+
+    def _flat_cell_index(self, xs: np.ndarray, ys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``row * nx + col`` of the cell of :meth:`cell_index` and whether the point is
+        inside, for coordinate arrays of any (equal) shape."""
+        rows, cols, inside = self._cell_coordinates(xs, ys)
+        rows *= self.shape[1]
+        rows += cols
+        return rows.astype(np.intp), inside
 
     def is_occupied(self, points: ArrayLike) -> np.ndarray:
         """Whether each point lies in an occupied cell; points outside the grid count as
@@ -102,6 +127,122 @@ class OccupancyGrid:
         """
         rows, cols, inside = self.cell_index(points)
         return ~inside | self.occupied[rows, cols]
+
+    def segment_fractions(
+        self, displacements: ArrayLike, *, spacing: float | None = None
+    ) -> np.ndarray:
+        """The sample fractions :meth:`segments_blocked` uses by default.
+
+        ``t = k / m`` for ``k = 1..m``, one set for all segments, with
+        ``m = max(1, ceil(max_i |d_i|_1 / spacing))``: consecutive samples of every segment
+        are at most ``spacing`` apart in L1 distance (so along each axis too), and every
+        stretch of a segment longer than that (L1) holds a sample.
+
+        Parameters
+        ----------
+        displacements : array_like, shape (n, 2)
+        spacing : float, optional
+            Default: half a cell.
+
+        Returns
+        -------
+        ndarray, shape (m,)
+        """
+        d = np.atleast_2d(np.asarray(displacements, dtype=float))
+        step = 0.5 * self.resolution if spacing is None else float(spacing)
+        if not (math.isfinite(step) and step > 0):
+            raise ValueError(f"spacing must be a positive number, got {spacing!r}")
+        longest = float(np.abs(d).sum(axis=1).max(initial=0.0))
+        n_samples = max(1, math.ceil(longest / step))
+        return np.arange(1, n_samples + 1) / n_samples
+
+    def segments_blocked(
+        self,
+        starts: ArrayLike,
+        displacements: ArrayLike,
+        *,
+        spacing: float | None = None,
+        fractions: ArrayLike | None = None,
+        outside: str = "blocked",
+        leave_occupied: bool = False,
+        skip_end_cells: bool = False,
+    ) -> np.ndarray:
+        """Whether each segment ``start -> start + displacement`` meets an occupied cell.
+
+        Each segment is sampled at the points ``start + t * displacement``, all segments at
+        once; it is blocked when a sample lies in an occupied cell (or outside the grid, see
+        ``outside``). Points are sampled, not cells traversed: a segment may cut between two
+        occupied cells that touch at a corner (cells are half-open, the corner point belongs
+        to one of the four cells only), and it may miss a cell it crosses for less than the
+        sample spacing (a clipped corner).
+
+        Parameters
+        ----------
+        starts : array_like, shape (n, 2)
+        displacements : array_like, shape (n, 2)
+            ``end - start`` of each segment (km); given rather than the ends so that a
+            caller moving by a displacement samples exactly the points it moves to.
+        spacing : float, optional
+            Sample spacing (km, L1) of the default fractions ``t = 1/m, ..., 1`` (the start
+            itself is not sampled); half a cell by default (:meth:`segment_fractions`).
+        fractions : array_like, shape (m,) or (n, m), optional
+            The fractions ``t`` instead (per segment when two-dimensional).
+        outside : {"blocked", "free", "nearest"}
+            A sample outside the grid blocks (robots may not leave the region), never
+            blocks, or counts as the nearest edge cell.
+        leave_occupied : bool
+            A segment starting in an occupied cell is blocked only by samples outside the
+            grid (with ``outside="blocked"``): a robot may leave an obstacle.
+        skip_end_cells : bool
+            Samples in the start's or the end's own cell never block (line of sight: the
+            target cell is seen, whatever it holds).
+
+        Returns
+        -------
+        ndarray of bool, shape (n,)
+        """
+        if outside not in ("blocked", "free", "nearest"):
+            raise ValueError(f"outside must be 'blocked', 'free' or 'nearest', got {outside!r}")
+        p = np.atleast_2d(np.asarray(starts, dtype=float))
+        d = np.atleast_2d(np.asarray(displacements, dtype=float))
+        if p.ndim != 2 or p.shape[1] != 2 or d.shape != p.shape:
+            raise ValueError(f"starts and displacements must be (n, 2), got {p.shape}, {d.shape}")
+        t = self._fractions(d, spacing, fractions)
+        if p.shape[0] == 0 or t.shape[1] == 0:
+            return np.zeros(p.shape[0], dtype=bool)
+        xs = t * d[:, 0:1]  # the samples p + t d, coordinate by coordinate
+        xs += p[:, 0:1]
+        ys = t * d[:, 1:2]
+        ys += p[:, 1:2]
+        cell, inside = self._flat_cell_index(xs, ys)
+        hit = np.take(self.occupied.ravel(), cell)
+        if outside != "nearest":
+            hit &= inside
+        if leave_occupied or skip_end_cells:
+            start_cell, start_inside = self._flat_cell_index(p[:, 0], p[:, 1])
+        if leave_occupied:
+            hit &= ~(start_inside & self.occupied.ravel()[start_cell])[:, None]
+        if skip_end_cells:
+            end = p + d
+            end_cell, end_inside = self._flat_cell_index(end[:, 0], end[:, 1])
+            hit &= cell != np.where(start_inside, start_cell, -1)[:, None]
+            hit &= cell != np.where(end_inside, end_cell, -1)[:, None]
+        if outside == "blocked":
+            hit |= ~inside
+        return hit.any(axis=1)
+
+    def _fractions(
+        self, displacements: np.ndarray, spacing: float | None, fractions: ArrayLike | None
+    ) -> np.ndarray:
+        """The sample fractions of :meth:`segments_blocked` as an array (1 or n, m)."""
+        if fractions is None:
+            return self.segment_fractions(displacements, spacing=spacing)[None, :]
+        t = np.asarray(fractions, dtype=float)
+        t = t[None, :] if t.ndim == 1 else t
+        n = displacements.shape[0]
+        if t.ndim != 2 or t.shape[0] not in (1, n):
+            raise ValueError(f"fractions must be (m,) or ({n}, m), got {t.shape}")
+        return t
 
     @cached_property
     def distance_field(self) -> np.ndarray:

@@ -24,6 +24,7 @@ import json
 import statistics
 import time
 from collections.abc import Callable
+from dataclasses import replace
 
 import numpy as np
 
@@ -59,7 +60,7 @@ def main(argv: list[str] | None = None) -> int:
     repeats = 3 if args.quick else 11
 
     cfg = load_config("paper")
-    pc = cfg.planner
+    pc = cfg.planner.adoc
     prior = rasterize(cfg.obstacles.prior, cfg.region, cfg.mapping.resolution)
     changed = _toggled(prior, 9.0, 3.0, 0.5)  # a 0.5 km block near the swarm's way
     means, covs = collocation_components(
@@ -71,7 +72,7 @@ def main(argv: list[str] | None = None) -> int:
     results: dict[str, float | int] = {}
 
     def build() -> Roadmap:
-        return Roadmap(means, covs, cfg.goal, d_th=pc.d_th, step_length=pc.step_length)
+        return Roadmap(means, covs, cfg.goal, pc)
 
     results["construct_s"] = _median_time(build, max(1, repeats // 3))
     roadmap = build()
@@ -114,7 +115,7 @@ def main(argv: list[str] | None = None) -> int:
     for solver in ("emd", "CLARABEL"):
         for backend in ("networkx", "scipy"):
             roadmap.shortest_path_backend = backend
-            planner = ADOCPlanner(roadmap, cfg.goal, solver=solver, prune=pc.prune)
+            planner = ADOCPlanner(roadmap, cfg.goal, replace(pc, solver=solver))
             planner.reset(start, prior)
             planner.next_target(prior, None)  # warm up (CVXPY compiles the LP once)
             records = []

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 
 import numpy as np
@@ -9,7 +10,7 @@ import pytest
 
 from adoc_cvx.exceptions import UnreachableGoalError
 from adoc_cvx.ot import GMM, solve_transport_lp, wg_distance
-from adoc_cvx.planning import ADOCPlanner, Roadmap, collocation_components
+from adoc_cvx.planning import ADOCPlanner, PlannerParams, Roadmap, collocation_components
 from adoc_cvx.world import OccupancyGrid, Rect, Region, obstacle_mass, rasterize
 
 REGION = Region(10.0, 8.0)
@@ -38,13 +39,14 @@ def _grid(*rects: Rect) -> OccupancyGrid:
 
 def _roadmap(**kwargs) -> Roadmap:
     means, covs = collocation_components(REGION.width, REGION.height)
-    return Roadmap(means, covs, GOAL, d_th=D_TH, step_length=STEP, **kwargs)
+    return Roadmap(means, covs, GOAL, PlannerParams(d_th=D_TH, step_length=STEP, **kwargs))
 
 
 def _planner(roadmap: Roadmap | None = None, **kwargs) -> ADOCPlanner:
-    options = {"solver": "emd"}
+    options = {"solver": "emd", "pace": "wg"}  # pace: what these tests were written for
     options.update(kwargs)
-    return ADOCPlanner(_roadmap() if roadmap is None else roadmap, GOAL, **options)
+    roadmap = _roadmap() if roadmap is None else roadmap
+    return ADOCPlanner(roadmap, GOAL, dataclasses.replace(roadmap.params, **options))
 
 
 def _run(planner: ADOCPlanner, grid: OccupancyGrid, max_steps: int = 400) -> list[GMM]:
@@ -116,8 +118,9 @@ def test_paper_goal_rule_reproduces_the_jump_across_the_wall():
     start = GMM([1.0], [[3.5, 1.5]], [0.5 * np.eye(2)])
 
     def plan(rule: str) -> list[GMM]:
-        roadmap = Roadmap(means, covs, goal, d_th=D_TH, step_length=STEP, goal_edge_rule=rule)
-        planner = ADOCPlanner(roadmap, goal, solver="emd")
+        params = PlannerParams(d_th=D_TH, step_length=STEP, goal_edge_rule=rule)
+        roadmap = Roadmap(means, covs, goal, params)
+        planner = ADOCPlanner(roadmap, goal, dataclasses.replace(params, solver="emd", pace="wg"))
         planner.reset(start, grid)
         out = []
         for _ in range(300):
@@ -316,14 +319,14 @@ def test_pruning_keeps_the_source_marginal_exact():
 def test_rejects_bad_configuration():
     roadmap = _roadmap()
     with pytest.raises(ValueError, match="installed solvers"):
-        ADOCPlanner(roadmap, GOAL, solver="NOPE")
+        ADOCPlanner(roadmap, GOAL, dataclasses.replace(roadmap.params, solver="NOPE"))
     other = GMM([1.0], [[5.0, 5.0]], [np.eye(2)])
     with pytest.raises(ValueError, match="goal components differ"):
         ADOCPlanner(roadmap, other)
     with pytest.raises(ValueError, match="prune"):
-        ADOCPlanner(roadmap, GOAL, prune=1.5)
+        ADOCPlanner(roadmap, GOAL, dataclasses.replace(roadmap.params, prune=1.5))
     with pytest.raises(ValueError, match="pace"):
-        ADOCPlanner(roadmap, GOAL, pace="fast")
+        ADOCPlanner(roadmap, GOAL, dataclasses.replace(roadmap.params, pace="fast"))
     with pytest.raises(RuntimeError, match="reset"):
         ADOCPlanner(roadmap, GOAL).next_target(_grid(), None)
 

@@ -11,7 +11,7 @@ import pytest
 
 from adoc_cvx.exceptions import UnreachableGoalError
 from adoc_cvx.ot import GMM, interpolate, w2_squared
-from adoc_cvx.planning import Roadmap, collocation_components
+from adoc_cvx.planning import PlannerParams, Roadmap, collocation_components
 from adoc_cvx.world import OccupancyGrid, Rect, Region, obstacle_mass, rasterize
 
 REGION = Region(8.0, 6.0)
@@ -33,7 +33,7 @@ def _roadmap(**kwargs) -> Roadmap:
     means, covs = collocation_components(REGION.width, REGION.height)
     options = {"d_th": D_TH, "step_length": STEP}
     options.update(kwargs)
-    return Roadmap(means, covs, _goal(), **options)
+    return Roadmap(means, covs, _goal(), PlannerParams(**options))
 
 
 def _map(*rects: Rect) -> OccupancyGrid:
@@ -356,11 +356,11 @@ def test_transport_costs_of_node_components_equal_edge_costs():
 def test_rejects_bad_options():
     means, covs = collocation_components(4, 4)
     with pytest.raises(ValueError, match="goal_edge_rule"):
-        Roadmap(means, covs, _goal(), goal_edge_rule="free")
+        Roadmap(means, covs, _goal(), PlannerParams(goal_edge_rule="free"))
     with pytest.raises(ValueError, match="networkx"):
-        Roadmap(means, covs, _goal(), shortest_path_backend="bellman")
+        Roadmap(means, covs, _goal(), PlannerParams(shortest_path_backend="bellman"))
     with pytest.raises(ValueError, match="d_th"):
-        Roadmap(means, covs, _goal(), d_th=-1.0)
+        Roadmap(means, covs, _goal(), PlannerParams(d_th=-1.0))
     with pytest.raises(ValueError, match="coll_covs"):
         Roadmap(means, covs[:3], _goal())
     assert isinstance(_roadmap().graph, nx.DiGraph)

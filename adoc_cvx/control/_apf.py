@@ -146,15 +146,15 @@ Decisions (also in ``docs/decisions.md``)
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike
 from scipy import ndimage
 from scipy.spatial import cKDTree
 
-from adoc_cvx.exceptions import ConfigError
 from adoc_cvx.ot import GMM
+from adoc_cvx.params import Checks
 from adoc_cvx.planning import GridPathPlanner
 from adoc_cvx.world import OccupancyGrid
 
@@ -242,6 +242,12 @@ class APFParams:
     clearance_cells : int
         Decision 11: steps are projected against the map dilated by this many cells
         (8-neighbourhood), >= 0; 0 projects against m_k itself.
+
+    Raises
+    ------
+    ParameterError
+        (a :class:`~adoc_cvx.exceptions.ConfigError`) listing every rejected value, each with
+        its field name as data (``exc.issues``).
     """
 
     gamma: float = 1.0
@@ -263,41 +269,9 @@ class APFParams:
     clearance_cells: int = 1
 
     def __post_init__(self) -> None:
-        if int(self.clearance_cells) != self.clearance_cells or self.clearance_cells < 0:
-            raise ConfigError(
-                f"APFParams.clearance_cells must be a whole number >= 0, got {self.clearance_cells}"
-            )
-        if not 0 <= self.far_field_fraction < 1:
-            raise ConfigError(
-                f"APFParams.far_field_fraction must be in [0, 1), got {self.far_field_fraction}"
-            )
-        if not self.far_field_bandwidth > 0:
-            raise ConfigError(
-                f"APFParams.far_field_bandwidth must be > 0, got {self.far_field_bandwidth}"
-            )
-        for name in ("surplus_tolerance", "far_field_grid"):
-            value = getattr(self, name)
-            if isinstance(value, int | float) and not value >= 0:
-                raise ConfigError(f"APFParams.{name} must be >= 0, got {value!r}")
-        if isinstance(self.surplus_tolerance, int | float) and self.surplus_tolerance > 1:
-            raise ConfigError(
-                f"APFParams.surplus_tolerance must be in [0, 1], got {self.surplus_tolerance!r}"
-            )
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if f.name == "max_backtracks":
-                if isinstance(value, bool) or not isinstance(value, int | np.integer):
-                    raise ConfigError(f"APFParams.max_backtracks must be an int, got {value!r}")
-                if value < 0:
-                    raise ConfigError(f"APFParams.max_backtracks = {value!r}; must be >= 0")
-                object.__setattr__(self, f.name, int(value))
-                continue
-            if isinstance(value, bool) or not isinstance(value, int | float | np.number):
-                raise ConfigError(f"APFParams.{f.name} must be a number, got {value!r}")
-            if not math.isfinite(value):
-                raise ConfigError(f"APFParams.{f.name} must be finite, got {value!r}")
-            object.__setattr__(self, f.name, float(value))
-        positive = (
+        # every rejected value is reported at once, each naming its field (ParameterError)
+        check = Checks(self)
+        check.number(
             "rho_obstacle",
             "rho_robot",
             "w1",
@@ -307,24 +281,39 @@ class APFParams:
             "density_resolution",
             "target_capture_radius",
             "rho_floor",
+            "far_field_bandwidth",
+            rule="must be > 0",
+            test=lambda v: v > 0,
         )
-        for name in positive:
-            if getattr(self, name) <= 0:
-                raise ConfigError(f"APFParams.{name} = {getattr(self, name)!r}; must be > 0")
-        if not 0.0 < self.gamma <= 1.0:
-            raise ConfigError(f"APFParams.gamma = {self.gamma!r}; must lie in (0, 1]")
-        if self.w2 < 0:
-            raise ConfigError(f"APFParams.w2 = {self.w2!r}; must be >= 0")
-        if self.rho_floor >= min(self.rho_obstacle, self.rho_robot):
-            raise ConfigError(
-                f"APFParams.rho_floor = {self.rho_floor!r}; must be below rho_obstacle "
-                f"({self.rho_obstacle}) and rho_robot ({self.rho_robot})"
+        check.number("gamma", rule="must satisfy 0 < gamma <= 1 (53)", test=lambda v: 0 < v <= 1)
+        check.number("w2", rule="must be >= 0", test=lambda v: v >= 0)
+        check.number("far_field_fraction", rule="must be in [0, 1)", test=lambda v: 0 <= v < 1)
+        check.number(
+            "far_field_grid", rule="must be >= 0 (0: straight lines)", test=lambda v: v >= 0
+        )
+        check.number(
+            "surplus_tolerance",
+            rule="must be in [0, 1] (1 disables the rule)",
+            test=lambda v: 0 <= v <= 1,
+        )
+        check.integer(
+            "max_backtracks", "clearance_cells", rule="must be >= 0", test=lambda v: v >= 0
+        )
+        if check.passed("rho_floor", "rho_obstacle", "rho_robot"):
+            check.require(
+                "rho_floor",
+                self.rho_floor < min(self.rho_obstacle, self.rho_robot),
+                f"must be below rho_obstacle ({self.rho_obstacle}) and rho_robot "
+                f"({self.rho_robot})",
             )
-        if self.kde_bandwidth < self.density_resolution:
-            raise ConfigError(
-                f"APFParams.kde_bandwidth = {self.kde_bandwidth!r}; must be at least "
-                f"density_resolution ({self.density_resolution}) so the grid resolves the kernel"
+        if check.passed("kde_bandwidth", "density_resolution"):
+            check.require(
+                "kde_bandwidth",
+                self.kde_bandwidth >= self.density_resolution,
+                f"must be at least density_resolution ({self.density_resolution}) so the grid "
+                "resolves the kernel",
             )
+        check.done()
 
     @property
     def step_length(self) -> float:

@@ -91,6 +91,7 @@ from scipy import ndimage
 from scipy.linalg import LinAlgError, cho_solve_banded, cholesky_banded
 from scipy.special import expit
 
+from adoc_cvx.mapping.params import MAPPER_OPTIONS, MAPPER_PARAMS, GridMapperParams, HilbertParams
 from adoc_cvx.world import OccupancyGrid, sensed_mask
 from adoc_cvx.world.gaussian_mass import _as_means, _blas_controller
 
@@ -123,27 +124,8 @@ class Mapper(Protocol):
     def obstacle_map(self) -> OccupancyGrid: ...
 
 
-MAPPER_OPTIONS: dict[str, dict[str, object]] = {
-    "hilbert": {
-        "feature_spacing": 0.25,
-        "length_scale": 0.25,
-        "cutoff": 3.0,
-        "prior_logit": 2.0,
-        "regularization": 0.5,
-        "newton_iterations": 8,
-        "newton_tol": 5.0,
-        "hessian_stride": 2,
-        "max_block": 24,
-        "max_rounds": 3,
-    },
-    "grid": {
-        "prior_logit": 2.0,
-        "hit_logit": 2.5,
-        "miss_logit": -2.5,
-        "clamp_logit": 5.0,
-    },
-}
-"""Each mapper kind's options and their defaults (:func:`make_mapper` accepts exactly these)."""
+_HILBERT = HilbertParams()  # the defaults of HilbertMapper's options
+_GRID = GridMapperParams()  # the defaults of GridMapper's options
 
 
 class _BaseMapper:
@@ -277,23 +259,16 @@ class GridMapper(_BaseMapper):
         sensor_radius: float,
         occlusion: bool = False,
         *,
-        prior_logit: float = 2.0,
-        hit_logit: float = 2.5,
-        miss_logit: float = -2.5,
-        clamp_logit: float = 5.0,
+        prior_logit: float = _GRID.prior_logit,
+        hit_logit: float = _GRID.hit_logit,
+        miss_logit: float = _GRID.miss_logit,
+        clamp_logit: float = _GRID.clamp_logit,
     ) -> None:
         super().__init__(truth, prior, sensor_radius, occlusion)
-        _positive("prior_logit", prior_logit)
-        _positive("hit_logit", hit_logit)
-        _positive("-miss_logit", -miss_logit)
-        _positive("clamp_logit", clamp_logit)
-        if prior_logit > clamp_logit:
-            raise ValueError(
-                f"prior_logit {prior_logit:g} must not exceed clamp_logit {clamp_logit:g}"
-            )
-        self.clamp_logit = float(clamp_logit)
-        self._logodds = np.where(prior.occupied, float(prior_logit), -float(prior_logit))
-        self._increment = np.where(truth.occupied, float(hit_logit), float(miss_logit))
+        self.params = p = GridMapperParams(prior_logit, hit_logit, miss_logit, clamp_logit)
+        self.clamp_logit = p.clamp_logit
+        self._logodds = np.where(prior.occupied, p.prior_logit, -p.prior_logit)
+        self._increment = np.where(truth.occupied, p.hit_logit, p.miss_logit)
 
     def occupancy_probability(self) -> np.ndarray:
         """h = sigmoid(log-odds) on the grid, shape (ny, nx)."""
@@ -319,22 +294,6 @@ def _support_overlap(feature_cells: np.ndarray) -> int:
     # Feature k > i overlaps feature i when lo[k] < hi[i]; lo is non-decreasing.
     last = np.searchsorted(lo, hi, side="left") - 1
     return int(max((last - np.arange(len(lo))).max(), 0))
-
-
-def _positive(name: str, value: object) -> None:
-    if not (isinstance(value, numbers.Real) and not isinstance(value, bool)):
-        raise ValueError(f"{name} must be a number, got {value!r}")
-    if not (math.isfinite(value) and value > 0):
-        raise ValueError(f"{name} must be > 0, got {value!r}")
-
-
-def _positive_int(name: str, value: object) -> None:
-    """Accept an integer >= 1 (an integral float such as 3.0 from YAML counts)."""
-    integral = isinstance(value, numbers.Integral) or (
-        isinstance(value, numbers.Real) and float(value).is_integer()
-    )
-    if isinstance(value, bool) or not integral or value < 1:
-        raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
 
 
 @lru_cache(maxsize=64)
@@ -392,49 +351,40 @@ class HilbertMapper(_BaseMapper):
         sensor_radius: float,
         occlusion: bool = False,
         *,
-        feature_spacing: float = 0.25,
-        length_scale: float = 0.25,
-        cutoff: float = 3.0,
-        prior_logit: float = 2.0,
-        regularization: float = 0.5,
-        newton_iterations: int = 8,
-        newton_tol: float = 5.0,
-        hessian_stride: int = 2,
-        max_block: int = 24,
-        max_rounds: int = 3,
+        feature_spacing: float = _HILBERT.feature_spacing,
+        length_scale: float = _HILBERT.length_scale,
+        cutoff: float = _HILBERT.cutoff,
+        prior_logit: float = _HILBERT.prior_logit,
+        regularization: float = _HILBERT.regularization,
+        newton_iterations: int = _HILBERT.newton_iterations,
+        newton_tol: float = _HILBERT.newton_tol,
+        hessian_stride: int = _HILBERT.hessian_stride,
+        max_block: int = _HILBERT.max_block,
+        max_rounds: int = _HILBERT.max_rounds,
     ) -> None:
         super().__init__(truth, prior, sensor_radius, occlusion)
-        for name, value in (
-            ("feature_spacing", feature_spacing),
-            ("length_scale", length_scale),
-            ("cutoff", cutoff),
-            ("prior_logit", prior_logit),
-            ("regularization", regularization),
-            ("newton_tol", newton_tol),
-        ):
-            _positive(name, value)
-        for name, value in (
-            ("newton_iterations", newton_iterations),
-            ("hessian_stride", hessian_stride),
-            ("max_block", max_block),
-            ("max_rounds", max_rounds),
-        ):
-            _positive_int(name, value)
-        if feature_spacing > 2.0 * cutoff * length_scale:
-            raise ValueError(
-                f"feature_spacing {feature_spacing:g} km exceeds 2 * cutoff * length_scale = "
-                f"{2.0 * cutoff * length_scale:g} km: some cells would touch no feature"
-            )
-        self.feature_spacing = float(feature_spacing)
-        self.length_scale = float(length_scale)
-        self.cutoff = float(cutoff)
-        self.prior_logit = float(prior_logit)
-        self.regularization = float(regularization)
-        self.newton_iterations = int(newton_iterations)
-        self.newton_tol = float(newton_tol)
-        self.hessian_stride = int(hessian_stride)
-        self.max_block = int(max_block)
-        self.max_rounds = int(max_rounds)
+        self.params = p = HilbertParams(
+            feature_spacing,
+            length_scale,
+            cutoff,
+            prior_logit,
+            regularization,
+            newton_iterations,
+            newton_tol,
+            hessian_stride,
+            max_block,
+            max_rounds,
+        )
+        self.feature_spacing = p.feature_spacing
+        self.length_scale = p.length_scale
+        self.cutoff = p.cutoff
+        self.prior_logit = p.prior_logit
+        self.regularization = p.regularization
+        self.newton_iterations = p.newton_iterations
+        self.newton_tol = p.newton_tol
+        self.hessian_stride = p.hessian_stride
+        self.max_block = p.max_block
+        self.max_rounds = p.max_rounds
 
         xs, ys = truth.cell_centers()
         x_min, x_max, y_min, y_max = truth.extent
@@ -661,6 +611,7 @@ def make_mapper(
     prior: OccupancyGrid,
     sensor_radius: float,
     occlusion: bool = False,
+    params: HilbertParams | GridMapperParams | None = None,
     **options: object,
 ) -> HilbertMapper | GridMapper:
     """Build a mapper by name.
@@ -676,6 +627,9 @@ def make_mapper(
         Range r of the sensors (km).
     occlusion : bool
         Line-of-sight sensing (see :func:`adoc_cvx.world.sensed_mask`).
+    params : HilbertParams or GridMapperParams, optional
+        The kind's options as its parameter dataclass (:data:`MAPPER_PARAMS`), instead of
+        ``**options``.
     **options
         The kind's options, listed with defaults in :data:`MAPPER_OPTIONS`.
 
@@ -687,6 +641,8 @@ def make_mapper(
     ------
     ValueError
         Unknown kind (lists the kinds) or option (lists the kind's options).
+    TypeError
+        ``params`` of another kind's class, or given together with ``**options``.
     """
     if kind not in _MAPPERS:
         raise ValueError(f"unknown mapper kind {kind!r}; expected one of {', '.join(_MAPPERS)}")
@@ -697,4 +653,11 @@ def make_mapper(
             f"unknown option(s) {', '.join(map(repr, unknown))} for mapper {kind!r}; "
             f"allowed: {', '.join(allowed)}"
         )
+    if params is not None:
+        if options or not isinstance(params, MAPPER_PARAMS[kind]):
+            raise TypeError(
+                f"params must be a {MAPPER_PARAMS[kind].__name__} given without **options, "
+                f"got {type(params).__name__}" + (" and options" if options else "")
+            )
+        options = {name: getattr(params, name) for name in allowed}
     return _MAPPERS[kind](truth, prior, sensor_radius, occlusion, **options)  # type: ignore[arg-type]

@@ -6,7 +6,7 @@ from typing import Any
 
 import numpy as np
 
-from adoc_cvx.config import swarm_estimator
+from adoc_cvx.config import ScenarioConfig, swarm_estimator
 from adoc_cvx.mapping import MapUpdate
 from adoc_cvx.ot import GMM
 from adoc_cvx.planning import ADOCPlanner, Roadmap, collocation_components
@@ -20,42 +20,23 @@ class ADOCMethod:
 
     name = "adoc"
 
-    def __init__(self, config: Any, *, rng: np.random.Generator | None = None) -> None:
-        pc = config.planner
+    def __init__(self, config: ScenarioConfig, *, rng: np.random.Generator | None = None) -> None:
+        params = config.planner.adoc
         width, height = config.region.width, config.region.height
         coll_means, coll_covs = collocation_components(
-            width, height, spacing=pc.collocation_spacing, covariance=pc.collocation_covariance
+            width,
+            height,
+            spacing=params.collocation_spacing,
+            covariance=params.collocation_covariance,
         )
         self._goal = config.goal
         self._estimator = swarm_estimator(config)
-        self._feedback = pc.feedback
+        self._feedback = params.feedback
         self._initial = config.initial
-        self.roadmap = Roadmap(
-            coll_means,
-            coll_covs,
-            config.goal,
-            d_th=pc.d_th,
-            step_length=pc.step_length,
-            goal_edge_rule=pc.goal_edge_rule,
-            shortest_path_backend=pc.shortest_path_backend,
-        )
-        self.planner = ADOCPlanner(
-            self.roadmap,
-            config.goal,
-            step_length=pc.step_length,
-            prune=pc.prune,
-            solver=pc.solver,
-            solver_options=dict(pc.solver_options),
-            replan_on_map_change=pc.replan_on_map_change,
-            d_th=pc.d_th,
-            pace=pc.pace,
-            pace_quantile=pc.pace_quantile,
-            pace_max_speedup=pc.pace_max_speedup,
-            fallback_solvers=tuple(pc.fallback_solvers),
-            obstacle_mass_bound=pc.obstacle_mass_bound,
-        )
+        self.roadmap = Roadmap(coll_means, coll_covs, config.goal, params)
+        self.planner = ADOCPlanner(self.roadmap, config.goal, params)
         self._success = config.success
-        self._settle_steps = int(pc.restart_after_steps)
+        self._settle_steps = params.restart_after_steps
         self._last_restart = 0
         self.restarts = 0
 

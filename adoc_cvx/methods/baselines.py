@@ -41,13 +41,14 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
+from adoc_cvx.config import ScenarioConfig
 from adoc_cvx.mapping import MapUpdate
-from adoc_cvx.planning import GridPathPlanner
+from adoc_cvx.ot import GMM
+from adoc_cvx.planning import BaselineParams, GridPathPlanner
 from adoc_cvx.sim.protocol import MethodTarget
 from adoc_cvx.world import OccupancyGrid
 
@@ -61,7 +62,12 @@ __all__ = [
 ]
 
 
-def assign_goals(starts: np.ndarray, goals: np.ndarray, *, exact_max: int = 4000) -> np.ndarray:
+_DEFAULTS = BaselineParams()
+
+
+def assign_goals(
+    starts: np.ndarray, goals: np.ndarray, *, exact_max: int = _DEFAULTS.assignment_exact_max
+) -> np.ndarray:
     """Assign one goal to each start minimising the total Euclidean distance.
 
     Parameters
@@ -69,7 +75,8 @@ def assign_goals(starts: np.ndarray, goals: np.ndarray, *, exact_max: int = 4000
     starts, goals : ndarray, shape (N, 2)
     exact_max : int
         Largest N solved as one dense assignment; above it, blocks of this size after sorting
-        both sets along y.
+        both sets along y (default: :class:`~adoc_cvx.planning.BaselineParams`'
+        ``assignment_exact_max``).
 
     Returns
     -------
@@ -102,7 +109,7 @@ class PDFAPFMethod:
 
     name = "pdf-apf"
 
-    def __init__(self, config: Any, *, rng: np.random.Generator | None = None) -> None:
+    def __init__(self, config: ScenarioConfig, *, rng: np.random.Generator | None = None) -> None:
         self._goal = config.goal
 
     @property
@@ -123,10 +130,10 @@ class SAPFMethod:
 
     name = "sapf"
 
-    def __init__(self, config: Any, *, rng: np.random.Generator) -> None:
+    def __init__(self, config: ScenarioConfig, *, rng: np.random.Generator) -> None:
         self._goal = config.goal
         self._rng = rng
-        self._exact_max = int(getattr(config.planner, "assignment_exact_max", 4000))
+        self._exact_max = config.planner.baselines.assignment_exact_max
         self.goal_points: np.ndarray | None = None
 
     @property
@@ -144,7 +151,7 @@ class SAPFMethod:
         return MethodTarget(points=self.goal_points)
 
 
-def _sample_free(gmm: Any, n: int, grid: OccupancyGrid, rng: np.random.Generator) -> np.ndarray:
+def _sample_free(gmm: GMM, n: int, grid: OccupancyGrid, rng: np.random.Generator) -> np.ndarray:
     """Samples of ``gmm`` re-drawn (vectorised, bounded rounds) where they fall in obstacles."""
     pts = gmm.sample(n, rng)
     for _ in range(100):
@@ -171,12 +178,12 @@ class SPPMethod:
 
     name = "spp"
 
-    def __init__(self, config: Any, *, rng: np.random.Generator) -> None:
+    def __init__(self, config: ScenarioConfig, *, rng: np.random.Generator) -> None:
         self._goal = config.goal
         self._rng = rng
-        self._resolution = float(getattr(config.planner, "spp_resolution", 0.25))
-        self._exact_max = int(getattr(config.planner, "assignment_exact_max", 4000))
-        self._clearance = float(config.control.rho_obstacle)
+        self._resolution = config.planner.baselines.spp_resolution
+        self._exact_max = config.planner.baselines.assignment_exact_max
+        self._clearance = config.control.rho_obstacle
         self._records: list[SPPReplanRecord] = []
         self.paths: GridPathPlanner | None = None
 

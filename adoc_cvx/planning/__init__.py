@@ -1,28 +1,34 @@
 """Planning in Wasserstein-GMM space: collocation (62), the roadmap and its edge costs
 (45)(42)(52), cost-to-go (30), the ADOC planner (Algorithm 1), grid shortest paths, the
-arrival rule and the swarm estimate on the roadmap components."""
+arrival rule and the swarm estimate on the roadmap components; the parameter dataclasses of
+the planners (:class:`PlannerParams`, :class:`BaselineParams`) and of the arrival rule
+(:class:`SuccessParams`)."""
 
 from .adoc_planner import (
-    PACE_RULES,
     REPLAN_REASONS,
     ADOCPlanner,
     ReplanRecord,
     mass_quantile_length,
 )
-from .arrival import SuccessCheck, check_success, success_rule
+from .arrival import SuccessCheck, SuccessParams, check_success, success_rule
 from .collocation import collocation_components
 from .estimation import SwarmEstimator, estimate_component_weights
 from .grid_paths import GridPathPlanner, grid_graph
-from .roadmap import (
+from .params import (
+    FEEDBACK_RULES,
     GOAL_EDGE_RULES,
+    PACE_RULES,
     SHORTEST_PATH_BACKENDS,
-    CostUpdate,
-    Roadmap,
-    TransportCosts,
-    changed_bbox,
+    BaselineParams,
+    PlannerParams,
 )
+from .roadmap import CostUpdate, Roadmap, TransportCosts, changed_bbox
 
 __all__ = [
+    "PlannerParams",
+    "BaselineParams",
+    "SuccessParams",
+    "FEEDBACK_RULES",
     "ADOCPlanner",
     "ReplanRecord",
     "REPLAN_REASONS",

@@ -94,15 +94,15 @@ from __future__ import annotations
 import logging
 import math
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Literal
 
 import numpy as np
 
 from adoc_cvx.exceptions import SolverError, UnreachableGoalError
 from adoc_cvx.mapping import MapUpdate
-from adoc_cvx.ot import EMD, GMM, check_solver, interpolate, solve_transport_lp, wg_distance
+from adoc_cvx.ot import EMD, GMM, interpolate, solve_transport_lp, wg_distance
+from adoc_cvx.planning.params import PACE_RULES, PlannerParams
 from adoc_cvx.planning.roadmap import Roadmap, changed_bbox
 from adoc_cvx.world import OccupancyGrid
 
@@ -111,7 +111,6 @@ __all__ = ["ADOCPlanner", "ReplanRecord", "REPLAN_REASONS", "PACE_RULES", "mass_
 logger = logging.getLogger("adoc_cvx.planning")
 
 REPLAN_REASONS = ("initial", "scheduled", "map_change")
-PACE_RULES = ("wg", "max_pair", "mass_quantile")
 _STEP_MARGIN = 1e-9
 
 
@@ -207,33 +206,20 @@ class ADOCPlanner:
     goal : GMM
         :math:`\varphi_f`; its components must be the roadmap's goal components (its
         weights are the ones planned for).
-    step_length : float, keyword-only, optional
-        D of (52), km (default: the roadmap's).
-    prune : float, keyword-only
-        Weights below this are dropped (Section VI, after (44)); 0 drops only zeros.
-    solver : str, keyword-only
-        Solver of LP (48), a name from :func:`adoc_cvx.transport.available_solvers`.
-    solver_options : mapping, keyword-only, optional
-        Passed to the solver.
-    fallback_solvers : sequence of str, keyword-only
-        Tried in order if ``solver`` fails.
-    replan_on_map_change : bool, keyword-only
-        Replan as soon as a map change raises the cost of the segment being followed.
-    obstacle_mass_bound : float, keyword-only
-        Bound on :math:`\langle\varphi_{k+l}, m_k\rangle` of the planned PDFs; exceeding it
-        is flagged and logged.
-    d_th : float, keyword-only, optional
-        Threshold of the active sets (47) (default: the roadmap's ``d_th``).
-    goal_tolerance : float, keyword-only, optional
-        WG distance (km) under which a target on the goal components counts as
-        :math:`\varphi_f` (default: ``step_length``).
-    stay_penalty : float, keyword-only, optional
-        Extra cost of staying on a collocation node (default: ``step_length ** 2``).
-    replan_tolerance : float, keyword-only
-        Increase of the remaining segment's summed obstacle mass that triggers a
-        ``"map_change"`` replan.
-    pace : {"wg", "max_pair", "mass_quantile"}, keyword-only
-        Rule for :math:`T_k` (module notes).
+    params : PlannerParams, optional
+        The planner's options (default: the roadmap's ``params``); its ``d_th`` and
+        ``step_length`` must be the roadmap's. The planner reads ``step_length`` (D of (52),
+        km), ``d_th`` (threshold of the active sets (47)), ``prune`` (weights below this are
+        dropped, Section VI after (44); 0 drops only zeros), ``solver``, ``solver_options``
+        and ``fallback_solvers`` (the LP (48), see :func:`adoc_cvx.ot.available_solvers`),
+        ``replan_on_map_change``, ``obstacle_mass_bound`` (bound on
+        :math:`\langle\varphi_{k+l}, m_k\rangle` of the planned PDFs; exceeding it is
+        flagged and logged), ``goal_tolerance`` (WG distance, km, under which a target on the
+        goal components counts as :math:`\varphi_f`; None: ``step_length``),
+        ``stay_penalty`` (extra cost of staying on a collocation node; None:
+        ``step_length ** 2``), ``replan_tolerance`` (increase of the remaining segment's
+        summed obstacle mass that triggers a ``"map_change"`` replan) and ``pace``,
+        ``pace_quantile``, ``pace_max_speedup`` (the rule for :math:`T_k`, module notes).
 
     Attributes
     ----------
@@ -248,21 +234,7 @@ class ADOCPlanner:
         self,
         roadmap: Roadmap,
         goal: GMM,
-        *,
-        step_length: float | None = None,
-        prune: float = 1e-3,
-        solver: str = "CLARABEL",
-        solver_options: Mapping[str, Any] | None = None,
-        fallback_solvers: Sequence[str] = (),
-        replan_on_map_change: bool = True,
-        obstacle_mass_bound: float = 0.05,
-        d_th: float | None = None,
-        goal_tolerance: float | None = None,
-        stay_penalty: float | None = None,
-        replan_tolerance: float = 1e-3,
-        pace: Literal["wg", "max_pair", "mass_quantile"] = "wg",
-        pace_quantile: float = 0.5,
-        pace_max_speedup: float = 1.5,
+        params: PlannerParams | None = None,
     ) -> None:
         if not isinstance(roadmap, Roadmap):
             raise TypeError(f"roadmap must be a Roadmap, got {type(roadmap).__name__}")
@@ -277,45 +249,33 @@ class ADOCPlanner:
                 "goal components differ from the roadmap's goal components "
                 f"({goal.n_components} vs {roadmap.n_goal}); build the roadmap with this goal"
             )
-        self.solver = check_solver(solver)
-        self.fallback_solvers = tuple(check_solver(s) for s in fallback_solvers)
-        self.solver_options = dict(solver_options) if solver_options is not None else None
-        step = roadmap.step_length if step_length is None else step_length
-        threshold = roadmap.d_th if d_th is None else d_th
-        for name, value in (("step_length", step), ("d_th", threshold)):
-            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be a positive finite number, got {value!r}")
-        if not (isinstance(prune, int | float) and 0 <= prune < 1):
-            raise ValueError(f"prune must lie in [0, 1), got {prune!r}")
-        if not (math.isfinite(obstacle_mass_bound) and obstacle_mass_bound >= 0):
-            raise ValueError(f"obstacle_mass_bound must be >= 0, got {obstacle_mass_bound!r}")
-        if not (math.isfinite(replan_tolerance) and replan_tolerance >= 0):
-            raise ValueError(f"replan_tolerance must be >= 0, got {replan_tolerance!r}")
-        if pace not in PACE_RULES:
-            raise ValueError(f"pace must be one of {PACE_RULES}, got {pace!r}")
-        if not (isinstance(pace_quantile, int | float) and 0 < pace_quantile <= 1):
-            raise ValueError(f"pace_quantile must lie in (0, 1], got {pace_quantile!r}")
-        if not (
-            isinstance(pace_max_speedup, int | float)
-            and math.isfinite(pace_max_speedup)
-            and pace_max_speedup >= 1
-        ):
-            raise ValueError(f"pace_max_speedup must be >= 1, got {pace_max_speedup!r}")
+        params = roadmap.params if params is None else params
+        if not isinstance(params, PlannerParams):
+            raise TypeError(f"params must be a PlannerParams, got {type(params).__name__}")
+        if (params.d_th, params.step_length) != (roadmap.d_th, roadmap.step_length):
+            raise ValueError(
+                f"params.d_th = {params.d_th} and params.step_length = {params.step_length} "
+                f"must be the roadmap's ({roadmap.d_th}, {roadmap.step_length}): build the "
+                "roadmap with the same PlannerParams"
+            )
+        self.params = params
+        self.solver = params.solver
+        self.fallback_solvers = params.fallback_solvers
+        self.solver_options = dict(params.solver_options)
         self.roadmap = roadmap
         self.goal = goal
-        self.step_length = float(step)
-        self.d_th = float(threshold)
-        self.prune = float(prune)
-        self.replan_on_map_change = bool(replan_on_map_change)
-        self.obstacle_mass_bound = float(obstacle_mass_bound)
-        self.goal_tolerance = self.step_length if goal_tolerance is None else float(goal_tolerance)
-        self.stay_penalty = self.step_length**2 if stay_penalty is None else float(stay_penalty)
-        if self.goal_tolerance < 0 or self.stay_penalty < 0:
-            raise ValueError("goal_tolerance and stay_penalty must be >= 0")
-        self.replan_tolerance = float(replan_tolerance)
-        self.pace = pace
-        self.pace_quantile = float(pace_quantile)
-        self.pace_max_speedup = float(pace_max_speedup)
+        self.step_length = params.step_length
+        self.d_th = params.d_th
+        self.prune = params.prune
+        self.replan_on_map_change = params.replan_on_map_change
+        self.obstacle_mass_bound = params.obstacle_mass_bound
+        tolerance, penalty = params.goal_tolerance, params.stay_penalty
+        self.goal_tolerance = self.step_length if tolerance is None else tolerance
+        self.stay_penalty = self.step_length**2 if penalty is None else penalty
+        self.replan_tolerance = params.replan_tolerance
+        self.pace = params.pace
+        self.pace_quantile = params.pace_quantile
+        self.pace_max_speedup = params.pace_max_speedup
         self.records: list[ReplanRecord] = []
         self._bound_warned = False
         self.finished = False

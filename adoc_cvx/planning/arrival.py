@@ -2,15 +2,58 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from adoc_cvx.ot import GMM
-from adoc_cvx.ot.gaussian import CHI2_2DOF_99
+from adoc_cvx.params import Checks
+
+
+@dataclass(frozen=True)
+class SuccessParams:
+    """The arrival rule shared by every method and the metrics: a run succeeds when at least
+    ``fraction`` of the robots lie within squared Mahalanobis distance ``mahalanobis2`` of
+    some goal component and each component's share of the robots is within
+    ``weight_tolerance`` of its weight.
+
+    The default ellipse is the 99 % one (9.2103, the 0.99 quantile of :math:`\\chi^2_2`), not
+    the 95 % one (5.991): with 5.991 and ``fraction = 0.95`` a swarm sampled exactly from the
+    goal succeeds only about half the time (its inside fraction averages 0.95), and a settled
+    swarm is slightly wider than the goal because of the robot-robot repulsion. See
+    ``docs/decisions.md``.
+
+    Parameters
+    ----------
+    fraction : float
+        Required fraction of arrived robots, in (0, 1].
+    mahalanobis2 : float
+        Squared Mahalanobis radius of a component's ellipse, > 0 (9.2103: 99 %; 5.991: 95 %).
+    weight_tolerance : float
+        Allowed ``|share of component l - weight_l|``, in [0, 1].
+
+    Raises
+    ------
+    ParameterError
+        Naming every rejected field.
+    """
+
+    fraction: float = 0.95
+    mahalanobis2: float = 9.2103
+    weight_tolerance: float = 0.05
+
+    def __post_init__(self) -> None:
+        check = Checks(self)
+        # the wording serves both success_rule's and the configuration's messages
+        rule = "must lie in (0, 1] (a fraction must be in (0, 1])"
+        check.number("fraction", rule=rule, test=lambda v: 0 < v <= 1)
+        check.number("mahalanobis2", rule="must be > 0", test=lambda v: v > 0)
+        check.number("weight_tolerance", rule="must be in [0, 1]", test=lambda v: 0 <= v <= 1)
+        check.done()
+
+
+_DEFAULT = SuccessParams()
 
 
 @dataclass(frozen=True)
@@ -53,9 +96,9 @@ def success_rule(
     positions: ArrayLike,
     goal: GMM,
     *,
-    fraction: float = 0.95,
-    mahalanobis2: float = CHI2_2DOF_99,
-    weight_tolerance: float = 0.05,
+    fraction: float = _DEFAULT.fraction,
+    mahalanobis2: float = _DEFAULT.mahalanobis2,
+    weight_tolerance: float = _DEFAULT.weight_tolerance,
 ) -> SuccessCheck:
     """Whether the swarm has reached the goal mixture (module notes, decision 3).
 
@@ -64,12 +107,8 @@ def success_rule(
     positions : array_like, shape (N, 2)
     goal : GMM
         Two-dimensional goal mixture with L components.
-    fraction : float
-        Required fraction of arrived robots, in (0, 1].
-    mahalanobis2 : float
-        Squared Mahalanobis radius of a component's ellipse (9.2103: 99 %; 5.991: 95 %).
-    weight_tolerance : float
-        Allowed ``|fraction assigned to component l - weight_l|``, >= 0.
+    fraction, mahalanobis2, weight_tolerance : float
+        The rule's settings, defaults and checks of :class:`SuccessParams`.
 
     Returns
     -------
@@ -80,12 +119,9 @@ def success_rule(
         raise ValueError(f"positions must have shape (N, 2) with N >= 1, got {p.shape}")
     if goal.dim != 2:
         raise ValueError(f"goal must be two-dimensional, got dim {goal.dim}")
-    if not 0.0 < fraction <= 1.0:
-        raise ValueError(f"fraction must lie in (0, 1], got {fraction!r}")
-    if not (math.isfinite(mahalanobis2) and mahalanobis2 > 0):
-        raise ValueError(f"mahalanobis2 must be positive, got {mahalanobis2!r}")
-    if not (math.isfinite(weight_tolerance) and weight_tolerance >= 0):
-        raise ValueError(f"weight_tolerance must be >= 0, got {weight_tolerance!r}")
+    rule = SuccessParams(fraction, mahalanobis2, weight_tolerance)
+    fraction, mahalanobis2 = rule.fraction, rule.mahalanobis2
+    weight_tolerance = rule.weight_tolerance
     n = p.shape[0]
     maha = _mahalanobis2(p, goal)
     nearest = np.argmin(maha, axis=1)
@@ -104,9 +140,9 @@ def success_rule(
     return SuccessCheck(status == "success", arrived_fraction, per_component, weight_error, status)
 
 
-def check_success(positions: np.ndarray, goal: GMM, success: Any) -> SuccessCheck:
-    """The success rule of :func:`adoc_cvx.metrics.success_rule` with the settings of a
-    ``SuccessConfig`` (``fraction``, ``mahalanobis2``, ``weight_tolerance``)."""
+def check_success(positions: np.ndarray, goal: GMM, success: SuccessParams) -> SuccessCheck:
+    """The success rule of :func:`success_rule` with the settings of a
+    :class:`SuccessParams` (a scenario's ``config.success``)."""
     return success_rule(
         positions,
         goal,

@@ -8,7 +8,9 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from adoc_cvx.ot import validate_covariances
+from adoc_cvx.planning.params import PlannerParams
 
+_DEFAULTS = PlannerParams()  # the collocation grid's defaults are the planner's
 # --------------------------------------------------------------------------- collocation
 
 
@@ -16,7 +18,7 @@ def collocation_components(
     region_width: float | object,
     region_height: float | None = None,
     *,
-    spacing: float = 1.0,
+    spacing: float = _DEFAULTS.collocation_spacing,
     covariance: ArrayLike | float | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     r"""The collocation components :math:`G_C` of eq. (62).
@@ -35,7 +37,8 @@ def collocation_components(
     spacing : float, keyword-only
         Grid spacing s in km (1 in the paper).
     covariance : array_like, shape (2, 2), or float, keyword-only
-        :math:`\Sigma` (a float means that many times the identity); default ``0.5 * I``.
+        :math:`\Sigma` (a float means that many times the identity); default
+        ``PlannerParams().collocation_covariance`` (0.5 I).
 
     Returns
     -------
@@ -68,7 +71,7 @@ def collocation_components(
             f"{width:g} x {height:g} km region"
         )
     if covariance is None:
-        cov = 0.5 * np.eye(2)
+        cov = _DEFAULTS.collocation_covariance
     elif np.ndim(covariance) == 0:
         cov = float(covariance) * np.eye(2)
     else:

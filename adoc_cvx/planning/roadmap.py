@@ -109,7 +109,6 @@ import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Literal
 
 import networkx as nx
 import numpy as np
@@ -119,6 +118,7 @@ from scipy.sparse.csgraph import dijkstra as _csgraph_dijkstra
 
 from adoc_cvx.exceptions import UnreachableGoalError
 from adoc_cvx.ot import GMM, interpolate, validate_covariances, w2_squared
+from adoc_cvx.planning.params import GOAL_EDGE_RULES, SHORTEST_PATH_BACKENDS, PlannerParams
 from adoc_cvx.world import ObstacleField, OccupancyGrid, obstacle_mass
 
 __all__ = [
@@ -130,8 +130,6 @@ __all__ = [
     "SHORTEST_PATH_BACKENDS",
 ]
 
-GOAL_EDGE_RULES = ("interpolated", "paper")
-SHORTEST_PATH_BACKENDS = ("networkx", "scipy")
 
 _THRESHOLD_MARGIN = 1e-9  # relative margin on d_th**2 for the strict test of (45)
 _STEP_MARGIN = 1e-9  # ceil(W2 / D - margin): exact multiples of D are not rounded up
@@ -406,22 +404,16 @@ class Roadmap:
     coll_covs : array_like, shape (K, 2, 2)
     goal : GMM
         :math:`\varphi_f`; its L components become nodes K..K+L-1 (weights unused here).
-    d_th : float, keyword-only
-        Edge threshold of (45), km.
-    step_length : float, keyword-only
-        D of (52), km: interpolants every D along an edge.
-    goal_edge_rule : {"interpolated", "paper"}, keyword-only
-        Obstacle terms on edges into goal components (see the module notes).
-    shortest_path_backend : {"networkx", "scipy"}, keyword-only
-        Default backend of :meth:`cost_to_go`.
-    covariance_tolerance : float, keyword-only
-        Largest W2 (km) between an interpolant's covariance and the one used for its
-        obstacle mass; 0 keeps only exact duplicates together.
-    support_sigmas : float, keyword-only
-        Radius (standard deviations, plus two cells) beyond which a map change is taken not
-        to affect a Gaussian's obstacle mass.
-    block_occupied_paths : bool, keyword-only
-        Give ``inf`` cost to moves whose mean path enters a known obstacle.
+    params : PlannerParams
+        The roadmap reads ``d_th`` (edge threshold of (45), km), ``step_length`` (D of (52):
+        interpolants every D along an edge), ``goal_edge_rule`` (obstacle terms on edges into
+        goal components, see the module notes), ``shortest_path_backend`` (default backend of
+        :meth:`cost_to_go`), ``covariance_tolerance`` (largest W2, km, between an
+        interpolant's covariance and the one used for its obstacle mass; 0 keeps only exact
+        duplicates together), ``support_sigmas`` (radius, in standard deviations plus two
+        cells, beyond which a map change is taken not to affect a Gaussian's obstacle mass)
+        and ``block_occupied_paths`` (``inf`` cost for moves whose mean path enters a known
+        obstacle).
 
     Attributes
     ----------
@@ -437,14 +429,7 @@ class Roadmap:
         coll_means: ArrayLike,
         coll_covs: ArrayLike,
         goal: GMM,
-        *,
-        d_th: float = 4.0,
-        step_length: float = 0.05,
-        goal_edge_rule: Literal["interpolated", "paper"] = "interpolated",
-        shortest_path_backend: Literal["networkx", "scipy"] = "networkx",
-        covariance_tolerance: float = 0.025,
-        support_sigmas: float = 5.0,
-        block_occupied_paths: bool = True,
+        params: PlannerParams = PlannerParams(),  # noqa: B008 (frozen, so a safe default)
     ) -> None:
         if not isinstance(goal, GMM):
             raise TypeError(f"goal must be a GMM, got {type(goal).__name__}")
@@ -459,27 +444,16 @@ class Roadmap:
                 f"coll_covs must have shape ({means.shape[0]}, 2, 2) to match coll_means, "
                 f"got {covs.shape}"
             )
-        for name, value in (("d_th", d_th), ("step_length", step_length)):
-            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be a positive finite number, got {value!r}")
-        if goal_edge_rule not in GOAL_EDGE_RULES:
-            raise ValueError(
-                f"goal_edge_rule must be one of {GOAL_EDGE_RULES}, got {goal_edge_rule!r}"
-            )
-        self._check_backend(shortest_path_backend)
-        if not (math.isfinite(covariance_tolerance) and covariance_tolerance >= 0):
-            raise ValueError(
-                f"covariance_tolerance must be a finite number >= 0, got {covariance_tolerance!r}"
-            )
-        if not (math.isfinite(support_sigmas) and support_sigmas > 0):
-            raise ValueError(f"support_sigmas must be positive, got {support_sigmas!r}")
-
-        self.d_th = float(d_th)
-        self.step_length = float(step_length)
+        if not isinstance(params, PlannerParams):
+            raise TypeError(f"params must be a PlannerParams, got {type(params).__name__}")
+        self.params = params
+        self.d_th = params.d_th
+        self.step_length = params.step_length
+        goal_edge_rule = params.goal_edge_rule
         self.goal_edge_rule = goal_edge_rule
-        self.shortest_path_backend = shortest_path_backend
-        self.support_sigmas = float(support_sigmas)
-        self.block_occupied_paths = bool(block_occupied_paths)
+        self.shortest_path_backend = params.shortest_path_backend
+        self.support_sigmas = params.support_sigmas
+        self.block_occupied_paths = params.block_occupied_paths
         self.goal = goal
         self.n_collocation = int(means.shape[0])
         self.n_goal = goal.n_components
@@ -511,7 +485,7 @@ class Roadmap:
         self._charged = ~self.node_is_goal[dst] | (goal_edge_rule == "interpolated")
 
         # ---- covariance classes and interpolants (cached: only the map changes)
-        self._classes = _CovarianceClasses(covariance_tolerance)
+        self._classes = _CovarianceClasses(params.covariance_tolerance)
         self._node_class, node_err = self._classes.assign(self.node_covariances)
         steps = np.where(self._charged, self.edge_steps, 0)
         same_cov = np.all(self.node_covariances[src] == self.node_covariances[dst], axis=(1, 2))

@@ -185,7 +185,7 @@ def simulate(
         prior=prior,
         sensor_radius=config.sensor.radius,
         occlusion=config.sensor.occlusion,
-        **dict(config.mapping.options),
+        params=config.mapping.params,
     )
     positions = sample_initial_positions(config.initial, config.robots.count, truth, rng)
     method = method_factory(config, rng=rng)

@@ -6,12 +6,12 @@ implement it, so the loop never imports a method: it is handed a factory."""
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Protocol
 
 import numpy as np
 
+from adoc_cvx.config import ScenarioConfig
 from adoc_cvx.mapping import MapUpdate
 from adoc_cvx.ot import GMM
 from adoc_cvx.world import OccupancyGrid
@@ -47,5 +47,8 @@ class SwarmMethod(Protocol):
     def replan_records(self) -> list[Any]: ...
 
 
-#: ``factory(config, *, rng) -> SwarmMethod``: how the simulator builds a method.
-MethodFactory = Callable[..., SwarmMethod]
+class MethodFactory(Protocol):
+    """``factory(config, *, rng) -> SwarmMethod``: how the simulator builds a method (a
+    method class is one)."""
+
+    def __call__(self, config: ScenarioConfig, *, rng: np.random.Generator) -> SwarmMethod: ...

@@ -44,7 +44,7 @@ The decisions behind these rules are recorded in ``docs/decisions.md``.
 
 from .gaussian_mass import ObstacleField, obstacle_mass, smoothed_obstacle_field
 from .grid import OccupancyGrid
-from .sensing import sensed_mask
+from .sensing import SensorParams, sensed_mask
 from .shapes import SHAPE_KINDS, Circle, Polygon, Rect, Region, Shape, parse_obstacles, rasterize
 
 __all__ = [
@@ -53,6 +53,7 @@ __all__ = [
     "smoothed_obstacle_field",
     "OccupancyGrid",
     "sensed_mask",
+    "SensorParams",
     "Region",
     "Rect",
     "Circle",

@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike
 from scipy import ndimage
 from scipy.spatial import cKDTree
 
+from adoc_cvx.params import Checks
 from adoc_cvx.world.grid import OccupancyGrid
 from adoc_cvx.world.shapes import _is_real, _points_array
 
@@ -264,3 +266,31 @@ def sensed_mask(
         vis_rows, vis_cols = _visible_cells(occluders, grid, shadowed, radius)
         mask[vis_rows, vis_cols] = True
     return mask
+
+
+@dataclass(frozen=True)
+class SensorParams:
+    """The robots' range sensor (paper Section II).
+
+    Parameters
+    ----------
+    radius : float
+        Field-of-view radius :math:`r` (km), > 0.
+    occlusion : bool
+        Line-of-sight sensing: obstacles hide what lies behind them (see
+        :func:`sensed_mask`).
+
+    Raises
+    ------
+    ParameterError
+        Naming each rejected field.
+    """
+
+    radius: float = 1.0
+    occlusion: bool = False
+
+    def __post_init__(self) -> None:
+        check = Checks(self)
+        check.number("radius", rule="must be > 0", test=lambda v: v > 0)
+        check.flag("occlusion")
+        check.done()

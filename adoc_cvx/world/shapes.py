@@ -13,6 +13,7 @@ from matplotlib.path import Path
 from numpy.typing import ArrayLike
 
 from adoc_cvx.exceptions import ConfigError
+from adoc_cvx.params import Checks
 from adoc_cvx.world.grid import OccupancyGrid
 
 
@@ -44,11 +45,16 @@ class Region:
     height: float
 
     def __post_init__(self) -> None:
+        check = Checks(self, sep=" ")  # a ParameterError (a ValueError) names each bad side
         for name in ("width", "height"):
             value = getattr(self, name)
-            if not (_is_real(value) and math.isfinite(value) and value > 0):
-                raise ValueError(f"Region {name} must be a positive finite number, got {value!r}")
-            object.__setattr__(self, name, float(value))
+            if check.require(
+                name,
+                _is_real(value) and math.isfinite(value) and value > 0,
+                "must be a positive finite number",
+            ):
+                object.__setattr__(self, name, float(value))
+        check.done()
 
     @property
     def bounds(self) -> tuple[float, float, float, float]:

@@ -1,7 +1,207 @@
 r"""Scenario configuration: YAML → one schema generated from the algorithms' parameter
 dataclasses → a frozen :class:`ScenarioConfig`.
 
-(The key table is written below, after the implementation settles.)
+A scenario is validated once, here, at the edge: :func:`load_config` reads a YAML file, a
+built-in scenario name (:func:`builtin_scenarios`) or an already-parsed dict and returns a
+:class:`ScenarioConfig`. The configuration is composed of the parameter dataclasses the
+algorithms own — :class:`~adoc_cvx.planning.PlannerParams` and
+:class:`~adoc_cvx.planning.BaselineParams` (``planner``), :class:`~adoc_cvx.control.APFParams`
+(``control``), :class:`~adoc_cvx.mapping.HilbertParams` or
+:class:`~adoc_cvx.mapping.GridMapperParams` (``mapping.options``),
+:class:`~adoc_cvx.world.SensorParams` (``sensor``),
+:class:`~adoc_cvx.planning.SuccessParams` (``success``) — plus the sections the configuration
+owns (:mod:`adoc_cvx.config.schema`). Each dataclass holds its defaults and checks its own
+values; the YAML schema (strict pydantic models rejecting unknown keys) is generated from
+their fields (:mod:`adoc_cvx.config.models`), and the dict form (:func:`config_to_dict`) is
+derived from them (:mod:`adoc_cvx.config.keys`), so no default or rule is written twice.
+
+Every problem found is reported at once in one :class:`~adoc_cvx.exceptions.ConfigError`
+whose message has one line per problem, each naming the key path (``planner.d_th``), the
+offending value and what is allowed; the list is also available as ``exc.problems`` (tuples
+``(path, message)``). Problems come in two rounds: first every unknown or missing key and
+wrongly typed value, then (once the structure is valid) every value the dataclasses reject
+(a :class:`~adoc_cvx.exceptions.ParameterError` names its fields, mapped here to key paths)
+and every rule across sections (:mod:`adoc_cvx.config.validation`).
+
+Keys (units km, h, km/h; covariances km²)
+-----------------------------------------
+Each entry reads ``key`` = the default an omitted key takes (as YAML), then what it is.
+``tests/test_defaults.py`` checks these defaults against the code and README.md.
+
+Scenario, region, robots, time
+
+``name`` = the file stem, else ``custom``
+    Scenario name (non-empty).
+``seed`` = ``0``
+    Seed of the initial positions and the sampled goals (an integer >= 0, or null).
+``region.width``, ``region.height`` = required
+    :math:`W`, :math:`H` of :math:`\mathcal{W} = [0, W] \times [0, H]`.
+``robots.count`` = ``500``
+    :math:`N`.
+``robots.speed`` = ``5``
+    Robot speed :math:`\|u_i\|`.
+``time.dt`` = ``0.01``
+    :math:`\Delta t`.
+``time.max_steps`` = ``2000``
+    :math:`T_f`.
+``initial.weights``, ``initial.means``, ``initial.covariances`` = required
+    :math:`\wp_0` (Q components).
+``goal.weights``, ``goal.means``, ``goal.covariances`` = required
+    :math:`\wp_f` (L components).
+
+Obstacles, sensing, mapping
+
+``obstacles.truth`` = ``[]``
+    True obstacles, items ``{rect: [x0, y0, x1, y1]}``, ``{circle: [cx, cy, r]}`` or
+    ``{polygon: [[x, y], ...]}`` (:func:`adoc_cvx.world.parse_obstacles`).
+``obstacles.prior`` = ``[]``
+    Obstacles of the prior map (the initial OMF), same items.
+``sensor.radius`` = ``1``
+    Field-of-view radius :math:`r`.
+``sensor.occlusion`` = ``false``
+    Line-of-sight sensing.
+``mapping.kind`` = ``hilbert``
+    OMF learner: ``hilbert`` or ``grid``.
+``mapping.resolution`` = ``0.05``
+    Map cell size.
+``mapping.options.feature_spacing`` (hilbert) = ``0.25``
+    Inducing-point spacing.
+``mapping.options.length_scale`` (hilbert) = ``0.25``
+    RBF length scale.
+``mapping.options.cutoff`` (hilbert) = ``3``
+    Features are truncated beyond this many length scales.
+``mapping.options.prior_logit`` (hilbert, grid) = ``2``
+    Logit of the prior map.
+``mapping.options.regularization`` (hilbert) = ``0.5``
+    :math:`\lambda`, precision of the weights' prior.
+``mapping.options.newton_iterations`` (hilbert) = ``8``
+    Newton iterations per block and round.
+``mapping.options.newton_tol`` (hilbert) = ``5``
+    Newton stopping tolerance (nats).
+``mapping.options.hessian_stride`` (hilbert) = ``2``
+    Cell stride of the Newton Hessian.
+``mapping.options.max_block`` (hilbert) = ``24``
+    Largest block of features a side.
+``mapping.options.max_rounds`` (hilbert) = ``3``
+    Retraining rounds per update.
+``mapping.options.hit_logit`` (grid) = ``2.5``
+    Log-odds increment of an occupied observation.
+``mapping.options.miss_logit`` (grid) = ``-2.5``
+    Log-odds increment of a free observation.
+``mapping.options.clamp_logit`` (grid) = ``5``
+    Log-odds clamp.
+
+Planner (:class:`~adoc_cvx.planning.PlannerParams`, :class:`~adoc_cvx.planning.BaselineParams`)
+
+``planner.method`` = ``adoc``
+    ``adoc``, ``pdf-apf``, ``sapf`` or ``spp``.
+``planner.collocation.spacing`` = ``1``
+    Spacing of the collocation grid (62).
+``planner.collocation.covariance`` = ``[[0.5, 0], [0, 0.5]]``
+    :math:`\Sigma` of the collocation components.
+``planner.d_th`` = ``4``
+    :math:`d_{th}` (45)–(47).
+``planner.D`` = ``0.05``
+    :math:`D` (52).
+``planner.prune`` = ``1e-3``
+    Weights below this are dropped (after (44)).
+``planner.solver`` = ``CLARABEL``
+    Solver of the LP (48), by CVXPY name, or ``emd``.
+``planner.solver_options`` = ``{}``
+    Passed to the solver.
+``planner.feedback`` = ``planned``
+    Replan from the ``planned`` or the ``measured`` PDF.
+``planner.goal_edge_rule`` = ``interpolated``
+    Obstacle cost of edges into :math:`G_f`: ``interpolated`` or ``paper``.
+``planner.replan_on_map_change`` = ``true``
+    Replan when a map change raises the cost of the segment followed.
+``planner.shortest_path_backend`` = ``networkx``
+    Cost to go (30): ``networkx`` or ``scipy``.
+``planner.pace`` = ``mass_quantile``
+    Rule for :math:`T_k`: ``wg``, ``max_pair`` or ``mass_quantile``.
+``planner.pace_quantile`` = ``0.5``
+    Mass quantile of the ``mass_quantile`` pace.
+``planner.pace_max_speedup`` = ``1.5``
+    Fastest pair under ``mass_quantile``, in :math:`D` per step.
+``planner.fallback_solvers`` = ``[]``
+    Solvers tried in order when ``solver`` fails.
+``planner.obstacle_mass_bound`` = ``0.05``
+    Planned PDFs with more obstacle mass are flagged and logged.
+``planner.restart_after_steps`` = ``50``
+    Replan from the measured PDF this long after the plan reached :math:`\wp_f` (0: never).
+``planner.spp_resolution`` = ``0.25``
+    SPP's coarse grid cell.
+``planner.assignment_exact_max`` = ``4000``
+    Largest SAPF/SPP goal assignment solved in one block.
+
+Control (:class:`~adoc_cvx.control.APFParams`; ``robots.speed`` and ``time.dt`` fill its
+``speed`` and ``dt``)
+
+``control.gamma`` = ``1``
+    :math:`\gamma` (53) (the paper's 0.85 over-fills the heaviest goal components).
+``control.rho_obstacle`` = ``0.3``
+    :math:`\varrho`, the obstacle influence distance (after (53)).
+``control.rho_robot`` = ``0.1``
+    :math:`\varphi` (54), the robot-robot influence distance.
+``control.w1`` = ``30``
+    :math:`w_1` (55), weight of the attraction.
+``control.w2`` = ``1``
+    :math:`w_2` (55), weight of the repulsion.
+``control.kde_bandwidth`` = ``0.25``
+    KDE bandwidth of :math:`\tilde\wp_{k+1}`.
+``control.density_resolution`` = ``0.1``
+    Cell of the density grid of (53).
+``control.target_capture_radius`` = ``0.1``
+    Radius of a target point's quadratic well.
+``control.max_backtracks`` = ``20``
+    Halvings of the moving set per step (stop rule).
+``control.rho_floor`` = ``1e-3``
+    Distances are clipped below this before :math:`1/\rho`.
+``control.far_field_fraction`` = ``0.05``
+    Far-field rule threshold, of the peak target density (0: off).
+``control.far_field_bandwidth`` = ``1``
+    Widening of the target components for the far field.
+``control.surplus_tolerance`` = ``0.01``
+    Surplus rule tolerance (1: off).
+``control.far_field_grid`` = ``0.25``
+    Cell of the far field's shortest paths (0: straight lines).
+``control.clearance_cells`` = ``1``
+    Steps are projected against the map dilated by this many cells.
+
+Success and output
+
+``success.fraction`` = ``0.95``
+    Arrival rule (all methods): the fraction of robots arrived.
+``success.mahalanobis2`` = ``9.2103``
+    Squared Mahalanobis radius of a goal component (99 %).
+``success.weight_tolerance`` = ``0.05``
+    Allowed error of each goal component's share.
+``output.dir`` = ``runs/<name>``
+    Where a run is written.
+``output.figures`` = ``true``
+    Write the figures.
+``output.animation`` = ``false``
+    Write a GIF animation.
+
+Decisions (see also ``docs/decisions.md``)
+------------------------------------------
+* The true obstacles live under ``obstacles.truth``, not ``obstacles.true``: YAML 1.1 (what
+  PyYAML implements) reads a bare ``true`` key as the boolean ``True``. A ``true:`` key is
+  reported with a hint to use ``truth``.
+* Numbers such as ``1e-3`` are floats. PyYAML follows YAML 1.1, where a float needs a dot
+  (``1.0e-3``) and ``1e-3`` is the *string* "1e-3"; our loader adds the YAML 1.2 float
+  forms. Duplicate keys in a mapping are an error (PyYAML silently keeps the last one).
+  An integral float such as ``3.0`` is accepted for an integer key.
+* Mixture weights must be non-negative and sum to 1 within 1e-6 (hand-written decimals such
+  as thirds); within that tolerance they are renormalised exactly.
+* Components must be centred strictly inside the region; start components outside the prior
+  *and* the true obstacles (a robot cannot start inside a solid obstacle, known or not); goal
+  components outside both as well.
+* ``planner.d_th`` must exceed ``planner.collocation.spacing``: edges need
+  :math:`W_2 < d_{th}` (45), and neighbouring collocation components (equal covariances) are
+  exactly ``spacing`` apart, so a smaller threshold leaves the roadmap without edges.
+* The built-in ``small`` scenario uses collocation covariance 0.3 I instead of the paper's
+  0.5 I so that crossing its wall's gap keeps the obstacle mass well under 0.05.
 """
 
 from adoc_cvx.params import FrozenMapping

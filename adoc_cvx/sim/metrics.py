@@ -56,7 +56,7 @@ from scipy.spatial import cKDTree
 
 from adoc_cvx.ot import GMM
 from adoc_cvx.ot.gaussian import CHI2_2DOF_95, CHI2_2DOF_99  # noqa: F401  (re-exported)
-from adoc_cvx.planning import success_rule
+from adoc_cvx.planning import SuccessParams, success_rule
 from adoc_cvx.world import OccupancyGrid
 
 __all__ = [
@@ -243,9 +243,9 @@ def summarize(
     goal: GMM,
     speed: float | None = None,
     eta: float = ETA_KMH_TO_MS_SQUARED,
-    success_fraction: float = 0.95,
-    mahalanobis2: float = CHI2_2DOF_99,
-    weight_tolerance: float = 0.05,
+    success_fraction: float = SuccessParams.fraction,
+    mahalanobis2: float = SuccessParams.mahalanobis2,
+    weight_tolerance: float = SuccessParams.weight_tolerance,
     frame_stride: int = 1,
 ) -> dict:
     """The metrics of one run.

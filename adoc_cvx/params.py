@@ -24,7 +24,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import numbers
-from collections.abc import Iterable, Iterator, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from typing import Any
 
 import numpy as np
@@ -147,7 +147,9 @@ class Checks:
     def _set(self, name: str, value: Any) -> None:
         object.__setattr__(self._params, name, value)
 
-    def number(self, *names: str, rule: str | None = None, test: Any = None) -> bool:
+    def number(
+        self, *names: str, rule: str | None = None, test: Callable[[float], bool] | None = None
+    ) -> bool:
         """Each field is a finite real number (stored as float) satisfying ``test``."""
         ok = True
         for name in names:
@@ -163,7 +165,9 @@ class Checks:
                 ok &= self.require(name, bool(test(float(value))), rule or "is out of range")
         return ok
 
-    def integer(self, *names: str, rule: str | None = None, test: Any = None) -> bool:
+    def integer(
+        self, *names: str, rule: str | None = None, test: Callable[[int], bool] | None = None
+    ) -> bool:
         """Each field is a whole number (an integral float such as ``3.0`` counts; stored as
         int) satisfying ``test``."""
         ok = True

@@ -75,6 +75,16 @@ def _default(field: dataclasses.Field) -> Any:
     return dataclasses.MISSING
 
 
+def _path(field: dataclasses.Field) -> tuple[str, ...]:
+    """The YAML key of a field inside its section (its metadata ``key``, dots nesting)."""
+    return tuple((field.metadata.get("key") or field.name).split("."))
+
+
+@functools.cache
+def _hints(cls: type) -> dict[str, Any]:
+    return typing.get_type_hints(cls)
+
+
 def is_section(hint: Any) -> bool:
     """Whether values of type ``hint`` are YAML mappings of keys (a dataclass other than the
     GMM, whose mapping is its weights, means and covariances)."""
@@ -85,7 +95,7 @@ def is_section(hint: Any) -> bool:
 def keys_of(cls: type) -> tuple[Key, ...]:
     """The YAML keys of dataclass ``cls``, in field order; ``internal`` fields are skipped and
     ``flatten`` fields contribute their own keys."""
-    hints = typing.get_type_hints(cls)
+    hints = _hints(cls)
     keys: list[Key] = []
     for f in dataclasses.fields(cls):
         meta = f.metadata
@@ -95,8 +105,7 @@ def keys_of(cls: type) -> tuple[Key, ...]:
             inner = keys_of(hints[f.name])
             keys += [dataclasses.replace(k, attrs=(f.name, *k.attrs)) for k in inner]
             continue
-        path = tuple((meta.get("key") or f.name).split("."))
-        keys.append(Key(path, (f.name,), hints[f.name], _default(f), meta.get("shape")))
+        keys.append(Key(_path(f), (f.name,), hints[f.name], _default(f), meta.get("shape")))
     return tuple(keys)
 
 
@@ -198,7 +207,7 @@ def from_yaml(
     rule)``) under its key path below ``prefix``; returns None if there was any.
     """
     values = values or {}
-    hints = typing.get_type_hints(cls)
+    hints = _hints(cls)
     kwargs: dict[str, Any] = dict(given)
     ok = True
     for f in dataclasses.fields(cls):
@@ -209,7 +218,7 @@ def from_yaml(
             kwargs[f.name] = part = from_yaml(hint, values, prefix, problems)
             ok &= part is not None
             continue
-        path = tuple((f.metadata.get("key") or f.name).split("."))
+        path = _path(f)
         present, value = lookup(values, path)
         if not present:
             continue

@@ -5,10 +5,11 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import typing
 from collections.abc import Mapping
 from typing import Any
 
-from adoc_cvx.config.keys import default_of, from_yaml, key_path, to_yaml
+from adoc_cvx.config.keys import default_of, from_yaml, is_section, key_path, to_yaml
 from adoc_cvx.config.models import validate
 from adoc_cvx.config.problems import Problems, scan_keys
 from adoc_cvx.config.schema import (
@@ -16,7 +17,6 @@ from adoc_cvx.config.schema import (
     ControlConfig,
     MappingConfig,
     ObstaclesConfig,
-    OutputConfig,
     PlannerConfig,
     RobotsConfig,
     ScenarioConfig,
@@ -33,8 +33,8 @@ from adoc_cvx.config.yaml_io import dump_yaml, read_source
 from adoc_cvx.control import APFParams
 from adoc_cvx.exceptions import ConfigError, ParameterError
 from adoc_cvx.mapping import MAPPER_PARAMS
-from adoc_cvx.planning import SuccessParams, SwarmEstimator
-from adoc_cvx.world import Region, SensorParams
+from adoc_cvx.planning import SwarmEstimator
+from adoc_cvx.world import Region
 
 __all__ = [
     "load_config",
@@ -45,15 +45,18 @@ __all__ = [
     "swarm_estimator",
 ]
 
-# sections built straight from their keys (the others need a second section or the region)
-_PLAIN_SECTIONS: dict[str, type] = {
-    "robots": RobotsConfig,
-    "time": TimeConfig,
-    "sensor": SensorParams,
-    "planner": PlannerConfig,
-    "success": SuccessParams,
-    "output": OutputConfig,
-}
+# the sections that need a second section or the region are built by the functions below;
+# every other section is built straight from its keys
+_SPECIAL_SECTIONS = ("region", "obstacles", "mapping", "control")
+
+
+def _plain_sections() -> dict[str, type]:
+    hints = typing.get_type_hints(ScenarioConfig)
+    return {
+        f.name: hints[f.name]
+        for f in dataclasses.fields(ScenarioConfig)
+        if is_section(hints[f.name]) and f.name not in _SPECIAL_SECTIONS
+    }
 
 
 def _as_mapping(raw: Any, origin: str) -> dict[str, Any]:
@@ -129,8 +132,8 @@ def _assemble(values: Mapping[str, Any], problems: Problems) -> ScenarioConfig |
     check_identity(name, seed, problems)
     region = from_yaml(Region, values["region"], "region", problems)
     sections = {
-        name: from_yaml(cls, values.get(name), name, problems)
-        for name, cls in _PLAIN_SECTIONS.items()
+        key: from_yaml(cls, values.get(key), key, problems)
+        for key, cls in _plain_sections().items()
     }
     sections["mapping"] = _build_mapping(values.get("mapping", {}), problems)
     sections["control"] = _build_control(values, problems)

@@ -247,7 +247,9 @@ class GridMapper(_BaseMapper):
     sensor_radius : float
     occlusion : bool
     prior_logit, hit_logit, miss_logit, clamp_logit : float
-        Log-odds of a prior cell (+ occupied, - free), increments per observation, clamp.
+        Log-odds of a prior cell (+ occupied, - free), increments per observation, clamp
+        (defaults and checks: :class:`~adoc_cvx.mapping.GridMapperParams`, kept as
+        ``params``).
     """
 
     kind = "grid"
@@ -265,7 +267,12 @@ class GridMapper(_BaseMapper):
         clamp_logit: float = _GRID.clamp_logit,
     ) -> None:
         super().__init__(truth, prior, sensor_radius, occlusion)
-        self.params = p = GridMapperParams(prior_logit, hit_logit, miss_logit, clamp_logit)
+        self.params = p = GridMapperParams(
+            prior_logit=prior_logit,
+            hit_logit=hit_logit,
+            miss_logit=miss_logit,
+            clamp_logit=clamp_logit,
+        )
         self.clamp_logit = p.clamp_logit
         self._logodds = np.where(prior.occupied, p.prior_logit, -p.prior_logit)
         self._increment = np.where(truth.occupied, p.hit_logit, p.miss_logit)
@@ -340,6 +347,9 @@ class HilbertMapper(_BaseMapper):
         Blocks larger than this many features a side are split into tiles.
     max_rounds : int
         Rounds of retraining cells a fit broke, per update.
+
+    The options' defaults and checks are those of :class:`~adoc_cvx.mapping.HilbertParams`
+    (kept as ``params``).
     """
 
     kind = "hilbert"
@@ -364,16 +374,16 @@ class HilbertMapper(_BaseMapper):
     ) -> None:
         super().__init__(truth, prior, sensor_radius, occlusion)
         self.params = p = HilbertParams(
-            feature_spacing,
-            length_scale,
-            cutoff,
-            prior_logit,
-            regularization,
-            newton_iterations,
-            newton_tol,
-            hessian_stride,
-            max_block,
-            max_rounds,
+            feature_spacing=feature_spacing,
+            length_scale=length_scale,
+            cutoff=cutoff,
+            prior_logit=prior_logit,
+            regularization=regularization,
+            newton_iterations=newton_iterations,
+            newton_tol=newton_tol,
+            hessian_stride=hessian_stride,
+            max_block=max_block,
+            max_rounds=max_rounds,
         )
         self.feature_spacing = p.feature_spacing
         self.length_scale = p.length_scale

@@ -38,13 +38,14 @@ from typing import TYPE_CHECKING, Protocol
 import numpy as np
 from numpy.typing import ArrayLike
 
+from adoc_cvx.mapping.params import MAPPER_OPTIONS, MAPPER_PARAMS, GridMapperParams, HilbertParams
 from adoc_cvx.world import OccupancyGrid, sensed_mask
 
 if TYPE_CHECKING:
     from adoc_cvx.mapping.grid_mapper import GridMapper
     from adoc_cvx.mapping.hilbert import HilbertMapper
 
-__all__ = ["MapUpdate", "Mapper", "MAPPER_OPTIONS", "make_mapper"]
+__all__ = ["MapUpdate", "Mapper", "make_mapper"]
 
 
 @dataclass(frozen=True)
@@ -73,29 +74,6 @@ class Mapper(Protocol):
     def occupancy_probability(self) -> np.ndarray: ...
 
     def obstacle_map(self) -> OccupancyGrid: ...
-
-
-MAPPER_OPTIONS: dict[str, dict[str, object]] = {
-    "hilbert": {
-        "feature_spacing": 0.25,
-        "length_scale": 0.25,
-        "cutoff": 3.0,
-        "prior_logit": 2.0,
-        "regularization": 0.5,
-        "newton_iterations": 8,
-        "newton_tol": 5.0,
-        "hessian_stride": 2,
-        "max_block": 24,
-        "max_rounds": 3,
-    },
-    "grid": {
-        "prior_logit": 2.0,
-        "hit_logit": 2.5,
-        "miss_logit": -2.5,
-        "clamp_logit": 5.0,
-    },
-}
-"""Each mapper kind's options and their defaults (:func:`make_mapper` accepts exactly these)."""
 
 
 class _BaseMapper:
@@ -208,22 +186,6 @@ class _BaseMapper:
         raise NotImplementedError
 
 
-def _positive(name: str, value: object) -> None:
-    if not (isinstance(value, numbers.Real) and not isinstance(value, bool)):
-        raise ValueError(f"{name} must be a number, got {value!r}")
-    if not (math.isfinite(value) and value > 0):
-        raise ValueError(f"{name} must be > 0, got {value!r}")
-
-
-def _positive_int(name: str, value: object) -> None:
-    """Accept an integer >= 1 (an integral float such as 3.0 from YAML counts)."""
-    integral = isinstance(value, numbers.Integral) or (
-        isinstance(value, numbers.Real) and float(value).is_integer()
-    )
-    if isinstance(value, bool) or not integral or value < 1:
-        raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
-
-
 def _mapper_classes() -> dict[str, type[_BaseMapper]]:
     # imported here, not at the top: both mappers subclass _BaseMapper, defined above
     from adoc_cvx.mapping.grid_mapper import GridMapper
@@ -239,6 +201,7 @@ def make_mapper(
     prior: OccupancyGrid,
     sensor_radius: float,
     occlusion: bool = False,
+    params: HilbertParams | GridMapperParams | None = None,
     **options: object,
 ) -> HilbertMapper | GridMapper:
     """Build a mapper by name.
@@ -254,6 +217,9 @@ def make_mapper(
         Range r of the sensors (km).
     occlusion : bool
         Line-of-sight sensing (see :func:`adoc_cvx.world.sensed_mask`).
+    params : HilbertParams or GridMapperParams, optional
+        The kind's options as its parameter dataclass (:data:`MAPPER_PARAMS`), instead of
+        ``**options``.
     **options
         The kind's options, listed with defaults in :data:`MAPPER_OPTIONS`.
 
@@ -265,6 +231,8 @@ def make_mapper(
     ------
     ValueError
         Unknown kind (lists the kinds) or option (lists the kind's options).
+    TypeError
+        ``params`` of another kind's class, or given together with ``**options``.
     """
     mappers = _mapper_classes()
     if kind not in mappers:
@@ -276,4 +244,11 @@ def make_mapper(
             f"unknown option(s) {', '.join(map(repr, unknown))} for mapper {kind!r}; "
             f"allowed: {', '.join(allowed)}"
         )
+    if params is not None:
+        if options or not isinstance(params, MAPPER_PARAMS[kind]):
+            raise TypeError(
+                f"params must be a {MAPPER_PARAMS[kind].__name__} given without **options, "
+                f"got {type(params).__name__}" + (" and options" if options else "")
+            )
+        options = {name: getattr(params, name) for name in allowed}
     return mappers[kind](truth, prior, sensor_radius, occlusion, **options)  # type: ignore[arg-type]

@@ -11,10 +11,14 @@ from __future__ import annotations
 import numpy as np
 from scipy.special import expit
 
-from adoc_cvx.mapping.base import _BaseMapper, _positive
+from adoc_cvx.mapping.base import _BaseMapper
+from adoc_cvx.mapping.params import GridMapperParams
 from adoc_cvx.world import OccupancyGrid
 
 __all__ = ["GridMapper"]
+
+
+_GRID = GridMapperParams()  # the defaults of GridMapper's options
 
 
 class GridMapper(_BaseMapper):
@@ -26,7 +30,9 @@ class GridMapper(_BaseMapper):
     sensor_radius : float
     occlusion : bool
     prior_logit, hit_logit, miss_logit, clamp_logit : float
-        Log-odds of a prior cell (+ occupied, - free), increments per observation, clamp.
+        Log-odds of a prior cell (+ occupied, - free), increments per observation, clamp
+        (defaults and checks: :class:`~adoc_cvx.mapping.GridMapperParams`, kept as
+        ``params``).
     """
 
     kind = "grid"
@@ -38,23 +44,21 @@ class GridMapper(_BaseMapper):
         sensor_radius: float,
         occlusion: bool = False,
         *,
-        prior_logit: float = 2.0,
-        hit_logit: float = 2.5,
-        miss_logit: float = -2.5,
-        clamp_logit: float = 5.0,
+        prior_logit: float = _GRID.prior_logit,
+        hit_logit: float = _GRID.hit_logit,
+        miss_logit: float = _GRID.miss_logit,
+        clamp_logit: float = _GRID.clamp_logit,
     ) -> None:
         super().__init__(truth, prior, sensor_radius, occlusion)
-        _positive("prior_logit", prior_logit)
-        _positive("hit_logit", hit_logit)
-        _positive("-miss_logit", -miss_logit)
-        _positive("clamp_logit", clamp_logit)
-        if prior_logit > clamp_logit:
-            raise ValueError(
-                f"prior_logit {prior_logit:g} must not exceed clamp_logit {clamp_logit:g}"
-            )
-        self.clamp_logit = float(clamp_logit)
-        self._logodds = np.where(prior.occupied, float(prior_logit), -float(prior_logit))
-        self._increment = np.where(truth.occupied, float(hit_logit), float(miss_logit))
+        self.params = p = GridMapperParams(
+            prior_logit=prior_logit,
+            hit_logit=hit_logit,
+            miss_logit=miss_logit,
+            clamp_logit=clamp_logit,
+        )
+        self.clamp_logit = p.clamp_logit
+        self._logodds = np.where(prior.occupied, p.prior_logit, -p.prior_logit)
+        self._increment = np.where(truth.occupied, p.hit_logit, p.miss_logit)
 
     def occupancy_probability(self) -> np.ndarray:
         """h = sigmoid(log-odds) on the grid, shape (ny, nx)."""

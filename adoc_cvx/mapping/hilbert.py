@@ -38,7 +38,8 @@ from scipy.linalg import LinAlgError, cho_solve_banded, cholesky_banded
 from scipy.special import expit
 from threadpoolctl import ThreadpoolController
 
-from adoc_cvx.mapping.base import _BaseMapper, _positive, _positive_int
+from adoc_cvx.mapping.base import _BaseMapper
+from adoc_cvx.mapping.params import HilbertParams
 from adoc_cvx.world import OccupancyGrid, validate_means
 
 __all__ = ["HilbertMapper"]
@@ -95,6 +96,9 @@ def _band_products(
     return pair_s, pair_f
 
 
+_HILBERT = HilbertParams()  # the defaults of HilbertMapper's options
+
+
 class HilbertMapper(_BaseMapper):
     """Hilbert occupancy map with the prior map as logit offset (module docstring).
 
@@ -124,6 +128,9 @@ class HilbertMapper(_BaseMapper):
         Blocks larger than this many features a side are split into tiles.
     max_rounds : int
         Rounds of retraining cells a fit broke, per update.
+
+    The options' defaults and checks are those of :class:`~adoc_cvx.mapping.HilbertParams`
+    (kept as ``params``).
     """
 
     kind = "hilbert"
@@ -135,49 +142,40 @@ class HilbertMapper(_BaseMapper):
         sensor_radius: float,
         occlusion: bool = False,
         *,
-        feature_spacing: float = 0.25,
-        length_scale: float = 0.25,
-        cutoff: float = 3.0,
-        prior_logit: float = 2.0,
-        regularization: float = 0.5,
-        newton_iterations: int = 8,
-        newton_tol: float = 5.0,
-        hessian_stride: int = 2,
-        max_block: int = 24,
-        max_rounds: int = 3,
+        feature_spacing: float = _HILBERT.feature_spacing,
+        length_scale: float = _HILBERT.length_scale,
+        cutoff: float = _HILBERT.cutoff,
+        prior_logit: float = _HILBERT.prior_logit,
+        regularization: float = _HILBERT.regularization,
+        newton_iterations: int = _HILBERT.newton_iterations,
+        newton_tol: float = _HILBERT.newton_tol,
+        hessian_stride: int = _HILBERT.hessian_stride,
+        max_block: int = _HILBERT.max_block,
+        max_rounds: int = _HILBERT.max_rounds,
     ) -> None:
         super().__init__(truth, prior, sensor_radius, occlusion)
-        for name, value in (
-            ("feature_spacing", feature_spacing),
-            ("length_scale", length_scale),
-            ("cutoff", cutoff),
-            ("prior_logit", prior_logit),
-            ("regularization", regularization),
-            ("newton_tol", newton_tol),
-        ):
-            _positive(name, value)
-        for name, value in (
-            ("newton_iterations", newton_iterations),
-            ("hessian_stride", hessian_stride),
-            ("max_block", max_block),
-            ("max_rounds", max_rounds),
-        ):
-            _positive_int(name, value)
-        if feature_spacing > 2.0 * cutoff * length_scale:
-            raise ValueError(
-                f"feature_spacing {feature_spacing:g} km exceeds 2 * cutoff * length_scale = "
-                f"{2.0 * cutoff * length_scale:g} km: some cells would touch no feature"
-            )
-        self.feature_spacing = float(feature_spacing)
-        self.length_scale = float(length_scale)
-        self.cutoff = float(cutoff)
-        self.prior_logit = float(prior_logit)
-        self.regularization = float(regularization)
-        self.newton_iterations = int(newton_iterations)
-        self.newton_tol = float(newton_tol)
-        self.hessian_stride = int(hessian_stride)
-        self.max_block = int(max_block)
-        self.max_rounds = int(max_rounds)
+        self.params = p = HilbertParams(
+            feature_spacing=feature_spacing,
+            length_scale=length_scale,
+            cutoff=cutoff,
+            prior_logit=prior_logit,
+            regularization=regularization,
+            newton_iterations=newton_iterations,
+            newton_tol=newton_tol,
+            hessian_stride=hessian_stride,
+            max_block=max_block,
+            max_rounds=max_rounds,
+        )
+        self.feature_spacing = p.feature_spacing
+        self.length_scale = p.length_scale
+        self.cutoff = p.cutoff
+        self.prior_logit = p.prior_logit
+        self.regularization = p.regularization
+        self.newton_iterations = p.newton_iterations
+        self.newton_tol = p.newton_tol
+        self.hessian_stride = p.hessian_stride
+        self.max_block = p.max_block
+        self.max_rounds = p.max_rounds
 
         xs, ys = truth.cell_centers()
         x_min, x_max, y_min, y_max = truth.extent

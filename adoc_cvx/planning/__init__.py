@@ -1,8 +1,11 @@
 """Planning in Wasserstein-GMM space: collocation (62), the roadmap and its edge costs
 (45)(42)(52), cost-to-go (30), the ADOC planner (Algorithm 1), grid shortest paths, the
-arrival rule and the swarm estimate on the roadmap components.
+arrival rule and the swarm estimate on the roadmap components; the parameter dataclasses of
+the planners (:class:`PlannerParams`, :class:`BaselineParams`) and of the arrival rule
+(:class:`SuccessParams`).
 
-Modules: :mod:`~adoc_cvx.planning.collocation` (62); :mod:`~adoc_cvx.planning.roadmap` (the
+Modules: :mod:`~adoc_cvx.planning.params` (the parameters);
+:mod:`~adoc_cvx.planning.collocation` (62); :mod:`~adoc_cvx.planning.roadmap` (the
 graph (45)), :mod:`~adoc_cvx.planning.interpolants` (52), :mod:`~adoc_cvx.planning.edge_costs`
 (42)/(52)/(37) and :mod:`~adoc_cvx.planning.cost_to_go` (30); the planner
 :mod:`~adoc_cvx.planning.adoc_planner` (Algorithm 1) with :mod:`~adoc_cvx.planning.pruning`,
@@ -12,17 +15,28 @@ graph (45)), :mod:`~adoc_cvx.planning.interpolants` (52), :mod:`~adoc_cvx.planni
 """
 
 from .adoc_planner import ADOCPlanner
-from .arrival import SuccessCheck, check_success, success_rule
+from .arrival import SuccessCheck, SuccessParams, check_success, success_rule
 from .collocation import collocation_components
-from .cost_to_go import SHORTEST_PATH_BACKENDS
 from .edge_costs import CostUpdate, TransportCosts, changed_bbox
 from .estimation import SwarmEstimator, estimate_component_weights
 from .grid_paths import GridPathPlanner, grid_graph
-from .pacing import PACE_RULES, mass_quantile_length
+from .pacing import mass_quantile_length
+from .params import (
+    FEEDBACK_RULES,
+    GOAL_EDGE_RULES,
+    PACE_RULES,
+    SHORTEST_PATH_BACKENDS,
+    BaselineParams,
+    PlannerParams,
+)
 from .records import REPLAN_REASONS, ReplanRecord
-from .roadmap import GOAL_EDGE_RULES, Roadmap
+from .roadmap import Roadmap
 
 __all__ = [
+    "PlannerParams",
+    "BaselineParams",
+    "SuccessParams",
+    "FEEDBACK_RULES",
     "ADOCPlanner",
     "ReplanRecord",
     "REPLAN_REASONS",

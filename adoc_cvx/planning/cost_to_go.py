@@ -32,6 +32,7 @@ from scipy.sparse.csgraph import dijkstra as _csgraph_dijkstra
 
 from adoc_cvx.exceptions import UnreachableGoalError
 from adoc_cvx.ot import GMM
+from adoc_cvx.planning.params import SHORTEST_PATH_BACKENDS
 
 __all__ = [
     "SHORTEST_PATH_BACKENDS",
@@ -40,8 +41,6 @@ __all__ = [
     "check_reachable",
     "goal_list",
 ]
-
-SHORTEST_PATH_BACKENDS = ("networkx", "scipy")
 
 
 def _check_backend(backend: str) -> str:

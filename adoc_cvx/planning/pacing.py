@@ -42,6 +42,8 @@ import math
 
 import numpy as np
 
+from adoc_cvx.planning.params import PACE_RULES
+
 __all__ = [
     "PACE_RULES",
     "mass_quantile_length",
@@ -50,7 +52,6 @@ __all__ = [
     "segment_steps",
 ]
 
-PACE_RULES = ("wg", "max_pair", "mass_quantile")
 _STEP_MARGIN = 1e-9  # ceil(length / D - margin): exact multiples of D are not rounded up
 
 

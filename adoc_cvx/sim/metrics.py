@@ -74,7 +74,7 @@ from scipy.spatial import cKDTree
 from adoc_cvx.exceptions import UnreachableGoalError
 from adoc_cvx.ot import GMM
 from adoc_cvx.ot.gaussian import CHI2_2DOF_95, CHI2_2DOF_99  # noqa: F401  (re-exported)
-from adoc_cvx.planning import success_rule
+from adoc_cvx.planning import SuccessParams, success_rule
 from adoc_cvx.sim.oracle import ORACLE_MAX_ROBOTS, ORACLE_RESOLUTION_KM, oracle_bound
 from adoc_cvx.world import OccupancyGrid
 
@@ -370,9 +370,9 @@ def summarize(
     goal: GMM,
     speed: float | None = None,
     eta: float = ETA_KMH_TO_MS_SQUARED,
-    success_fraction: float = 0.95,
-    mahalanobis2: float = CHI2_2DOF_99,
-    weight_tolerance: float = 0.05,
+    success_fraction: float = SuccessParams.fraction,
+    mahalanobis2: float = SuccessParams.mahalanobis2,
+    weight_tolerance: float = SuccessParams.weight_tolerance,
     frame_stride: int = 1,
     oracle_seed: int | np.random.Generator | None = None,
     oracle_resolution: float = ORACLE_RESOLUTION_KM,

@@ -44,7 +44,7 @@ The decisions behind these rules are recorded in ``docs/decisions.md``.
 
 from .gaussian_mass import ObstacleField, obstacle_mass, smoothed_obstacle_field, validate_means
 from .grid import OccupancyGrid
-from .sensing import sensed_mask
+from .sensing import SensorParams, sensed_mask
 from .shapes import SHAPE_KINDS, Circle, Polygon, Rect, Region, Shape, parse_obstacles, rasterize
 
 __all__ = [
@@ -54,6 +54,7 @@ __all__ = [
     "validate_means",
     "OccupancyGrid",
     "sensed_mask",
+    "SensorParams",
     "Region",
     "Rect",
     "Circle",

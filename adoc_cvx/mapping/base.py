@@ -38,14 +38,12 @@ from typing import TYPE_CHECKING, Protocol
 import numpy as np
 from numpy.typing import ArrayLike
 
-from adoc_cvx.mapping.params import MAPPER_OPTIONS, MAPPER_PARAMS, GridMapperParams, HilbertParams
 from adoc_cvx.world import OccupancyGrid, sensed_mask
 
 if TYPE_CHECKING:
-    from adoc_cvx.mapping.grid_mapper import GridMapper
-    from adoc_cvx.mapping.hilbert import HilbertMapper
+    pass
 
-__all__ = ["MapUpdate", "Mapper", "make_mapper"]
+__all__ = ["MapUpdate", "Mapper"]
 
 
 @dataclass(frozen=True)
@@ -184,71 +182,3 @@ class _BaseMapper:
         None if m cannot have changed.
         """
         raise NotImplementedError
-
-
-def _mapper_classes() -> dict[str, type[_BaseMapper]]:
-    # imported here, not at the top: both mappers subclass _BaseMapper, defined above
-    from adoc_cvx.mapping.grid_mapper import GridMapper
-    from adoc_cvx.mapping.hilbert import HilbertMapper
-
-    return {"hilbert": HilbertMapper, "grid": GridMapper}
-
-
-def make_mapper(
-    kind: str,
-    *,
-    truth: OccupancyGrid,
-    prior: OccupancyGrid,
-    sensor_radius: float,
-    occlusion: bool = False,
-    params: HilbertParams | GridMapperParams | None = None,
-    **options: object,
-) -> HilbertMapper | GridMapper:
-    """Build a mapper by name.
-
-    Parameters
-    ----------
-    kind : {"hilbert", "grid"}
-    truth : OccupancyGrid
-        The true obstacles (what the sensors measure).
-    prior : OccupancyGrid
-        The prior map B_0, same geometry as ``truth``.
-    sensor_radius : float
-        Range r of the sensors (km).
-    occlusion : bool
-        Line-of-sight sensing (see :func:`adoc_cvx.world.sensed_mask`).
-    params : HilbertParams or GridMapperParams, optional
-        The kind's options as its parameter dataclass (:data:`MAPPER_PARAMS`), instead of
-        ``**options``.
-    **options
-        The kind's options, listed with defaults in :data:`MAPPER_OPTIONS`.
-
-    Returns
-    -------
-    HilbertMapper or GridMapper
-
-    Raises
-    ------
-    ValueError
-        Unknown kind (lists the kinds) or option (lists the kind's options).
-    TypeError
-        ``params`` of another kind's class, or given together with ``**options``.
-    """
-    mappers = _mapper_classes()
-    if kind not in mappers:
-        raise ValueError(f"unknown mapper kind {kind!r}; expected one of {', '.join(mappers)}")
-    allowed = MAPPER_OPTIONS[kind]
-    unknown = sorted(set(options) - set(allowed))
-    if unknown:
-        raise ValueError(
-            f"unknown option(s) {', '.join(map(repr, unknown))} for mapper {kind!r}; "
-            f"allowed: {', '.join(allowed)}"
-        )
-    if params is not None:
-        if options or not isinstance(params, MAPPER_PARAMS[kind]):
-            raise TypeError(
-                f"params must be a {MAPPER_PARAMS[kind].__name__} given without **options, "
-                f"got {type(params).__name__}" + (" and options" if options else "")
-            )
-        options = {name: getattr(params, name) for name in allowed}
-    return mappers[kind](truth, prior, sensor_radius, occlusion, **options)  # type: ignore[arg-type]

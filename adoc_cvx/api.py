@@ -130,6 +130,20 @@ class RunResult:
             dt=self._dt(),
         )
 
+    def plot_distances(self):
+        """The robots' mean distance so far, the planned PDF's path length so far and the
+        oracle distance, against time: how much the plan loses, and how much the tracking."""
+        from adoc_cvx.sim import cumulative_mean_distance_km
+        from adoc_cvx.viz import plot_distances
+
+        return plot_distances(
+            cumulative_mean_distance_km(self.positions),
+            dt=self._dt(),
+            planned_steps=self.sim.series_steps[: self.sim.planned_distance_series.size],
+            planned_km=self.sim.planned_distance_series,
+            oracle_km=self.metrics.get("oracle_distance_km"),
+        )
+
     def _dt(self) -> float:
         if self.config is not None:
             return float(self.config.time.dt)
@@ -171,6 +185,7 @@ class RunResult:
             wg_distance_series=data["wg_distance"],
             arrived_series=data["arrived"],
             planned_pdfs=data["planned_pdfs"],
+            planned_distance_series=data.get("planned_distance_km", np.zeros(0)),
             map_snapshots=data["map_snapshots"],
             replan_records=data["replans"],
             timings=m.get("timings_s", {}),
@@ -184,6 +199,7 @@ class RunResult:
 FIGURE_FILES = (
     "trajectories.png",
     "time_series.png",
+    "distances.png",
     "fig1_scenario.png",
     "fig2_snapshots.png",
     "animation.gif",
@@ -199,6 +215,7 @@ def _write_figures(result: RunResult, out: Path, *, animation: bool) -> set[str]
     figures = {"trajectories.png": result.plot_trajectories}
     if result.sim.series_steps.size:  # empty when interrupted before the first step
         figures["time_series.png"] = result.plot_time_series
+        figures["distances.png"] = result.plot_distances
     if result.config is not None:
         figures["fig1_scenario.png"] = result.plot_scenario
     if result.sim.planned_pdfs:

@@ -334,3 +334,40 @@ def test_success_rule_accepts_a_share_exactly_at_the_tolerance() -> None:
     positions[0] = [10.0, 10.0]
     check = success_rule(positions, goal, fraction=0.95, weight_tolerance=0.05)
     assert check.success and check.arrived_fraction == pytest.approx(0.95)
+
+
+def test_cumulative_mean_distance_ends_at_the_mean_distance() -> None:
+    from adoc_cvx.sim import cumulative_mean_distance_km
+
+    rng = np.random.default_rng(3)
+    traj = np.cumsum(rng.normal(size=(130, 7, 2)), axis=0)
+    running = cumulative_mean_distance_km(traj, chunk=16)  # blocks that do not divide 129
+    assert running.shape == (130,) and running[0] == 0.0
+    assert np.all(np.diff(running) >= 0)
+    np.testing.assert_allclose(running[-1], mean_distance_km(traj), rtol=1e-12)
+    k = 57  # a prefix of the trajectory has the prefix's mean distance
+    np.testing.assert_allclose(running[k], mean_distance_km(traj[: k + 1]), rtol=1e-12)
+
+
+def test_runs_report_the_planned_path_length() -> None:
+    """The planned PDF's path length is in metrics.json for PDF methods (equal to the last
+    entry of its series, and at least the W2 displacement of the plan's first to last PDF),
+    and absent for point-target methods."""
+    from _scenarios import free_scenario
+
+    from adoc_cvx.api import run
+    from adoc_cvx.config import load_config
+
+    cfg = load_config(free_scenario(robots={"count": 20, "speed": 5.0}))
+    adoc = run(cfg, method="adoc")
+    planned = adoc.metrics["planned_distance_km"]
+    assert planned == pytest.approx(adoc.sim.planned_distance_series[-1])
+    # the goal mean is 3 km from the start mean: the plan moves its mass about that far
+    assert 2.5 < planned < 4.0
+    assert adoc.metrics["planned_ratio"] == pytest.approx(
+        planned / adoc.metrics["oracle_distance_km"]
+    )
+    sapf = run(cfg, method="sapf")
+    assert (
+        sapf.metrics["planned_distance_km"] is None and sapf.sim.planned_distance_series.size == 0
+    )

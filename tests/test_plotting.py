@@ -395,3 +395,20 @@ def test_figure_writes_are_fsynced_before_the_rename(tmp_path, monkeypatch, save
     if os.name == "posix":  # then the directory entry
         assert ("fsync", tmp_path.stat().st_ino) in events[renamed_at + 1 :]
     assert os.listdir(tmp_path) == [name]
+
+
+def test_plot_distances_draws_its_inputs() -> None:
+    from adoc_cvx.viz import plot_distances
+
+    robots = np.array([0.0, 0.5, 1.2, 1.9])
+    fig = plot_distances(
+        robots, dt=0.01, planned_steps=[1, 3], planned_km=[0.4, 1.5], oracle_km=1.0
+    )
+    lines = fig.axes[0].get_lines()
+    np.testing.assert_allclose(lines[0].get_xdata(), [0.0, 0.01, 0.02, 0.03])
+    np.testing.assert_allclose(lines[0].get_ydata(), robots)
+    np.testing.assert_allclose(lines[1].get_xdata(), [0.01, 0.03])
+    np.testing.assert_allclose(lines[1].get_ydata(), [0.4, 1.5])
+    np.testing.assert_allclose(lines[2].get_ydata(), [1.0, 1.0])
+    with pytest.raises(ValueError, match="equal length"):
+        plot_distances(robots, dt=0.01, planned_steps=[1], planned_km=[0.4, 1.5])

@@ -262,7 +262,13 @@ def test_save_run_requires_the_metric_keys(small_result, tmp_path) -> None:
 
 def test_figures_are_written_and_stale_ones_removed(small_result, tmp_path) -> None:
     small_result.save(tmp_path, figures=True)
-    figures = {"trajectories.png", "time_series.png", "fig1_scenario.png", "fig2_snapshots.png"}
+    figures = {
+        "trajectories.png",
+        "time_series.png",
+        "distances.png",
+        "fig1_scenario.png",
+        "fig2_snapshots.png",
+    }
     assert {p.name for p in tmp_path.iterdir()} == DATA_FILES | figures
     for name in figures:
         assert (tmp_path / name).read_bytes()[:8] == PNG_SIGNATURE
@@ -276,7 +282,12 @@ def test_a_loaded_result_draws_its_figures(small_result, tmp_path) -> None:
 
     small_result.save(tmp_path, figures=False)
     loaded = RunResult.load(tmp_path)
-    for make in (loaded.plot_trajectories, loaded.plot_time_series, loaded.plot_snapshots):
+    for make in (
+        loaded.plot_trajectories,
+        loaded.plot_time_series,
+        loaded.plot_snapshots,
+        loaded.plot_distances,
+    ):
         fig = make()
         assert fig.axes
         plt.close(fig)

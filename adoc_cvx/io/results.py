@@ -147,6 +147,9 @@ def _trajectory_arrays(result: Any) -> dict[str, np.ndarray]:
         "series_steps": np.asarray(result.series_steps, dtype=np.int64),
         "wg_distance": np.asarray(result.wg_distance_series, dtype=float),
         "arrived": np.asarray(result.arrived_series, dtype=float),
+        "planned_distance_km": np.asarray(
+            getattr(result, "planned_distance_series", np.zeros(0)), dtype=float
+        ),
         "map_steps": np.array([s for s, _ in maps], dtype=np.int64),
         "maps": (
             np.stack([m.occupied for _, m in maps])

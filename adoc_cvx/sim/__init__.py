@@ -4,6 +4,7 @@ from .loop import SimulationResult, StepInfo, sample_initial_positions, simulate
 from .metrics import (
     ETA_KMH_TO_MS_SQUARED,
     compute_metrics,
+    cumulative_mean_distance_km,
     mean_distance_km,
     mean_energy_j_per_kg,
     min_separation_km,
@@ -25,6 +26,7 @@ from .protocol import MethodFactory, MethodTarget, SwarmMethod
 from .sampling import sample_free_positions
 
 __all__ = [
+    "cumulative_mean_distance_km",
     "MethodFactory",
     "MethodTarget",
     "SwarmMethod",

@@ -47,6 +47,7 @@ from adoc_cvx.mapping import make_mapper
 from adoc_cvx.ot import GMM
 from adoc_cvx.planning import SuccessCheck, SwarmEstimator, check_success
 from adoc_cvx.sim.metrics import summarize
+from adoc_cvx.sim.plan_length import planned_distance_km
 from adoc_cvx.sim.protocol import MethodFactory, SwarmMethod
 from adoc_cvx.sim.sampling import sample_free_positions
 from adoc_cvx.world import OccupancyGrid, rasterize
@@ -92,6 +93,9 @@ class SimulationResult:
         WG distance from the robots' estimated distribution to the goal.
     arrived_series : ndarray, shape (S,)
         Fraction of robots inside a goal ellipse.
+    planned_distance_series : ndarray, shape (S,)
+        Length (km) of the planned PDF's own path up to each recorded step
+        (:func:`~adoc_cvx.sim.planned_distance_km`); empty for point-target methods.
     planned_pdfs : list of (int, GMM)
         The method's target PDF at recorded steps (empty for point-target methods).
     map_snapshots : list of (int, OccupancyGrid)
@@ -110,6 +114,7 @@ class SimulationResult:
     wg_distance_series: np.ndarray
     arrived_series: np.ndarray
     planned_pdfs: list = field(default_factory=list)
+    planned_distance_series: np.ndarray = field(default_factory=lambda: np.zeros(0))
     map_snapshots: list = field(default_factory=list)
     replan_records: list = field(default_factory=list)
     timings: dict = field(default_factory=dict)
@@ -194,6 +199,7 @@ def simulate(
         wg_distance_series=np.asarray(record.wg_series, dtype=float),
         arrived_series=np.asarray(record.arrived_series, dtype=float),
         planned_pdfs=record.planned,
+        planned_distance_series=np.asarray(record.planned_km_series, dtype=float),
         map_snapshots=record.snapshots,
         replan_records=list(setup.method.replan_records),
         timings=record.timings,
@@ -266,6 +272,9 @@ class _Record:
     wg_series: list[float] = field(default_factory=list)
     arrived_series: list[float] = field(default_factory=list)
     planned: list[tuple[int, GMM]] = field(default_factory=list)
+    last_target: GMM | None = None  # the previous step's target PDF
+    planned_km: float = 0.0  # the planned PDF's path length so far
+    planned_km_series: list[float] = field(default_factory=list)
     snapshots: list[tuple[int, OccupancyGrid]] = field(default_factory=list)
     timings: dict[str, float] = field(default_factory=lambda: dict.fromkeys(_TIMED, 0.0))
     n_replans_seen: int = 0
@@ -349,6 +358,8 @@ def _step(
             swarm.obstacle_map = setup.mapper.obstacle_map()
     with record.timed("planning_s"):
         target = setup.method.target(k, swarm.positions, swarm.obstacle_map, swarm.update)
+    with record.timed("metrics_s"):
+        _add_planned_length(record, target.pdf, config.initial)
     n_replans = len(setup.method.replan_records)
     if n_replans > record.n_replans_seen:  # a replan: keep the map it was made on
         record.n_replans_seen = n_replans
@@ -371,7 +382,19 @@ def _step(
             record.arrived_series.append(check.arrived_fraction)
             if target.pdf is not None:
                 record.planned.append((k + 1, target.pdf))
+                record.planned_km_series.append(record.planned_km)
     return check
+
+
+def _add_planned_length(record: _Record, target: GMM | None, initial: GMM) -> None:
+    """Add the displacement from the previous target PDF (the initial PDF before the first)
+    to ``target`` to the planned path length; an unchanged target adds nothing."""
+    if target is None:
+        return
+    previous = initial if record.last_target is None else record.last_target
+    if target is not previous:
+        record.planned_km += planned_distance_km([previous, target])
+    record.last_target = target
 
 
 def _metrics(
@@ -400,10 +423,14 @@ def _metrics(
         weight_tolerance=sc.weight_tolerance,
     )
     records = setup.method.replan_records
+    planned = record.planned_km if record.last_target is not None else None
+    oracle = summary.get("oracle_distance_km")
     return {
         "method": setup.method.name,
         "status": status,
         **summary,
+        "planned_distance_km": planned,
+        "planned_ratio": planned / oracle if planned is not None and oracle else None,
         "solution_time_s": solution_time,
         "final_wg_distance": setup.measure.wg_distance(swarm.positions),
         "replans": len(records),

@@ -81,6 +81,7 @@ from adoc_cvx.world import OccupancyGrid
 __all__ = [
     "ETA_KMH_TO_MS_SQUARED",
     "mean_distance_km",
+    "cumulative_mean_distance_km",
     "mean_energy_j_per_kg",
     "step_equivalents",
     "obstacle_collisions",
@@ -109,6 +110,29 @@ def _as_trajectory(trajectory: ArrayLike) -> np.ndarray:
 def _step_lengths(traj: np.ndarray) -> np.ndarray:
     """(T, N) distances travelled by each robot in each step, km."""
     return np.linalg.norm(np.diff(traj, axis=0), axis=2)
+
+
+def cumulative_mean_distance_km(trajectory: ArrayLike, *, chunk: int = 64) -> np.ndarray:
+    """The robots' mean distance travelled up to each frame: the running sum of (63)'s terms.
+
+    Parameters
+    ----------
+    trajectory : array_like, shape (T + 1, N, 2)
+    chunk : int
+        Frames per vectorised block (bounds the temporary memory at large N).
+
+    Returns
+    -------
+    ndarray, shape (T + 1,)
+        Entry k is :math:`\frac1N\\sum_i\\sum_{\tau<k}\\|x_i(\tau+1)-x_i(\tau)\\|`; entry 0 is 0
+        and entry T is :func:`mean_distance_km`.
+    """
+    traj = _as_trajectory(trajectory)
+    steps = np.empty(traj.shape[0] - 1)
+    for start in range(0, steps.size, chunk):
+        block = traj[start : start + chunk + 1]
+        steps[start : start + chunk] = np.linalg.norm(np.diff(block, axis=0), axis=2).mean(axis=1)
+    return np.concatenate([[0.0], np.cumsum(steps)])
 
 
 def mean_distance_km(trajectory: ArrayLike) -> float:

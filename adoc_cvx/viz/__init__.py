@@ -4,6 +4,7 @@
 from .animation import save_animation
 from .figures import (
     pdf_grid,
+    plot_distances,
     plot_method_comparison,
     plot_pdf_snapshots,
     plot_scenario,
@@ -19,6 +20,7 @@ __all__ = [
     "plot_trajectories",
     "plot_method_comparison",
     "plot_time_series",
+    "plot_distances",
     "save_figure",
     "save_animation",
 ]

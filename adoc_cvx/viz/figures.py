@@ -52,6 +52,7 @@ __all__ = [
     "plot_trajectories",
     "plot_method_comparison",
     "plot_time_series",
+    "plot_distances",
     "save_figure",
 ]
 
@@ -405,3 +406,53 @@ def save_figure(fig: Figure, path: str | os.PathLike, *, dpi: float = 150) -> Pa
             f"{sorted(supported)}"
         )
     return atomic_save(path, lambda tmp: fig.savefig(tmp, format=fmt, dpi=dpi))
+
+
+def plot_distances(
+    robot_km: ArrayLike,
+    *,
+    dt: float,
+    planned_steps: ArrayLike = (),
+    planned_km: ArrayLike = (),
+    oracle_km: float | None = None,
+) -> Figure:
+    """The robots' mean distance so far, the planned PDF's path length so far, and the oracle
+    distance, against time (hours).
+
+    Parameters
+    ----------
+    robot_km : array_like, shape (T + 1,)
+        The robots' mean distance up to each frame (km).
+    dt : float
+        Time step in hours.
+    planned_steps, planned_km : array_like, shape (S,)
+        Steps and the planned path length up to them (km); empty for point-target methods.
+    oracle_km : float, optional
+        The oracle's mean geodesic distance (a horizontal line).
+
+    Returns
+    -------
+    Figure
+        One axes: the robots' line (data ``(arange(T + 1) * dt, robot_km)``), the planned line
+        if given, and the oracle line if given.
+    """
+    robots = np.asarray(robot_km, dtype=float)
+    k_plan = np.asarray(planned_steps, dtype=float)
+    plan = np.asarray(planned_km, dtype=float)
+    if robots.ndim != 1 or k_plan.shape != plan.shape or plan.ndim != 1:
+        raise ValueError(
+            "robot_km must be 1-D and planned_steps, planned_km 1-D of equal length, got "
+            f"shapes {robots.shape}, {k_plan.shape}, {plan.shape}"
+        )
+    fig = Figure(figsize=(7.0, 4.0), layout="constrained")
+    ax = fig.subplots()
+    ax.plot(np.arange(robots.size) * float(dt), robots, color="C0", label="robots (mean)")
+    if plan.size:
+        ax.plot(k_plan * float(dt), plan, color="C2", label="planned PDF")
+    if oracle_km is not None and np.isfinite(oracle_km):
+        ax.axhline(float(oracle_km), color="0.3", linestyle="--", label="oracle")
+    ax.set_xlabel("time (h)")
+    ax.set_ylabel("distance so far (km)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="lower right")
+    return fig

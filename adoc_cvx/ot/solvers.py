@@ -7,14 +7,11 @@ one solver and raises :class:`~adoc_cvx.exceptions.SolverError` on anything but 
 status; :func:`_run_with_fallbacks` tries a sequence of solvers in order, logging each
 switch on the ``"adoc_cvx.ot"`` logger.
 
-Decisions
----------
-* **Solver options** go to the first solver only; fallbacks run with their defaults (the
-  option names differ between solvers). :data:`SOLVER_DEFAULTS` are added unless the
-  options name them.
-* **Native banners.** Solvers whose native library prints to the process's stdout whatever
-  their options say (HiGHS) run with file descriptor 1 sent to /dev/null unless
-  ``verbose=True``.
+Decisions (docs/decisions.md, "ot"):
+
+* solver options go to the first solver only
+* HiGHS banner silenced
+* Clarabel KKT regularisation
 """
 
 from __future__ import annotations

@@ -58,32 +58,16 @@ of each :math:`(\iota, \jmath)` is routed through the minimising :math:`j^*` (ti
 lowest index). Pairs with :math:`C = \infty` carry no mass; an instance in which that is
 impossible raises :class:`~adoc_cvx.exceptions.SolverError` with ``status="infeasible"``.
 
-Decisions
----------
-* **Objective of (48).** Read literally, (48) nests the :math:`\tilde{\pi}_k` term inside
-  the sums over :math:`\iota` and :math:`\jmath`, which would count each
-  :math:`\mathcal{L}^{\iota j}\pi_k(\iota, j)` L times and each
-  :math:`\tilde{\mathcal{L}}^{j \jmath}\tilde{\pi}_k(j, \jmath)` once per source that may
-  reach ``j``. We minimise the objective of (43), each term counted once, restricted by
-  (49)--(50); (48) is (43) with the zero variables removed. Checked by
-  ``test_planted_optimum_is_recovered``.
-* **Index typos in (34)--(35).** We read them as: rows of :math:`\pi_k` sum to
-  :math:`\omega_k`, columns of :math:`\tilde{\pi}_k` sum to :math:`\omega_f`, and
-  :math:`\omega_{k+1}^j = \sum_\iota \pi_k(\iota, j) = \sum_\jmath \tilde{\pi}_k(j,
-  \jmath)`.
-* **No path means no mass.** The paper does not say what happens when
-  :math:`\tilde{\mathcal{L}}^{j \jmath}` is infinite; such a pair gets no variable.
-* **The threshold convention** (``<`` in (45), ``>`` in (46), ``<=`` in (47)) is the
-  caller's: this module only sees ``inf`` entries.
-* **Weights** must be nonnegative and sum to 1 within 1e-6; they are then divided by their
-  sum so that both marginals carry exactly the same mass. Interior-point round-off
-  (entries of order -1e-10) is clipped to 0 in returned plans.
-* **Solver options** go to the first solver only; fallbacks run with their defaults (the
-  option names differ between solvers; :mod:`adoc_cvx.ot.solvers`). LP (48) adds
-  ``canon_backend="COO"`` unless the options name another CVXPY backend.
+Decisions (docs/decisions.md, "ot"):
 
-Each decision is also recorded, with the test that checks it, in
-``docs/decisions.md``.
+* LP (48) counts every term once
+* index typos in (34)-(35)
+* infinite cost means no variable
+* emd solves LP (48) through the composed cost
+* LP weights within 1e-6 are rescaled
+* round-off in plans clipped to 0
+* solver options go to the first solver only
+* LP (48) drops one redundant row
 """
 
 from __future__ import annotations

@@ -17,15 +17,12 @@ paper                                               code
 :math:`\pi \in \Pi(\omega_1, \omega_2)` (17)        ``TransportResult.plan``
 ==================================================  ===========================================
 
-Decisions
----------
-* **d, not d².** :func:`wg_distance` returns :math:`d` of (17) (POT's ``gmm_ot_loss``
-  returns :math:`d^2`).
-* **Forbidden pairs** (``inf`` entries of an exact-OT cost) carry no mass: ``ot.emd`` sees
-  them replaced by an exact penalty and the plan is checked afterwards; without POT they
-  get no variable. An instance that cannot avoid them raises
-  :class:`~adoc_cvx.exceptions.SolverError` with ``status="infeasible"``. Interior-point
-  round-off (entries of order -1e-10) is clipped to 0 in returned plans.
+Decisions (docs/decisions.md, "ot"):
+
+* WG distance returns d, not d squared
+* infinite cost means no variable
+* round-off in plans clipped to 0
+* emd solves LP (48) through the composed cost
 """
 
 from __future__ import annotations

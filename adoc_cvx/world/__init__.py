@@ -39,7 +39,11 @@ r + sqrt(2) resolution from every occupied cell cannot be occluded and take the 
 path; the others are processed in vectorised batches (a summed-area table of the
 occluders skips every segment whose bounding box holds none).
 
-The decisions behind these rules are recorded in ``docs/decisions.md``.
+Decisions (docs/decisions.md, "world"):
+
+* closed sensing disk, optional occlusion
+* obstacle mass outside W is free
+* rasterize by cell centre, shapes inside W
 """
 
 from .gaussian_mass import ObstacleField, obstacle_mass, smoothed_obstacle_field, validate_means

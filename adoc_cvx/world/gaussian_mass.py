@@ -19,6 +19,10 @@ covariance group by a measured cost model): per mean, the rows within 5 standard
 conditioning x on y; the row integral is exact (erf) for diagonal :math:`\Sigma` and 3-point
 Gauss-Legendre otherwise, and the x integral over each run of occupied cells in a row is
 exact (erf).
+
+Decisions (docs/decisions.md, "world"):
+
+* obstacle mass outside W is free
 """
 
 from __future__ import annotations

@@ -23,9 +23,12 @@ Bayesian log-odds grid); their options and defaults are :data:`MAPPER_OPTIONS`.
 :math:`m` that changed during that call (changes of h that leave m unchanged are not
 reported).
 
-Decisions about the paper are recorded in ``docs/decisions.md``: the prior enters
-the Hilbert map as a logit offset; training is local Newton rather than SGD; labels are the
-true occupancy of sensed cells; mass outside W is free; ``MapUpdate`` reports changes of m.
+Decisions (docs/decisions.md, "mapping"):
+
+* prior as a logit offset
+* local Newton, not SGD
+* labels are the true occupancy
+* MapUpdate reports changes of m
 """
 
 from __future__ import annotations

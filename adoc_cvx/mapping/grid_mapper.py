@@ -4,6 +4,10 @@ Hilbert map).
 The prior sets :math:`\pm` ``prior_logit``, each sensing adds ``hit_logit`` (occupied) or
 ``miss_logit`` (free) to every sensed cell, clamped to :math:`\pm` ``clamp_logit``; the
 obstacle map is :math:`m = (\text{log-odds} > 0)`.
+
+Decisions (docs/decisions.md, "mapping"):
+
+* labels are the true occupancy
 """
 
 from __future__ import annotations

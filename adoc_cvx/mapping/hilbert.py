@@ -24,6 +24,13 @@ cells a fit turned wrong are retrained in up to ``max_rounds`` rounds. Only the 
 under a block's support is re-evaluated. Sensing only known cells costs one sensing
 pass and no training. Training runs with one BLAS thread (``threadpoolctl``): the blocks
 are small dense problems, for which BLAS threads only add synchronisation.
+
+Decisions (docs/decisions.md, "mapping"):
+
+* prior as a logit offset
+* local Newton, not SGD
+* labels are the true occupancy
+* one BLAS thread in Hilbert training
 """
 
 from __future__ import annotations

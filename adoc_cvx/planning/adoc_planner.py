@@ -38,39 +38,17 @@ paper                                          code
 :math:`T_k`, :math:`D`, (52)                   ``ReplanRecord.n_steps``, ``step_length``
 =============================================  ===========================================
 
-Decisions
----------
-* **Stage costs follow the edge-cost rule.** (37) prices a move by :math:`W_2^2 + \langle
-  g^j, m_k\rangle`, but the move takes :math:`T_k` steps through interpolated PDFs, exactly
-  like an edge of the roadmap; we add the interpolated obstacle terms (and the hard-wall
-  rule) of the modified (42), so the LP cannot buy a cheap jump across a wall that the
-  roadmap would charge for. A component identical to a roadmap node gets that node's edge
-  costs (:meth:`adoc_cvx.planning.Roadmap.transport_costs`). Under
-  ``goal_edge_rule="paper"`` a move into a goal costs (37) literally.
-* **Staying is not free.** In free space staying at a node and moving one hop along its
-  shortest path cost the same (:math:`\langle g, m\rangle = 0`, and the path's cost to go
-  drops by exactly the hop's cost), so the LP may legitimately plan to stand still for
-  ever. A stay on a collocation node costs an extra ``stay_penalty`` (default
-  :math:`D^2`, the energy of one step); staying on a goal node is free.
-* **Pruning keeps the source marginal exact** (:mod:`adoc_cvx.planning.pruning`); a plan
-  that still stands still after pruning raises :class:`~adoc_cvx.exceptions.SolverError`
-  (``status="stalled"``), never a loop.
-* **T_k from the LP's coupling**, by the ``pace`` rule (:mod:`adoc_cvx.planning.pacing`).
-* **Obstacle bound.** Every planned per-step PDF's obstacle mass is evaluated under
-  :math:`m_k`; if its maximum exceeds ``obstacle_mass_bound`` (default 0.05: a
-  collocation Gaussian, :math:`\sigma = 0.71` km, centred 1.5 km from a wall carries about
-  0.02) the record is flagged and a warning is logged on ``"adoc_cvx.planning"``.
-* **Map-change trigger** (:mod:`adoc_cvx.planning.segments`): the remaining planned PDFs'
-  obstacle mass rises by more than ``replan_tolerance``, or a remaining planned mean now lies
-  in an occupied cell.
-* **Unreachable goals** raise :class:`~adoc_cvx.exceptions.UnreachableGoalError` naming the
-  goal components (index and mean) that no admissible move followed by a roadmap path
-  reaches, instead of returning a plan or looping.
-* **Finishing.** A target counts as :math:`\varphi_f` when all its components are goal
-  components and either its exact WG distance to :math:`\varphi_f`
-  (``wg_distance(..., solver="emd")``) is at most ``goal_tolerance`` or every goal weight is
-  within ``prune`` of its target (a correction would be pruned away: an interior-point
-  solver leaves ~1e-4 of mismatch that no later plan can fix).
+Decisions (docs/decisions.md, "planning"):
+
+* stage costs follow the edge-cost rule
+* staying costs one step
+* pruning keeps the source marginal exact
+* T_k from the LP coupling
+* obstacle bound warns once per run
+* replan when a map change raises the cost
+* unreachable goals raise
+* finishing and the absorbing state
+* checked part of Corollary 2.1
 """
 
 from __future__ import annotations

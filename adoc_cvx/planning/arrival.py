@@ -1,4 +1,9 @@
-"""The arrival (success) rule, shared by every method and the metrics."""
+"""The arrival (success) rule, shared by every method and the metrics.
+
+Decisions (docs/decisions.md, "sim and metrics"):
+
+* success rule uses the 99 percent ellipse
+"""
 
 from __future__ import annotations
 

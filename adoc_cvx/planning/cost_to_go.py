@@ -13,12 +13,10 @@ queries), by one of two backends (``method=``-style strings, checked before any 
     ``scipy.sparse.csgraph.dijkstra`` on the reversed cost matrix; edges of ``inf`` cost
     (blocked) and self-edges are left out of the matrix.
 
-Decisions
----------
-* **Unreachable** goal components get :math:`+\infty`; blocked edges (``inf`` weight) stay in
-  the networkx graph and are dropped from the scipy matrix.
-* **Self-edges** cost :math:`\langle g^j, m\rangle \ge 0`, so they never shorten a path:
-  Dijkstra ignores them in effect and the scipy backend leaves them out.
+Decisions (docs/decisions.md, "planning"):
+
+* unreachable goals raise
+* self-edges
 """
 
 from __future__ import annotations

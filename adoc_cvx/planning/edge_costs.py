@@ -28,25 +28,13 @@ the fields' FFT round-off, below 1e-6 per Gaussian) and reports the edges whose 
 covariance matches no roadmap class (met by the planner only) go to
 :func:`adoc_cvx.world.obstacle_mass`, which picks its exact or FFT path per covariance.
 
-Decisions
----------
-* **Goal edges** (``goal_edge_rule``). By (42) an edge *into* a goal component carries no
-  obstacle term, so with :math:`d_{th} = 4` km a shortest path can jump across a 1 km wall
-  straight into a goal node, and goal nodes become obstacle-free hubs. The default
-  ``"interpolated"`` charges :math:`\langle g^j, m\rangle` and the interpolated obstacle
-  terms on those edges too (and they can be blocked, below); ``"paper"`` keeps the literal
-  rule, where such an edge costs :math:`W_2^2` and ignores the map. Checked by
-  ``test_paper_goal_rule_jumps_the_wall`` and ``test_interpolated_goal_rule_uses_the_gap``.
-* **Known walls are hard** (``block_occupied_paths=True``, beyond the paper). An edge
-  whose mean path (its endpoints and every interpolant mean, i.e. samples every D km)
-  enters an occupied cell after having been in free space gets cost ``inf``; a path may
-  *leave* an obstacle it starts in (a node swallowed by a newly mapped wall can still
-  escape). The paper's costs are all finite, so a goal enclosed by walls would be
-  "reachable" at a finite price and the planner would plan through the walls; with this
-  rule it is reported unreachable. Edges that ignore the map (goal edges under
-  ``"paper"``) are never blocked. Checked by ``test_enclosed_goal_is_unreachable`` and
-  ``test_blocked_edge_rule``.
-* **Before any map** is given the costs are those of an obstacle-free map.
+Decisions (docs/decisions.md, "planning"):
+
+* goal edges carry the obstacle terms
+* known walls are hard
+* costs before any map
+* stage costs follow the edge-cost rule
+* incremental roadmap updates
 """
 
 from __future__ import annotations

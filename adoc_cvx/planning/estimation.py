@@ -1,4 +1,9 @@
-"""The robots' distribution estimated on the roadmap components."""
+"""The robots' distribution estimated on the roadmap components.
+
+Decisions (docs/decisions.md, "planning"):
+
+* measured feedback on the roadmap components
+"""
 
 from __future__ import annotations
 

@@ -4,19 +4,13 @@ An 8-connected grid graph over the free cells of a coarsened map (no corner cutt
 soft clearance, and one multi-source :func:`scipy.sparse.csgraph.dijkstra` from the goal
 cells (the graph is undirected, so distances *to* a goal equal distances *from* it). Each
 robot's next waypoint is the neighbouring cell that minimises (hop + remaining distance),
-shifted to keep the robot's lane. SPP (:mod:`adoc_cvx.baselines`) follows these waypoints
+shifted to keep the robot's lane. SPP (:mod:`adoc_cvx.methods.baselines`) follows these waypoints
 to per-robot goals; the far-field rule of :mod:`adoc_cvx.control` (decision 10) follows them
 to target components, so stragglers go around walls instead of pressing against them.
 
-Decisions
----------
-* A coarse cell is blocked when any map cell inside it is occupied; goal cells are kept open
-  (a goal point is free, its coarse cell may touch an obstacle).
-* Moves touching coarse cells within ``clearance`` of an obstacle cost
-  ``1 + clearance_penalty`` times their length (soft, so a robot already near a wall can
-  still leave); shortest paths that hug walls run through the repulsion zone, where the APF
-  pushes back and robots jam at the corners of gaps.
-* Distances are recomputed only when the coarse grid or the set of goal cells changes.
+Decisions (docs/decisions.md, "planning"):
+
+* coarse grid shortest paths
 """
 
 from __future__ import annotations

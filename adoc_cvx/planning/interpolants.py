@@ -25,6 +25,10 @@ Storage
 :class:`_InterpolantStore` keeps the interpolants in (class, 1 km bucket row, bucket column)
 order, so that one class is one slice (a rebuild) and the interpolants near a changed box are
 a few contiguous slices per class (a local update).
+
+Decisions (docs/decisions.md, "planning"):
+
+* covariance classes for obstacle masses
 """
 
 from __future__ import annotations

@@ -12,28 +12,16 @@ rule (:func:`segment_length`):
     interpolated PDFs actually travel.
 ``"max_pair"``
     :math:`\ell` is the longest pair's :math:`W_2`, so that no component moves more than
-    :math:`D` per step (beyond the paper: under the WG rule a light component can move much
-    faster than :math:`D` per step).
+    :math:`D` per step.
 ``"mass_quantile"`` (the scenario default)
     :math:`\ell` is the mass-weighted ``pace_quantile`` of the moving pairs' distances, but
-    at least the longest pair's over ``pace_max_speedup`` (:func:`mass_quantile_length`):
-    under ``max_pair`` one light diagonal hop (:math:`\sqrt2` km) paced every segment it
-    shared with straight hops (1 km), so the bulk of the mass moved at 0.7 D.
+    at least the longest pair's over ``pace_max_speedup`` (:func:`mass_quantile_length`).
 
-Decisions
----------
-* **T_k from the LP's coupling.** :math:`d(\varphi_k, \hat\varphi^*)` is computed from
-  the pruned LP coupling, :math:`\tilde d^2 = \sum \pi(\iota, j) W_2^2(g^\iota_k, g^j)`
-  (the :math:`\tilde d` of (22), which (38) equates with the WG metric): it is the distance
-  the interpolated PDFs actually travel, and the LP chose that coupling to avoid
-  obstacles, whereas the optimal WG coupling could pair components across a wall. With
-  ``pace="max_pair"`` :math:`T_k` is set instead so that no component moves more than
-  :math:`D` per step (beyond the paper: under the WG rule a light component can move much
-  faster than :math:`D` per step). ``pace="mass_quantile"`` (the scenario default) sets
-  :math:`T_k` so that the moving pairs carrying ``pace_quantile`` (0.5) of the moving mass
-  move at most :math:`D` per step and no pair more than ``pace_max_speedup`` (1.5)
-  :math:`D`: under ``max_pair`` one light diagonal hop (:math:`\sqrt2` km) paced every
-  segment it shared with straight hops (1 km), so the bulk of the mass moved at 0.7 D.
+Decisions (docs/decisions.md, "planning"):
+
+* T_k from the LP coupling
+* pace by the longest pair
+* pace by the bulk of the moving mass
 """
 
 from __future__ import annotations

@@ -1,15 +1,12 @@
 r"""Pruning of the LP (48) coupling before it is interpolated (Section VI, after (44)).
 
-Decisions
----------
-* **Pruning keeps the source marginal exact.** Coupling entries below ``prune`` and
-  target components whose weight falls below ``prune`` are dropped; each source row is then
-  rescaled over its remaining entries, so the interpolation starts exactly at
-  :math:`\varphi_k` and the target weights are the column sums of the coupling actually
-  interpolated (a row with nothing left keeps its largest entry). ``pruned_mass`` records
-  how much mass was moved by this. If pruning undid every move the LP made, the coupling is
-  pruned again at ``prune * 1e-3``; if the plan still stands still,
-  :class:`~adoc_cvx.exceptions.SolverError` (``status="stalled"``) is raised, never a loop.
+Entries and target components below ``prune`` are dropped and each source row is rescaled
+over what remains (``pruned_mass`` records the mass this moved); a plan that pruning leaves
+standing still raises :class:`~adoc_cvx.exceptions.SolverError` (``status="stalled"``).
+
+Decisions (docs/decisions.md, "planning"):
+
+* pruning keeps the source marginal exact
 """
 
 from __future__ import annotations

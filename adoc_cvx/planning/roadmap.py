@@ -40,19 +40,16 @@ covariance class per interpolant; :meth:`Roadmap.update_costs` then re-evaluates
 map change can alter and rewrites the ``"weight"`` attribute only of edges whose cost changed
 (a Python loop over the *changed* edges: networkx stores attributes in dicts).
 
-Decisions
----------
-* **Threshold of (45).** An edge exists where :math:`W_2 < d_{th}` with a relative margin
-  of 1e-9 on :math:`W_2^2`: on the grid many pairs are exactly :math:`d_{th}` apart and
-  round-off would otherwise decide. :meth:`transport_costs` uses the same rule for the
-  active sets (47), which the paper writes with :math:`\le`, so that the stage costs of a
-  component sitting on a node equal that node's edge costs.
-* **Self-edges** (:math:`W_2 = 0`) are in the graph: a component may stay. Their cost is
-  :math:`\langle g^j, m\rangle` (no interpolants); with nonnegative costs they never
-  shorten a path, so Dijkstra ignores them in effect and the scipy backend leaves them out.
-* The rules for goal edges, known walls and costs before any map are those of
-  :mod:`adoc_cvx.planning.edge_costs`; unreachable goals are those of
-  :mod:`adoc_cvx.planning.cost_to_go`.
+Decisions (docs/decisions.md, "planning"):
+
+* threshold of (45) with a margin
+* self-edges
+* goal edges carry the obstacle terms
+* known walls are hard
+* costs before any map
+* covariance classes for obstacle masses
+* incremental roadmap updates
+* unreachable goals raise
 """
 
 from __future__ import annotations

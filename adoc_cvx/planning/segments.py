@@ -8,6 +8,10 @@ the cost of the segment" when the summed obstacle mass of the remaining planned 
 the new map exceeds that under the map of the plan by more than ``replan_tolerance``, or (with
 ``block_occupied_paths``) a remaining planned mean now lies in an occupied cell
 (:func:`remaining_cost_raised`).
+
+Decisions (docs/decisions.md, "planning"):
+
+* replan when a map change raises the cost
 """
 
 from __future__ import annotations

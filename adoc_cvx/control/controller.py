@@ -13,6 +13,17 @@ r"""The APF controller of Section VI-A: one control step (57) for the whole swar
    ``clearance_cells`` (decisions 7, 11; :func:`~adoc_cvx.control.project_steps`).
 
 Decisions are numbered as in :mod:`adoc_cvx.control`.
+
+Decisions (docs/decisions.md, "control"):
+
+2. prediction at u = 0
+3. attraction scaled by N over the target norm
+6. stop rule is descent at the fixed speed
+7. projection against the known map
+10. far-field rule for stragglers
+10d. final target is filled from inside
+11. one map cell of clearance
+12. per-robot targets keep constant speed
 """
 
 from __future__ import annotations

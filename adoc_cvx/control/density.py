@@ -1,5 +1,10 @@
 """The density grid on which the attraction (53) is computed (decision 1 of
-:mod:`adoc_cvx.control`)."""
+:mod:`adoc_cvx.control`).
+
+Decisions (docs/decisions.md, "control"):
+
+1. attraction on a density grid
+"""
 
 from __future__ import annotations
 

@@ -2,6 +2,10 @@
 
 The numbered decisions that the parameters' docstrings cite are in the package docstring of
 :mod:`adoc_cvx.control`.
+
+Decisions (docs/decisions.md, "control"):
+
+13. gamma is 1 by default
 """
 
 from __future__ import annotations

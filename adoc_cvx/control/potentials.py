@@ -14,6 +14,13 @@ per-robot target points (SAPF, SPP)               :func:`target_points_potential
 ================================================  ============================================
 
 Decisions are numbered as in :mod:`adoc_cvx.control`.
+
+Decisions (docs/decisions.md, "control"):
+
+1. attraction on a density grid
+2. prediction at u = 0
+4. ordered pairs in (56)
+5. target points in a quadratic-then-conic well
 """
 
 from __future__ import annotations

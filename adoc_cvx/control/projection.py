@@ -1,5 +1,10 @@
 """Projection of the robots' steps onto the free part of the map (decision 7 of
-:mod:`adoc_cvx.control`)."""
+:mod:`adoc_cvx.control`).
+
+Decisions (docs/decisions.md, "control"):
+
+7. projection against the known map
+"""
 
 from __future__ import annotations
 

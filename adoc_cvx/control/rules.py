@@ -14,6 +14,13 @@ Where the literal potential (53) gives no useful pull, robots follow a far field
 
 Robots are assigned to components by squared Mahalanobis distance, computed once per step
 (:func:`_component_shares`).
+
+Decisions (docs/decisions.md, "control"):
+
+10. far-field rule for stragglers
+10b. surplus robots are sent on
+10c. far field along shortest paths
+10d. final target is filled from inside
 """
 
 from __future__ import annotations

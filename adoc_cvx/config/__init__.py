@@ -183,25 +183,16 @@ Success and output
 ``output.animation`` = ``false``
     Write a GIF animation.
 
-Decisions (see also ``docs/decisions.md``)
-------------------------------------------
-* The true obstacles live under ``obstacles.truth``, not ``obstacles.true``: YAML 1.1 (what
-  PyYAML implements) reads a bare ``true`` key as the boolean ``True``. A ``true:`` key is
-  reported with a hint to use ``truth``.
-* Numbers such as ``1e-3`` are floats. PyYAML follows YAML 1.1, where a float needs a dot
-  (``1.0e-3``) and ``1e-3`` is the *string* "1e-3"; our loader adds the YAML 1.2 float
-  forms. Duplicate keys in a mapping are an error (PyYAML silently keeps the last one).
-  An integral float such as ``3.0`` is accepted for an integer key.
-* Mixture weights must be non-negative and sum to 1 within 1e-6 (hand-written decimals such
-  as thirds); within that tolerance they are renormalised exactly.
-* Components must be centred strictly inside the region; start components outside the prior
-  *and* the true obstacles (a robot cannot start inside a solid obstacle, known or not); goal
-  components outside both as well.
-* ``planner.d_th`` must exceed ``planner.collocation.spacing``: edges need
-  :math:`W_2 < d_{th}` (45), and neighbouring collocation components (equal covariances) are
-  exactly ``spacing`` apart, so a smaller threshold leaves the roadmap without edges.
-* The built-in ``small`` scenario uses collocation covariance 0.3 I instead of the paper's
-  0.5 I so that crossing its wall's gap keeps the obstacle mass well under 0.05.
+Decisions (docs/decisions.md, "config and scenarios"):
+
+* truth key, not true
+* YAML 1.2 floats and no duplicate keys
+* mixture weights normalised within 1e-6
+* where mixture components may be centred
+* d_th above the collocation spacing and grids tile the region
+* control gains come from APFParams
+* errors reported in two rounds
+* small scenario uses narrower collocation components
 """
 
 from adoc_cvx.params import FrozenMapping

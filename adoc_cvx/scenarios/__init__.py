@@ -42,6 +42,11 @@ budget sized to the region; see :mod:`adoc_cvx.scenarios._common`.
 
 :func:`solvability` labels a scenario on its TRUE map (grid reachability from every start
 component's mean to every goal component's mean); :func:`is_solvable` is its boolean.
+
+Decisions (docs/decisions.md, "config and scenarios"):
+
+* paper scenario obstacle geometry
+* small scenario uses narrower collocation components
 """
 
 from ._common import CommonParams, collocation_variance

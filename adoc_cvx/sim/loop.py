@@ -9,25 +9,23 @@ initial robot positions and map, then ``target`` every step, returning either a 
 mapping, APF repulsion, the speed rule, the success rule and the metrics — is the same for
 every method.
 
-Decisions
----------
-* Initial positions are sampled from the initial GMM and re-drawn (vectorised rejection, at
-  most 100 rounds) where a sample falls outside the region or inside a TRUE obstacle: a robot
-  cannot start inside a wall.
-* ``feedback="measured"`` (beyond the paper): at every replan the ADOC planner receives the
-  robots' actual distribution, estimated as weights on the roadmap components G (each robot
-  assigned to the goal component whose 95% ellipse holds it, else to the collocation component
-  of its grid cell), instead of the planned PDF.
-* The final WG distance is measured between that estimate and the goal GMM.
-* Restart (beyond the paper): Algorithm 1 loops while φ_k ≠ φ_f. When the *planned* PDF has
-  reached φ_f but the robots have not met the success rule ``planner.restart_after_steps``
-  (50) steps later, ADOC plans again from the measured robot PDF (same estimate as above);
-  the record of that replan has reason ``"restart"``. 0 disables it. Measured on the paper
-  scenario: without it the swarm ends with goal shares [0.35, 0.46, 0.13] against
-  [0.3, 0.4, 0.3] and never succeeds.
-* A goal that turns out unreachable ends the run at once with ``status="unreachable"``; a
-  transport solve that ends non-optimal (after any configured fallbacks) ends it with
-  ``status="solver_failed"``. Both keep what was recorded and say why in ``message``.
+Decisions (docs/decisions.md, "sim and metrics"):
+
+* initial positions re-drawn out of obstacles
+* unreachable goals and solver failures end the run
+* success rule uses the 99 percent ellipse
+
+Decisions (docs/decisions.md, "planning"):
+
+* measured feedback on the roadmap components
+
+Decisions (docs/decisions.md, "methods (baselines)"):
+
+* restart from the measured PDF
+
+Decisions (docs/decisions.md, "io, api and CLI"):
+
+* Ctrl-C keeps what was recorded
 """
 
 from __future__ import annotations

@@ -15,51 +15,16 @@ paper                                        code
 oracle :math:`\bar D`, T                     :func:`adoc_cvx.sim.oracle.oracle_bound`
 ===========================================  =============================================
 
-Decisions (also in ``docs/decisions.md``)
-----------------------------------------------------
-1. **Units of (64).** Velocities are in km/h (km per step / dt in h) and
-   :math:`\eta = (1000/3600)^2` turns :math:`v^2` into (m/s)^2, so
-   :math:`\frac{\eta}{2}v^2` is a kinetic energy per kg in J/kg. At the paper's constant
-   5 km/h one moving step adds 0.05 km to :math:`\bar D` and 0.96451 J/kg to
-   :math:`\bar E`; :func:`step_equivalents` turns a (D, E) pair into the two step counts,
-   which agree exactly when every moving step is at full speed.
-2. **Table I consistency** (checked in the tests). PDF-APF (99.95 km, 1928.0478 J/kg) is
-   exactly 1999 full-speed steps by both measures; SPP (41.9044 km, 808.1635 J/kg) gives
-   838.09 vs 837.90 steps (constant speed to 0.02 %); ADOC (28.5623 km, 545.1525 J/kg) gives
-   571.25 vs 565.22 (1 % gap: some ADOC steps are slower than 5 km/h, as sliding along
-   obstacles or stopping mid-step would make them); SAPF (100.8671 km, 3747.0543 J/kg) gives
-   2017.3 distance-steps in T = 2000 steps (mean speed 5.04 km/h) and an RMS speed of
-   6.97 km/h, so its robots did not obey the stated :math:`\|u_i\| = 5` km/h.
-3. **Success rule** (one for all methods): a robot has *arrived* if it lies inside the
-   ``mahalanobis2`` ellipse of some goal component; a robot inside several is assigned to
-   the component with the smallest Mahalanobis distance. Success requires at least
-   ``fraction`` of all robots arrived and, for every component, the fraction of all N robots
-   assigned to it within ``weight_tolerance`` of its weight. The default ellipse is the 99 %
-   one (chi-square quantile 9.2103), not the 95 % one (5.991): with the 95 % ellipse and
-   ``fraction = 0.95`` a swarm distributed *exactly* as the goal succeeds only about half of
-   the time (its expected arrived fraction is 0.95 itself).
-4. **Collisions** are counted in robot-steps against the *true* map: the number of pairs
-   (t, i), t = 1..T, with robot i at time t in an occupied truth cell or outside the region
-   (``OccupancyGrid.is_occupied``). The initial positions (t = 0) are the scenario's and are
-   not counted; :func:`summarize` also reports how many distinct robots ever collided.
-5. **Minimum separation** is the smallest nearest-neighbour distance over all robots and
-   frames t = 0..T, by one ``cKDTree`` query per frame (no N x N matrix);
-   ``frame_stride > 1`` examines every k-th frame (and always the last) for long runs.
-6. **Swept collisions** count the robot-steps (t, i), t = 1..T, whose straight segment from
-   x_i(t - 1) to x_i(t) touches an occupied truth cell or leaves the region: both end points
-   and interior points no farther apart than ``spacing`` (resolution / 4 by default) are
-   looked up. A segment that cuts an obstacle's corner over less than ``spacing`` may be
-   missed. Every step counted by :func:`obstacle_collisions` is also counted here.
-7. **Separation violations** count the robot-steps (t, i), t = 1..T, with another robot
-   closer than ``2 * radius`` (strictly) at time t: one ``cKDTree.query_pairs`` per frame.
-   Like collisions, the initial positions (t = 0) are not counted.
-8. **Oracle columns** (:mod:`adoc_cvx.sim.oracle`): :func:`summarize` matches the initial
-   positions to goal samples on the true map. Its goal samples are seeded by default from
-   the initial positions themselves (a hash of their bytes), so every method run from the
-   same starts gets the same oracle, and a run is reproducible from its trajectory.
-   ``distance_ratio`` = D̄ / ``oracle_distance_km`` and ``time_ratio`` = T /
-   ``oracle_steps`` (``inf`` when the oracle value is 0, ``nan`` when the oracle finds the
-   goal unreachable: both are written as ``null`` to ``metrics.json``).
+Decisions (docs/decisions.md, "sim and metrics"):
+
+* units of (63)-(64)
+* Table I and constant speed
+* success rule uses the 99 percent ellipse
+* collisions against the true map
+* swept collisions
+* minimum separation per frame
+* separation violations
+* oracle seeded by the initial positions
 """
 
 from __future__ import annotations

@@ -17,59 +17,21 @@ v (km/h), :math:`\Delta t` (h)         ``speed``, ``dt``
 N samples of :math:`\wp_f`             ``goal_points`` (``sample_free_positions``)
 =====================================  ==================================================
 
-Decisions
----------
-1. **Grid.** The given truth grid is coarsened to ``resolution`` (default 0.1 km): a coarse
-   cell is blocked when any fine cell inside it is occupied (the rule of
-   :meth:`adoc_cvx.planning.GridPathPlanner.coarse_blocked`, shared with SPP), with
-   ``factor = max(1, round(resolution / truth.resolution))`` fine cells per side; the
-   resolution actually used is ``OracleBound.resolution``. Obstacles grow by up to one
-   coarse cell, so the bound is that of a slightly more cluttered world. We do not
-   re-rasterise the shapes: :func:`~adoc_cvx.sim.metrics.summarize` receives only the grid
-   (on the paper map, rasterising the shapes at 0.1 km instead changes ``distance_km`` by
-   2e-4 km and ``steps`` not at all). Where the factor does not divide the grid, the last
-   coarse cells hold fewer fine cells.
-2. **Geodesics** are shortest paths between cell centres in the 8-connected graph of free
-   cells (:func:`adoc_cvx.planning.grid_graph`: edge lengths res and res·√2, a diagonal move
-   needs both orthogonal neighbours free), one :func:`scipy.sparse.csgraph.dijkstra` per
-   distinct cell of whichever side (robots or goal samples) has fewer. Two points in the
-   same cell are 0 apart. In open space the 8-connected length exceeds the straight line by
-   up to 8.2 % (at 22.5° off an axis; 0 along axes and diagonals): the bound is that of the
-   grid world, not of the continuum.
-3. **Cells.** A point is placed in its coarse cell; a start or goal sample whose coarse cell
-   is blocked (it is free at the fine resolution, next to a wall) is moved to the nearest
-   free coarse cell, at no cost. Goal samples inside true obstacles (fine grid) or outside
-   the region are re-drawn, as robot starts are. The N goal samples are the first draws
-   from ``seed``; a subsample of robots (decision 5) is drawn after them.
-4. **Assignments.** Min-sum by :func:`scipy.optimize.linear_sum_assignment`; bottleneck by
-   bisection over the sorted distinct costs between a lower bound (no robot or goal sample
-   is matched closer than its nearest partner) and the min-sum assignment's longest edge,
-   each test a :func:`scipy.sparse.csgraph.maximum_bipartite_matching` of the edges no
-   longer than the candidate (:func:`bottleneck_assignment_cost`).
-5. **Subsample (N > max_robots).** The assignments are solved between ``max_robots``
-   robots drawn without replacement (seeded) and the first ``max_robots`` of the N goal
-   samples (i.i.d. draws, so a random subset). The subsample's values are *estimates* of
-   the full problem's, no longer strict bounds: the mean matched cost of m-vs-m samples is
-   usually a little larger than that of the N-vs-N problem (a finer sample matches more
-   closely), and the subsample's bottleneck may miss the farthest robot. Each value is
-   therefore raised to a strict lower bound of the full problem computed on all N robots
-   and all N goal samples with two multi-source Dijkstras: every robot travels at least to
-   its nearest goal sample and every goal sample is reached at least from its nearest
-   robot (``relaxed_distance_km``: the larger of the two means; ``relaxed_longest_km``:
-   the larger of the two maxima). With N <= max_robots the assignments are exact and the
-   relaxation is only reported.
-6. **Cost.** On the paper's 20 x 16 km region (32,000 cells at 0.1 km) one Dijkstra takes
-   about 3.5 ms, so the cost is about (distinct cells of the smaller side) x 3.5 ms plus the
-   assignments. Measured on this 2-core machine (paper scenario, shared with other jobs):
-   N = 500 (exact, 424 distinct goal cells) 1.6 s; N = 10,000 (subsample of 500) 1.7 s,
-   against 4-7 s with a subsample of 1000. Over four seeds the subsample of 500 gave
-   ``distance_km`` 19.00-19.29 km and ``steps`` 414-420, a subsample of 1000 19.09-19.17 km
-   and 414-420 steps.
-7. **Check against the issue's audit** (paper scenario, N = 500, the simulator's starts of
-   seed 0; audit: 19.26 km, 428 steps): 19.34 km and 426 steps with the seed
-   :func:`~adoc_cvx.sim.metrics.summarize` derives; over goal-sample seeds 0-9,
-   19.14-19.39 km (mean 19.24) and 415-430 steps (mean 423). The spread is that of the
-   goal samples.
+Assignments
+-----------
+Min-sum by :func:`scipy.optimize.linear_sum_assignment`; bottleneck by bisection over the
+sorted distinct costs between a lower bound (no robot or goal sample is matched closer than
+its nearest partner) and the min-sum assignment's longest edge, each test a
+:func:`scipy.sparse.csgraph.maximum_bipartite_matching` of the edges no longer than the
+candidate (:func:`bottleneck_assignment_cost`).
+
+Decisions (docs/decisions.md, "sim and metrics"):
+
+* oracle grid coarsening
+* oracle geodesics on the 8-connected grid
+* oracle cells and goal samples
+* oracle subsample above max_robots
+* oracle checked against the audit
 """
 
 from __future__ import annotations

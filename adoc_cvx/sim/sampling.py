@@ -1,4 +1,9 @@
-"""Points drawn from a mixture, re-drawn where they fall in an obstacle of the true map."""
+"""Points drawn from a mixture, re-drawn where they fall in an obstacle of the true map.
+
+Decisions (docs/decisions.md, "sim and metrics"):
+
+* initial positions re-drawn out of obstacles
+"""
 
 from __future__ import annotations
 

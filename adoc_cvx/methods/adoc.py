@@ -1,4 +1,13 @@
-"""ADOC (Algorithm 1) as a method of the shared simulator."""
+"""ADOC (Algorithm 1) as a method of the shared simulator.
+
+Decisions (docs/decisions.md, "methods (baselines)"):
+
+* restart from the measured PDF
+
+Decisions (docs/decisions.md, "planning"):
+
+* measured feedback on the roadmap components
+"""
 
 from __future__ import annotations
 

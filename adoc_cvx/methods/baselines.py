@@ -10,31 +10,18 @@ rule as ADOC; only the attraction differs:
 * **SPP** — the same sampled and assigned goal positions; at every step each robot follows a
   shortest path to its goal on a grid graph of the latest map m_k, with the repulsion of (56).
 
-Decisions
----------
-* SAPF and SPP share one assignment: the paper pairs SPP's goals "based on the shortest
-  relative distance", which we read as the minimum-total-distance assignment (the SAPF
-  assignment). Above ``assignment_exact_max`` robots (default 4000) the dense assignment
-  would be quadratic in memory, so robots and goals are both sorted along y and the
-  assignment is solved exactly within consecutive blocks of that size (documented
-  approximation; at the paper's N = 500 it is exact).
-* SPP plans on a coarser grid than the map (``spp_resolution``, default 0.25 km): a coarse
-  cell is blocked when any map cell inside it is occupied. Paths are 8-connected with no
-  corner cutting (a diagonal step needs both orthogonal cells free, for the waypoints as for
-  the graph, so the segment to the next waypoint stays inside free coarse cells). Shortest
-  paths come from one multi-source call of :func:`scipy.sparse.csgraph.dijkstra` over the
-  distinct goal cells (the graph is undirected, so distances *to* a goal equal distances
-  *from* it), recomputed only when the coarse grid changes — exactly the paths a per-step
-  replanning would find, at a fraction of the cost. Each robot's target is the centre of the
-  neighbouring cell that minimises (distance to that centre + shortest-path distance from it
-  to the goal cell), shifted to keep the robot's lane: the target is the robot's position plus
-  the offset from its cell's centre to that neighbour's centre (heading for the centres
-  themselves made robots on one path file into a single line and jam); inside its goal cell,
-  the goal point itself. Moves through coarse cells
-  within the obstacle influence distance ϱ of an obstacle cost 5× their length (soft
-  clearance): shortest paths that hug walls run through the repulsion zone, where the robots'
-  APF pushes back and the robots jam at the corners of the gaps (measured on the paper
-  scenario: 10 % arrived without the clearance).
+Decisions (docs/decisions.md, "methods (baselines)"):
+
+* SAPF and SPP share one assignment
+
+Decisions (docs/decisions.md, "planning"):
+
+* coarse grid shortest paths
+
+Decisions (docs/decisions.md, "control"):
+
+* target points in a quadratic-then-conic well
+* per-robot targets keep constant speed
 """
 
 from __future__ import annotations

@@ -31,6 +31,12 @@ the warnings (errors are still shown); ``--verbose`` adds informational records,
 debug records. The handler, levels and warning hook are installed for the duration of one
 :func:`main` call and restored afterwards, so calling :func:`main` in-process (tests,
 notebooks) leaves the logging configuration as it was.
+
+Decisions (docs/decisions.md, "io, api and CLI"):
+
+* exit codes and error reporting
+* Ctrl-C keeps what was recorded
+* logging through one handler
 """
 
 from __future__ import annotations

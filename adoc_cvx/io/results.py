@@ -30,6 +30,10 @@ refuses a directory without it.
 
 ``replans.json``
     One object per replan record (the planner's fields).
+
+Decisions (docs/decisions.md, "io, api and CLI"):
+
+* all-or-nothing result directories
 """
 
 from __future__ import annotations

@@ -128,7 +128,7 @@ def test_module_docstrings_point_instead_of_holding_decisions() -> None:
     problems = []
     for module, docstring in module_docstrings().items():
         lines = [line.strip() for line in docstring.splitlines()]
-        for line, underline in zip(lines, lines[1:]):
+        for line, underline in zip(lines, lines[1:], strict=False):
             if line.startswith("Decisions") and underline and set(underline) == {"-"}:
                 problems.append(f"{module}: a '{line}' section (write it in docs/decisions.md)")
         if "decisions.md" in docstring and not pointer_blocks(docstring):

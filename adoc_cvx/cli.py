@@ -3,11 +3,20 @@
 A thin layer over the package's Python API (:mod:`adoc_cvx.api`)::
 
     adoc-cvx run CONFIG [--method M] [--solver S] [--robots N] [--seed K] [--out DIR]
-    adoc-cvx compare CONFIG [--methods M ...] [--out DIR]
+                        [--set KEY=VALUE ...]
+    adoc-cvx compare CONFIG [--methods M ...] [--out DIR] [--set KEY=VALUE ...]
     adoc-cvx scenarios
     adoc-cvx bench solvers [--quick] [--json PATH] [--repeats R]
+    adoc-cvx sweep SWEEP.yaml [--scheduler ADDRESS] [--workers N] [--out DIR] [--resume]
+    adoc-cvx report DIR [--no-figures]
 
 ``CONFIG`` is a YAML file or a built-in scenario name (``adoc-cvx scenarios`` lists them).
+``--set planner.feedback=measured`` sets one key of it by its dotted path (repeatable; the
+value is read as YAML; validated like the file, an unknown key is a configuration error);
+``--method``, ``--solver``, ``--robots``, ``--seed`` and ``--out`` are applied after it.
+``sweep`` runs a sweep file's cells on Dask (see :mod:`adoc_cvx.sweep`): exit code 0 when
+every cell ran to its end (success or not), 1 when a cell raised, 130 when interrupted (the
+finished rows are kept; ``--resume`` continues). ``report`` summarises a sweep directory.
 
 Exit codes
 ----------
@@ -180,6 +189,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     scen.set_defaults(handler=_cmd_scenarios)
 
+    _add_sweep_commands(sub, verbosity)
+
     bench = sub.add_parser(
         "bench",
         help="run a benchmark (solvers)",
@@ -204,6 +215,61 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _add_sweep_commands(sub: Any, verbosity: argparse.ArgumentParser) -> None:
+    sweep = sub.add_parser(
+        "sweep",
+        help="run a sweep (scenarios x methods x seeds x overrides) on Dask",
+        description="Run every cell of a sweep file on Dask distributed: a local cluster of "
+        "worker processes, or the cluster of --scheduler. Writes DIR/results.parquet and "
+        "DIR/results.csv (one row per cell, rewritten as cells finish) and DIR/runs/<cell>/. "
+        "Exit code 0 when every cell ran (success or not), 1 when a cell raised, 130 when "
+        "interrupted.",
+        parents=[verbosity],
+    )
+    sweep.add_argument("sweep_file", metavar="SWEEP.yaml", help="the sweep file")
+    sweep.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="address of a running Dask scheduler, e.g. tcp://127.0.0.1:8786 (default: a "
+        "local cluster; its workers must share DIR's file system)",
+    )
+    sweep.add_argument(
+        "--workers",
+        type=_positive_int,
+        metavar="N",
+        help="local worker processes (default: the cores); with --scheduler, wait for N",
+    )
+    sweep.add_argument(
+        "--out", metavar="DIR", help="sweep directory (default: sweeps/<SWEEP file's stem>)"
+    )
+    sweep.add_argument(
+        "--resume", action="store_true", help="skip cells whose row and run directory exist"
+    )
+    sweep.set_defaults(handler=_cmd_sweep)
+
+    report = sub.add_parser(
+        "report",
+        help="summarise a sweep directory (Markdown table, box plots, success heat map)",
+        description="Success rate and median [IQR] of T, D, E, the oracle ratios, minimum "
+        "separation and collisions per method and scenario family, over successes and "
+        "failures separately; written to DIR/report/.",
+        parents=[verbosity],
+    )
+    report.add_argument("sweep_dir", metavar="DIR", help="a directory written by 'sweep'")
+    report.add_argument("--no-figures", action="store_true", help="only report.md")
+    report.set_defaults(handler=_cmd_report)
+
+
+def _override_arg(text: str) -> tuple[str, Any]:
+    """An argparse type: ``KEY=VALUE`` with the value read as YAML."""
+    from adoc_cvx.sweep import parse_override
+
+    try:
+        return parse_override(text)
+    except ConfigError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def _add_run_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--solver", help="CVXPY solver name or 'emd' for the transport LP")
     parser.add_argument("--robots", type=_positive_int, metavar="N", help="number of robots")
@@ -211,6 +277,16 @@ def _add_run_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", metavar="DIR", help="output directory (default: output.dir)")
     parser.add_argument("--no-figures", action="store_true", help="do not write figures")
     parser.add_argument("--animation", action="store_true", help="also write an animated GIF")
+    parser.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        type=_override_arg,
+        default=[],
+        metavar="KEY=VALUE",
+        help="set a config key by its dotted path, e.g. planner.feedback=measured "
+        "(repeatable; the value is YAML)",
+    )
 
 
 def _missing_subcommand(parser: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]:
@@ -338,9 +414,14 @@ def _check_out_dir(path: str | os.PathLike) -> Path:
 
 def _resolve_config(args: argparse.Namespace, *, method: str | None = None):
     from adoc_cvx.config import load_config, with_overrides
+    from adoc_cvx.sweep import apply_overrides
 
     _check_solver(args.solver)
-    config = load_config(args.config)
+    keys = [key for key, _ in args.overrides]
+    repeated = sorted({key for key in keys if keys.count(key) > 1})
+    if repeated:
+        raise UsageError(f"argument --set: {', '.join(repeated)} given more than once")
+    config = apply_overrides(load_config(args.config), dict(args.overrides))
     return with_overrides(
         config,
         method=method if method is not None else getattr(args, "method", None),
@@ -457,6 +538,85 @@ def _cmd_scenarios(args: argparse.Namespace) -> int:
             f"{len(cfg.obstacles.truth)} obstacles, max {cfg.time.max_steps} steps"
             + (f"  - {description}" if description else "")
         )
+    return EXIT_OK
+
+
+def _sweep_progress(quiet: bool):
+    """A tqdm bar of cells (done, failed, ETA) and the callback feeding it."""
+    state: dict[str, Any] = {"bar": None}
+
+    def callback(info: Any) -> None:
+        if quiet:
+            return
+        from tqdm import tqdm
+
+        if state["bar"] is None:
+            state["bar"] = tqdm(
+                total=info.total,
+                desc="sweep",
+                unit="cell",
+                file=sys.stderr,
+                dynamic_ncols=True,
+                disable=None,  # off when stderr is not a TTY
+                leave=False,
+            )
+        bar = state["bar"]
+        bar.set_postfix(failed=info.failed, skipped=info.skipped, refresh=False)
+        bar.update(info.done - bar.n)
+
+    return state, callback
+
+
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from adoc_cvx.sweep import RESULTS_PARQUET, run_sweep
+
+    out = _check_out_dir(args.out or Path("sweeps") / Path(args.sweep_file).stem)
+    if (out / RESULTS_PARQUET).exists() and not args.resume:
+        raise UsageError(
+            f"{str(out)!r} already holds a sweep's results; pass --resume to continue it or "
+            "--out for another directory"
+        )
+    state, callback = _sweep_progress(args.quiet)
+    try:
+        result = run_sweep(
+            args.sweep_file,
+            out,
+            scheduler=args.scheduler,
+            workers=args.workers,
+            resume=args.resume,
+            progress=callback,
+        )
+    finally:
+        if state["bar"] is not None:
+            state["bar"].close()
+    table = result.table
+    successes = int(table["success"].fillna(False).sum()) if len(table) else 0
+    print(
+        f"{result.n_cells} cells: {result.n_run} run ({result.n_errors} raised), "
+        f"{result.n_skipped} skipped; {successes} successes in the table"
+    )
+    print(f"results in {result.results_path} (and results.csv); 'adoc-cvx report {out}'")
+    if result.interrupted:
+        _error(f"interrupted; the rows of the {result.n_run} finished cells are kept")
+        return EXIT_INTERRUPTED
+    if result.n_errors:
+        _error(f"{result.n_errors} cell(s) raised; see the 'error' column")
+        return EXIT_FAILURE
+    return EXIT_OK
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from adoc_cvx.sweep import RESULTS_PARQUET, build_report
+
+    sweep_dir = Path(args.sweep_dir)
+    if not (sweep_dir / RESULTS_PARQUET).is_file():
+        raise UsageError(
+            f"{str(sweep_dir)!r} holds no sweep results ({RESULTS_PARQUET}); run "
+            "'adoc-cvx sweep' first"
+        )
+    report = build_report(sweep_dir, figures=not args.no_figures)
+    print(report.markdown, end="")
+    print(f"report in {sweep_dir / 'report'}")
     return EXIT_OK
 
 

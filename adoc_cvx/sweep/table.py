@@ -10,6 +10,7 @@ string in another) is stored as text.
 
 from __future__ import annotations
 
+import json
 import math
 import os
 from collections.abc import Mapping, Sequence
@@ -51,9 +52,15 @@ def _column(values: list[Any]):
         if all(isinstance(v, int | np.integer) for v in present):
             return pd.Series([None if _missing(v) else int(v) for v in values], dtype="Int64")
         return pd.Series([np.nan if _missing(v) else float(v) for v in values], dtype="float64")
-    if all(isinstance(v, str) for v in present):
-        return pd.Series([None if _missing(v) else v for v in values], dtype="object")
-    return pd.Series([None if _missing(v) else str(v) for v in values], dtype="object")
+    text = [None if _missing(v) else v if isinstance(v, str) else _text(v) for v in values]
+    return pd.Series(text)  # the string dtype of the pandas version
+
+
+def _text(value: Any) -> str:
+    """A value of a mixed column as text: JSON for lists and mappings (``set`` values)."""
+    if isinstance(value, Mapping | list | tuple):
+        return json.dumps(value, sort_keys=True, default=str)
+    return str(value)
 
 
 def _frame(rows: Sequence[Mapping[str, Any]]):

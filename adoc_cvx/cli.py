@@ -595,7 +595,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         f"{result.n_cells} cells: {result.n_run} run ({result.n_errors} raised), "
         f"{result.n_skipped} skipped; {successes} successes in the table"
     )
-    print(f"results in {result.results_path} (and results.csv); 'adoc-cvx report {out}'")
+    if len(table):
+        print(f"results in {result.results_path} (and results.csv); 'adoc-cvx report {out}'")
     if result.interrupted:
         _error(f"interrupted; the rows of the {result.n_run} finished cells are kept")
         return EXIT_INTERRUPTED

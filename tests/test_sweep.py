@@ -493,6 +493,37 @@ def test_ctrl_c_cancels_a_distributed_sweep(
     assert time.perf_counter() - t0 < 60
 
 
+def test_warnings_of_a_cell_are_recorded_and_relayed(
+    scenario_dir, tmp_path, monkeypatch, caplog
+) -> None:
+    import logging
+
+    from adoc_cvx import api
+
+    real = api.run_config
+
+    def warn_then_run(config, **kwargs):
+        logging.getLogger("adoc_cvx.planning").warning("first\nwarning")
+        logging.getLogger("adoc_cvx.planning").warning("second")
+        return real(config, **kwargs)
+
+    monkeypatch.setattr(api, "run_config", warn_then_run)
+    sweep = {"scenarios": [str(scenario_dir / "free.yaml")], "methods": ["spp"], "seeds": [0]}
+    table = run_sweep(sweep, tmp_path / "out", serial=True).table
+    assert table["n_warnings"].tolist() == [2]
+    assert table["warnings"].tolist() == ["first warning | second"]
+    # rows from workers: the client logs each cell's warnings once
+    row = table.iloc[0].to_dict()
+    recorder = sweep_runner._Recorder(
+        sweep_runner.ResultsTable(tmp_path / "relay"), None, 1, 0, relog=True
+    )
+    caplog.clear()
+    with caplog.at_level(logging.WARNING, logger="adoc_cvx.sweep"):
+        recorder(row)
+    relayed = [r.getMessage() for r in caplog.records if r.name.startswith("adoc_cvx.sweep")]
+    assert relayed == [f"{row['cell_id']}: first warning | second"]
+
+
 # --- report ---------------------------------------------------------------------------------
 
 

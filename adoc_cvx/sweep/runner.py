@@ -18,8 +18,11 @@ Row columns
 The key columns :data:`~adoc_cvx.sweep.cells.KEY_COLUMNS` and one per ``set`` key, then
 ``status`` (the run's status — ``success``, ``max_steps``, ``unreachable``,
 ``solver_failed`` — or ``error`` when the cell raised), ``error`` (the exception, else
-empty), ``success``, ``wall_time_s`` (the cell in its worker, run and save) and every scalar
-of the run's ``metrics.json``.
+empty), ``success``, ``wall_time_s`` (the cell in its worker, run and save), ``n_warnings``
+and ``warnings`` (the package's log records of level WARNING or above during the cell, the
+first few joined by `` | ``) and every scalar of the run's ``metrics.json``. The warnings
+of cells that ran in workers are logged again in the client (logger ``adoc_cvx.sweep``, one
+line per cell), so that the CLI shows them as it shows a single run's.
 """
 
 from __future__ import annotations
@@ -60,6 +63,8 @@ TIMING_COLUMNS = ("wall_time_s", "solution_time_s")
 RUNS_DIR = "runs"
 SWEEP_FILE = "sweep.yaml"
 _CONNECT_TIMEOUT_S = 30
+_MAX_WARNINGS_KEPT = 10
+_LOG = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -118,6 +123,34 @@ def _scalars(metrics: Mapping[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in metrics.items() if v is None or isinstance(v, scalar)}
 
 
+class _WarningCapture(logging.Handler):
+    """Collects the package's warnings during one cell."""
+
+    def __init__(self) -> None:
+        super().__init__(logging.WARNING)
+        self.messages: list[str] = []
+
+    def emit(self, record: logging.LogRecord) -> None:
+        self.messages.append(" ".join(record.getMessage().split()))
+
+    def columns(self) -> dict[str, Any]:
+        kept = self.messages[:_MAX_WARNINGS_KEPT]
+        more = len(self.messages) - len(kept)
+        text = " | ".join(kept + ([f"... ({more} more)"] if more else []))
+        return {"n_warnings": len(self.messages), "warnings": text or None}
+
+
+@contextlib.contextmanager
+def _captured_warnings() -> Iterator[_WarningCapture]:
+    logger = logging.getLogger("adoc_cvx")
+    capture = _WarningCapture()
+    logger.addHandler(capture)
+    try:
+        yield capture
+    finally:
+        logger.removeHandler(capture)
+
+
 def run_cell(config: ScenarioConfig, keys: Mapping[str, Any], run_dir: str) -> dict[str, Any]:
     """Run one cell and write its run directory; runs in a worker.
 
@@ -143,21 +176,24 @@ def run_cell(config: ScenarioConfig, keys: Mapping[str, Any], run_dir: str) -> d
 
     start = time.perf_counter()
     row = dict(keys)
-    try:
-        with threadpool_limits(limits=1):
-            result = run_config(config)
-        if result.status != "interrupted":
-            result.save(run_dir, figures=config.output.figures, animation=config.output.animation)
-    except Exception as exc:  # a failing cell is recorded; the sweep goes on
-        return row | _failure("error", f"{type(exc).__name__}: {exc}", start)
+    with _captured_warnings() as capture:
+        try:
+            with threadpool_limits(limits=1):
+                result = run_config(config)
+            if result.status != "interrupted":
+                figures, animation = config.output.figures, config.output.animation
+                result.save(run_dir, figures=figures, animation=animation)
+        except Exception as exc:  # a failing cell is recorded; the sweep goes on
+            error = f"{type(exc).__name__}: {exc}"
+            return row | _failure("error", error, start) | capture.columns()
     if result.status == "interrupted":
-        return row | _failure("interrupted", None, start)
+        return row | _failure("interrupted", None, start) | capture.columns()
     head = {
         "status": result.status,
         "error": None,
         "success": bool(result.success),
         "wall_time_s": time.perf_counter() - start,
-    }
+    } | capture.columns()
     return row | head | {k: v for k, v in _scalars(result.metrics).items() if k not in row | head}
 
 
@@ -177,8 +213,10 @@ def _run_dir(out: Path, cell: Cell) -> Path:
 class _Recorder:
     """Adds each finished cell's row to the table and reports progress."""
 
-    def __init__(self, table: ResultsTable, progress, total: int, skipped: int) -> None:
-        self.table, self.progress = table, progress
+    def __init__(
+        self, table: ResultsTable, progress, total: int, skipped: int, relog: bool
+    ) -> None:
+        self.table, self.progress, self.relog = table, progress, relog
         self.total, self.skipped = total, skipped
         self.done = self.failed = 0
         self._report(None)
@@ -190,6 +228,8 @@ class _Recorder:
     def __call__(self, row: Mapping[str, Any]) -> None:
         if row["status"] == "interrupted":  # Ctrl-C inside a serial cell's simulation
             raise KeyboardInterrupt
+        if self.relog and row.get("warnings"):
+            _LOG.warning("%s: %s", row["cell_id"], row["warnings"])
         self.table.add(row)
         self.done += 1
         self.failed += row["status"] == "error"
@@ -229,6 +269,7 @@ def _client(scheduler: str | None, workers: int | None) -> Iterator[Any]:
             scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
             silence_logs=logging.ERROR,
             env=BLAS_ENV,
+            preload=["adoc_cvx.sweep._worker"],  # Ctrl-C is the client's to handle
         ) as cluster,
         Client(cluster, set_as_default=False) as client,
     ):
@@ -335,7 +376,8 @@ def run_sweep(
     table = ResultsTable(out, order=[cell.cell_id for cell in cells])
     todo = [cell for cell in cells if not (resume and _is_done(cell, table, out))]
     _write_spec(spec, out)
-    record = _Recorder(table, progress, total=len(todo), skipped=len(cells) - len(todo))
+    skipped = len(cells) - len(todo)
+    record = _Recorder(table, progress, total=len(todo), skipped=skipped, relog=not serial)
     execute = _run_serially if serial else _run_distributed
     interrupted = False
     try:

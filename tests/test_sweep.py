@@ -222,6 +222,18 @@ def test_parse_override_reads_the_value_as_yaml() -> None:
             ["set.d_th: expected a list of values"],
         ),
         (
+            {
+                "scenarios": ["small"],
+                "methods": ["adoc"],
+                "seeds": [0],
+                "set": {"planner": [{}], "control": [{}], "control.w1": [1.0]},
+            },
+            [
+                "set.planner: would replace the sweep axis 'planner.method'",
+                "set.control: overlaps set.control.w1",
+            ],
+        ),
+        (
             {"scenarios": [{"famly": "open", "seeds": [0]}], "methods": ["adoc"], "seeds": [0]},
             ["scenarios[0].famly: unknown key (did you mean 'family'?)"],
         ),

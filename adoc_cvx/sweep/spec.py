@@ -219,6 +219,26 @@ def _scenarios(problems: _Problems, value: Any) -> tuple[str | FamilyScenarios, 
     return tuple(out)
 
 
+def _set_key_problems(key: str, keys: list) -> list[str]:
+    """What is wrong with a ``set`` key besides its form, given all the ``set`` keys."""
+    found = []
+    if key in _AXIS_KEYS:
+        found.append(f"is a sweep axis: give it as the top-level {_AXIS_KEYS[key]!r}")
+    if key == "output.dir" or key.startswith("output.dir."):
+        found.append("the sweep writes each run under DIR/runs/; give --out instead")
+    found += [
+        f"would replace the sweep axis {axis!r}; set its keys one by one"
+        for axis in _AXIS_KEYS
+        if axis.startswith(f"{key}.")
+    ]
+    found += [
+        f"overlaps set.{other}; give one of them"
+        for other in keys
+        if isinstance(other, str) and other.startswith(f"{key}.")
+    ]
+    return found
+
+
 def _settings(problems: _Problems, value: Any) -> tuple[tuple[str, tuple[Any, ...]], ...]:
     if not isinstance(value, Mapping):
         problems.add("set", f"expected a mapping of dotted keys to lists of values, got {value!r}")
@@ -231,10 +251,8 @@ def _settings(problems: _Problems, value: Any) -> tuple[tuple[str, tuple[Any, ..
         except ConfigError as exc:
             problems.add(path, str(exc))
             continue
-        if key in _AXIS_KEYS:
-            problems.add(path, f"is a sweep axis: give it as the top-level {_AXIS_KEYS[key]!r}")
-        elif key == "output.dir" or key.startswith("output.dir."):
-            problems.add(path, "the sweep writes each run under DIR/runs/; give --out instead")
+        for message in _set_key_problems(key, list(value)):
+            problems.add(path, message)
         if not isinstance(values, list):
             problems.add(path, f"expected a list of values, got {values!r}")
             continue

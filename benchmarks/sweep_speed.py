@@ -12,7 +12,11 @@ time of ``run_sweep`` creating its own cluster). Reported, as medians over ``--r
 * speed-up = serial time / distributed time (target >= 1.7 on 2 workers);
 * scheduling overhead per cell = (workers x distributed time - the cells' own wall times in
   the workers) / cells: the worker-seconds per cell not spent running a cell (sending,
-  scheduling, collecting, writing the table, idle workers at the end); target <= 0.3 s.
+  scheduling, collecting, writing the table, idle workers at the end); target <= 0.3 s;
+* the machine's ceiling: the same cells on a plain ``multiprocessing`` pool of as many
+  processes (no Dask, no table): serial time / pool time. On a machine whose cores are
+  shared (or busy with other work) each cell runs slower when the cores run in parallel,
+  and no scheduler beats this ceiling; ``distributed / pool`` is what Dask itself costs.
 
 Both runs give equal metrics cell by cell (checked).
 """
@@ -47,6 +51,38 @@ def _comparable(table):
     return table.drop(columns=list(TIMING_COLUMNS)).sort_values("cell_id").reset_index(drop=True)
 
 
+def _import_simulator() -> None:
+    import adoc_cvx.api  # noqa: F401
+
+
+def _settle(seconds: float) -> int:
+    time.sleep(seconds)
+    return os.getpid()
+
+
+def _pool_cell(args: tuple) -> float:
+    from adoc_cvx.sweep import run_cell
+
+    config, keys, run_dir = args
+    return run_cell(config, keys, run_dir)["wall_time_s"]
+
+
+def _pool_time(sweep: dict, workers: int, root: Path) -> float:
+    """The cells on a plain process pool (spawned, simulator imported before the clock)."""
+    import multiprocessing
+
+    from adoc_cvx.sweep import expand_cells, load_sweep
+
+    cells = expand_cells(load_sweep(sweep))
+    jobs = [(c.config, c.keys(), str(root / "pool" / c.cell_id)) for c in cells]
+    ctx = multiprocessing.get_context("spawn")
+    with ctx.Pool(workers, initializer=_import_simulator) as pool:
+        pool.map(_settle, [0.5] * (2 * workers), chunksize=1)
+        t0 = time.perf_counter()
+        list(pool.imap_unordered(_pool_cell, jobs, chunksize=1))
+        return time.perf_counter() - t0
+
+
 def _one_repeat(sweep: dict, address: str, workers: int, root: Path, k: int) -> dict:
     import pandas as pd
 
@@ -57,12 +93,16 @@ def _one_repeat(sweep: dict, address: str, workers: int, root: Path, k: int) -> 
     dist = run_sweep(sweep, root / f"dist{k}", scheduler=address)
     t_dist = time.perf_counter() - t0
     pd.testing.assert_frame_equal(_comparable(serial.table), _comparable(dist.table))
+    t_pool = _pool_time(sweep, workers, root / f"pool{k}")
     n = len(dist.table)
     busy = float(dist.table["wall_time_s"].sum())
     return {
         "serial_s": t_serial,
         "distributed_s": t_dist,
+        "pool_s": t_pool,
         "speedup": t_serial / t_dist,
+        "ceiling_speedup": t_serial / t_pool,
+        "distributed_over_pool": t_dist / t_pool,
         "serial_cell_s_sum": float(serial.table["wall_time_s"].sum()),
         "distributed_cell_s_sum": busy,
         "overhead_per_cell_s": (workers * t_dist - busy) / n,
@@ -120,6 +160,10 @@ def main(argv: list[str] | None = None) -> int:
         f"(cells {med['distributed_cell_s_sum']:.2f} s)"
     )
     print(f"  speed-up                  {med['speedup']:6.2f} x   (target >= 1.7)")
+    print(
+        f"  machine ceiling (pool)    {med['ceiling_speedup']:6.2f} x   "
+        f"(Dask / pool time {med['distributed_over_pool']:.2f})"
+    )
     print(f"  overhead per cell         {med['overhead_per_cell_s']:6.3f} s (target <= 0.3)")
     print(f"  cluster start + imports   {t_start:6.2f} s")
     print(f"  end to end (own cluster)  {t_e2e:6.2f} s")

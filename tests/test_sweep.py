@@ -683,3 +683,22 @@ def test_cli_bad_sweep_exits_2_before_any_work(tmp_path, capsys, monkeypatch) ->
     assert code == 2 and "not found" in err
     code, _, err = _main(capsys, "report", str(tmp_path))
     assert code == 2 and "holds no sweep results" in err
+
+
+def test_table1_benchmark_script_runs_as_a_sweep(dask_scheduler, scenario_dir, tmp_path) -> None:
+    import json
+
+    path = os.pathsep.join(p for p in (str(ROOT), os.environ.get("PYTHONPATH")) if p)
+    argv = [sys.executable, str(ROOT / "benchmarks" / "sweep_table1.py")]
+    argv += ["--scenario", str(scenario_dir / "free.yaml"), "--seeds", "1", "--robots", "10"]
+    argv += ["--solver", "emd", "--max-steps", "40", "--scheduler", dask_scheduler]
+    argv += ["--out", str(tmp_path / "t1"), "--json", str(tmp_path / "t1.json")]
+    proc = subprocess.run(
+        argv, capture_output=True, text=True, timeout=300, env=dict(os.environ, PYTHONPATH=path)
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert "| adoc |" in proc.stdout and "T/SPP" in proc.stdout
+    data = json.loads((tmp_path / "t1.json").read_text())
+    assert set(data["medians"]) == {"adoc", "pdf-apf", "sapf", "spp"}
+    assert data["ratios_to_spp"]["spp"]["steps"] in (1.0, None)
+    assert (tmp_path / "t1" / "report" / "report.md").is_file()

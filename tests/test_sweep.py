@@ -303,6 +303,16 @@ def test_families_need_the_generator(tmp_path, monkeypatch) -> None:
         run_sweep(sweep, tmp_path / "out")
 
 
+def test_scenario_paths_are_relative_to_the_sweep_file(scenario_dir, monkeypatch) -> None:
+    path = _write(
+        scenario_dir / "relative.yaml",
+        {"scenarios": ["free.yaml", "small"], "methods": ["spp"], "seeds": [3]},
+    )
+    monkeypatch.chdir(ROOT)
+    cells = expand_cells(load_sweep(path))
+    assert [(c.scenario, c.seed, c.robots) for c in cells] == [("free", 3, 10), ("small", 3, 60)]
+
+
 def test_cells_are_the_product_with_family_scenarios(families, scenario_dir) -> None:
     spec = load_sweep(main_sweep(scenario_dir))
     cells = expand_cells(spec)

@@ -197,12 +197,14 @@ def run_cell(config: ScenarioConfig, keys: Mapping[str, Any], run_dir: str) -> d
     return row | head | {k: v for k, v in _scalars(result.metrics).items() if k not in row | head}
 
 
-def _failure(status: str, error: str | None, start: float) -> dict[str, Any]:
+def _failure(status: str, error: str | None, start: float | None) -> dict[str, Any]:
+    """The columns of a cell without a result; ``start``: its ``perf_counter`` start (None:
+    not measured, e.g. the worker died)."""
     return {
         "status": status,
         "error": error,
         "success": False,
-        "wall_time_s": time.perf_counter() - start,
+        "wall_time_s": math.nan if start is None else time.perf_counter() - start,
     }
 
 
@@ -303,8 +305,7 @@ def _run_distributed(
                 try:
                     row = future.result()
                 except Exception as exc:  # the worker died, or the task could not be sent
-                    row = cell.keys() | _failure("error", f"{type(exc).__name__}: {exc}", 0.0)
-                    row["wall_time_s"] = math.nan
+                    row = cell.keys() | _failure("error", f"{type(exc).__name__}: {exc}", None)
                 future.release()
                 record(row)
         except BaseException:  # Ctrl-C (or a failing write): stop what is still pending

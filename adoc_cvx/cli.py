@@ -3,17 +3,17 @@
 A thin layer over the package's Python API (:mod:`adoc_cvx.api`)::
 
     adoc-cvx run CONFIG [--method M] [--solver S] [--robots N] [--seed K] [--out DIR]
-                        [--set KEY=VALUE ...]
-    adoc-cvx compare CONFIG [--methods M ...] [--out DIR] [--set KEY=VALUE ...]
+    adoc-cvx compare CONFIG [--methods M ...] [--out DIR]
     adoc-cvx scenarios
     adoc-cvx bench solvers [--quick] [--json PATH] [--repeats R]
     adoc-cvx sweep SWEEP.yaml [--scheduler ADDRESS] [--workers N] [--out DIR] [--resume]
     adoc-cvx report DIR [--no-figures]
 
 ``CONFIG`` is a YAML file or a built-in scenario name (``adoc-cvx scenarios`` lists them).
-``--set planner.feedback=measured`` sets one key of it by its dotted path (repeatable; the
-value is read as YAML; validated like the file, an unknown key is a configuration error);
-``--method``, ``--solver``, ``--robots``, ``--seed`` and ``--out`` are applied after it.
+``run`` and ``compare`` also take ``--set KEY=VALUE``: ``--set planner.feedback=measured``
+sets one key of the configuration by its dotted path (repeatable; the value is read as
+YAML; validated like the file, an unknown key is a configuration error); ``--method``,
+``--solver``, ``--robots``, ``--seed`` and ``--out`` are applied after it.
 ``sweep`` runs a sweep file's cells on Dask (see :mod:`adoc_cvx.sweep`): exit code 0 when
 every cell ran to its end (success or not), 1 when a cell raised, 130 when interrupted (the
 finished rows are kept; ``--resume`` continues). ``report`` summarises a sweep directory.
@@ -189,8 +189,6 @@ def build_parser() -> argparse.ArgumentParser:
     )
     scen.set_defaults(handler=_cmd_scenarios)
 
-    _add_sweep_commands(sub, verbosity)
-
     bench = sub.add_parser(
         "bench",
         help="run a benchmark (solvers)",
@@ -212,6 +210,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--repeats", type=_positive_int, default=None, help="solves per case (>= 1)"
     )
     solvers.set_defaults(handler=_cmd_bench_solvers)
+    _add_sweep_commands(sub, verbosity)
     return parser
 
 
@@ -541,6 +540,13 @@ def _cmd_scenarios(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _cmd_bench_solvers(args: argparse.Namespace) -> int:
+    from adoc_cvx.bench import run_solver_benchmark
+
+    run_solver_benchmark(quick=args.quick, json_path=args.json, repeats=args.repeats, echo=print)
+    return EXIT_OK
+
+
 def _sweep_progress(quiet: bool):
     """A tqdm bar of cells (done, failed, ETA) and the callback feeding it."""
     state: dict[str, Any] = {"bar": None}
@@ -618,13 +624,6 @@ def _cmd_report(args: argparse.Namespace) -> int:
     report = build_report(sweep_dir, figures=not args.no_figures)
     print(report.markdown, end="")
     print(f"report in {sweep_dir / 'report'}")
-    return EXIT_OK
-
-
-def _cmd_bench_solvers(args: argparse.Namespace) -> int:
-    from adoc_cvx.bench import run_solver_benchmark
-
-    run_solver_benchmark(quick=args.quick, json_path=args.json, repeats=args.repeats, echo=print)
     return EXIT_OK
 
 

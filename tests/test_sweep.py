@@ -183,7 +183,7 @@ def test_parse_override_reads_the_value_as_yaml() -> None:
     assert parse_override(" seed = 3") == ("seed", 3)
     with pytest.raises(ConfigError, match="expected KEY=VALUE"):
         parse_override("robots.count")
-    with pytest.raises(ConfigError, match="malformed YAML"):
+    with pytest.raises(ConfigError, match="YAML syntax error at line 1"):
         parse_override("a.b=[1, 2")
 
 

@@ -48,6 +48,12 @@ _Loader.add_implicit_resolver(
 
 
 def parse_yaml(text: str, origin: str) -> Any:
+    """Parse YAML ``text`` (YAML 1.2 floats such as ``1e-3``; duplicate keys rejected).
+
+    ``origin`` says where the text comes from, for the error message. Returns plain Python
+    data; raises ConfigError on a syntax error (with line and column) or a duplicate key.
+    Scenario files, sweep files and ``--set`` values are all read with it.
+    """
     try:
         return yaml.load(text, Loader=_Loader)  # _Loader is a SafeLoader subclass
     except yaml.MarkedYAMLError as exc:

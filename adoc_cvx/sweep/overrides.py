@@ -15,9 +15,8 @@ from collections.abc import Mapping
 from typing import Any
 
 from adoc_cvx.config import ScenarioConfig, config_to_dict, load_config
+from adoc_cvx.config.yaml_io import parse_yaml
 from adoc_cvx.exceptions import ConfigError
-
-from ._yaml import parse_yaml
 
 __all__ = ["apply_overrides", "parse_override", "check_dotted_key"]
 

@@ -29,9 +29,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from adoc_cvx.config.yaml_io import parse_yaml
 from adoc_cvx.exceptions import ConfigError
 
-from ._yaml import parse_yaml
 from .overrides import check_dotted_key
 
 __all__ = ["SweepSpec", "FamilyScenarios", "load_sweep", "spec_to_dict", "SWEEP_KEYS"]

@@ -294,11 +294,13 @@ def test_scenarios_lists_the_builtin_scenarios(capsys) -> None:
         "clutter",
         "crossing",
         "crowd",
+        "door-closes",
         "goals",
         "narrow",
         "paper",
         "prior-open",
         "serpentine",
+        "shortcut-opens",
         "small",
     ]
     assert "8 x 6 km, 60 robots" in out and "20 x 16 km, 500 robots" in out

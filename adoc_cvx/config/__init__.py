@@ -56,6 +56,11 @@ Obstacles, sensing, mapping
     ``{polygon: [[x, y], ...]}`` (:func:`adoc_cvx.world.parse_obstacles`).
 ``obstacles.prior`` = ``[]``
     Obstacles of the prior map (the initial OMF), same items.
+``obstacles.events`` = ``[]``
+    Changes of the true obstacles: items ``{step: K, add: [shapes]}`` and/or
+    ``{step: K, remove: [shapes]}`` (:class:`adoc_cvx.world.ObstacleEvent`), applied after K
+    steps, before sensing; ``1 <= K <= time.max_steps``; a removed shape must equal one present
+    at step K.
 ``sensor.radius`` = ``1``
     Field-of-view radius :math:`r`.
 ``sensor.occlusion`` = ``false``

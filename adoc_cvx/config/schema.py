@@ -18,7 +18,7 @@ from adoc_cvx.mapping import MAPPER_PARAMS, GridMapperParams, HilbertParams
 from adoc_cvx.ot import GMM
 from adoc_cvx.params import Checks, FrozenMapping, ValueEquality, option
 from adoc_cvx.planning import BaselineParams, PlannerParams, SuccessParams
-from adoc_cvx.world import Region, SensorParams, Shape
+from adoc_cvx.world import ObstacleEvent, Region, SensorParams, Shape
 
 __all__ = [
     "ScenarioConfig",
@@ -88,10 +88,13 @@ class TimeConfig(ValueEquality):
 
 @dataclass(frozen=True, eq=False)
 class ObstaclesConfig(ValueEquality):
-    """True obstacles (to be discovered) and the prior map's obstacles (known at the start)."""
+    """True obstacles (to be discovered), the prior map's obstacles (known at the start) and
+    the events that change the true obstacles during a run
+    (:class:`~adoc_cvx.world.ObstacleEvent`)."""
 
     truth: tuple[Shape, ...] = ()
     prior: tuple[Shape, ...] = ()
+    events: tuple[ObstacleEvent, ...] = ()
 
 
 @dataclass(frozen=True, eq=False)

@@ -18,7 +18,7 @@ from adoc_cvx.config.keys import shape_to_item
 from adoc_cvx.config.problems import Problems, join, short
 from adoc_cvx.ot import GMM
 from adoc_cvx.params import covariance_issues
-from adoc_cvx.world import Region, Shape, parse_obstacles
+from adoc_cvx.world import ObstacleEvent, Region, Shape, event_problems, parse_obstacles
 
 __all__ = [
     "WEIGHT_TOLERANCE",
@@ -142,23 +142,53 @@ def build_gmm(
     return GMM(weights, means, covs, normalize=abs(total - 1.0) > _EXACT_WEIGHT_TOLERANCE)
 
 
+def _parse_shapes(
+    problems: Problems, items: Any, region: Region, label: str
+) -> tuple[Shape, ...] | None:
+    """The shapes of the list ``items`` (each inside the region), or None with the problem
+    added under its item's key path."""
+    try:
+        return tuple(parse_obstacles(items, region, label=label))
+    except ValueError as exc:  # parse_obstacles raises ConfigError (a ValueError)
+        where, sep, rest = str(exc).partition(": ")
+        if sep and where.startswith(label):
+            problems.add(where, rest)
+        else:
+            problems.add(label, str(exc))
+        return None
+
+
 def build_obstacles(
-    problems: Problems, values: Mapping[str, Any], region: Region | None
-) -> dict[str, tuple[Shape, ...]]:
-    """The ``truth`` and ``prior`` shapes (each item inside the region), by key."""
-    shapes: dict[str, tuple[Shape, ...]] = {"truth": (), "prior": ()}
+    problems: Problems, values: Mapping[str, Any], region: Region | None, max_steps: int
+) -> dict[str, tuple[Any, ...]]:
+    """The ``truth`` and ``prior`` shapes (each item inside the region) and the ``events``
+    (:class:`~adoc_cvx.world.ObstacleEvent`, checked by :func:`~adoc_cvx.world.event_problems`
+    against ``time.max_steps``), by key."""
+    shapes: dict[str, tuple[Any, ...]] = {"truth": (), "prior": (), "events": ()}
     if region is None:
         return shapes
-    for key in shapes:
-        label = f"obstacles.{key}"
-        try:
-            shapes[key] = tuple(parse_obstacles(values.get(key, []), region, label=label))
-        except ValueError as exc:  # parse_obstacles raises ConfigError (a ValueError)
-            where, sep, rest = str(exc).partition(": ")
-            if sep and where.startswith(label):
-                problems.add(where, rest)
-            else:
-                problems.add(label, str(exc))
+    for key in ("truth", "prior"):
+        shapes[key] = _parse_shapes(problems, values.get(key, []), region, f"obstacles.{key}") or ()
+    events = []
+    unparsed = set()  # events with a shape that could not be parsed
+    for i, item in enumerate(values.get("events") or []):
+        parts = {}
+        for key in ("add", "remove"):
+            label = f"obstacles.events[{i}].{key}"
+            parts[key] = _parse_shapes(problems, item.get(key) or [], region, label)
+            if parts[key] is None:
+                unparsed.add(f"[{i}]")
+        events.append(ObstacleEvent(item["step"], parts["add"] or (), parts["remove"] or ()))
+    truth_ok = "obstacles.truth" not in {p.split("[")[0] for p in problems.paths()}
+    found = event_problems(
+        shapes["truth"], events, max_steps, check_presence=not unparsed and truth_ok
+    )
+    for where, value, rule in found:
+        if where in unparsed:  # "adds nothing" because its shapes were rejected
+            continue
+        shown = shape_to_item(value) if isinstance(value, Shape) else value
+        problems.bad_value(f"obstacles.events{where}", shown, rule)
+    shapes["events"] = tuple(events)
     return shapes
 
 

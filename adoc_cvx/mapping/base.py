@@ -113,7 +113,8 @@ class _BaseMapper:
         self.prior = prior
         self.sensor_radius = float(sensor_radius)
         self.occlusion = bool(occlusion)
-        self._labels = truth.occupied
+        self._labels = truth.occupied.copy()  # the last observation of each observed cell
+        self._stale = np.zeros(truth.shape, dtype=bool)  # observed cells whose truth changed
         self._observed = np.zeros(truth.shape, dtype=bool)
         self._map = prior.occupied.copy()
         self._map_grid: OccupancyGrid | None = prior
@@ -140,6 +141,11 @@ class _BaseMapper:
         )
         new = sensed & ~self._observed
         self._observed |= new
+        if self._stale.any():  # re-sensed cells whose truth changed: forget, re-label
+            relabel = sensed & self._stale
+            self._labels[relabel] = self.truth.occupied[relabel]
+            self._stale &= ~relabel
+            new |= relabel
         window = self._incorporate(sensed, new)
         if window is None:
             return MapUpdate(False, None, 0)
@@ -161,6 +167,30 @@ class _BaseMapper:
         )
         return MapUpdate(True, bbox, n_changed)
 
+    def set_truth(self, truth: OccupancyGrid) -> None:
+        """The world changed: sense ``truth`` (same geometry) from now on.
+
+        Observed cells whose occupancy changed keep their old label until they are sensed
+        again; then they are re-labelled and retrained like newly observed cells (see
+        ``docs/decisions.md``, "the mapper forgets what it re-observes").
+        """
+        if not isinstance(truth, OccupancyGrid) or (
+            truth.shape != self.truth.shape
+            or truth.resolution != self.truth.resolution
+            or truth.origin != self.truth.origin
+        ):
+            raise ValueError("truth must be an OccupancyGrid with the geometry of the old truth")
+        changed = truth.occupied != self.truth.occupied
+        self.truth = truth
+        unobserved = changed & ~self._observed
+        self._labels[unobserved] = truth.occupied[unobserved]
+        self._stale |= changed & self._observed
+        self._stale &= self._labels != truth.occupied  # a cell changed back is not stale
+        self._truth_changed(changed)
+
+    def _truth_changed(self, changed: np.ndarray) -> None:
+        """Subclass hook: the truth of the cells ``changed`` (bool, (ny, nx)) changed."""
+
     def obstacle_map(self) -> OccupancyGrid:
         """The OMF m = (h > 0.5) as a grid with the geometry of ``truth``."""
         if self._map_grid is None:
@@ -178,7 +208,8 @@ class _BaseMapper:
     def _incorporate(
         self, sensed: np.ndarray, new: np.ndarray
     ) -> tuple[np.ndarray, tuple[int, int, int, int]] | None:
-        """Learn from this sensing (``sensed`` cells, of which ``new`` were never seen).
+        """Learn from this sensing (``sensed`` cells, of which ``new`` were never seen or were
+        just re-labelled).
 
         Returns (a copy of m before, window (r0, r1, c0, c1) holding every changed cell), or
         None if m cannot have changed.

@@ -60,6 +60,10 @@ class GridMapper(_BaseMapper):
         self._logodds = np.where(prior.occupied, p.prior_logit, -p.prior_logit)
         self._increment = np.where(truth.occupied, p.hit_logit, p.miss_logit)
 
+    def _truth_changed(self, changed: np.ndarray) -> None:
+        p = self.params
+        self._increment = np.where(self.truth.occupied, p.hit_logit, p.miss_logit)
+
     def occupancy_probability(self) -> np.ndarray:
         """h = sigmoid(log-odds) on the grid, shape (ny, nx)."""
         return expit(self._logodds)

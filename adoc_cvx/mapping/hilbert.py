@@ -188,7 +188,6 @@ class HilbertMapper(_BaseMapper):
         self._weights = np.zeros((self._ky.shape[1], self._kx.shape[1]))
         self._offset = np.where(prior.occupied, self.prior_logit, -self.prior_logit)
         self._logit = self._offset.copy()
-        self._labels_f = truth.occupied.astype(float)
 
     def _feature_centres(self, lo: float, hi: float) -> np.ndarray:
         """Inducing-point coordinates along one axis: lo, lo + s, ... up to hi."""
@@ -287,7 +286,7 @@ class HilbertMapper(_BaseMapper):
         a_y = self._ky[r0:r1, fi]
         a_x = self._kx[c0:c1, fj]
         obs = self._observed[r0:r1, c0:c1]
-        y = self._labels_f[r0:r1, c0:c1]
+        y = self._labels[r0:r1, c0:c1].astype(float)
         z0 = self._logit[r0:r1, c0:c1]
         w0 = self._weights[fi, fj]
         lam = self.regularization

@@ -71,6 +71,7 @@ obstacles:
   - circle: [14.89, 14.1, 0.59]
   - circle: [12.58, 9.15, 0.46]
   - circle: [12.33, 4.15, 0.38]
+  events: []
 sensor: {radius: 1.0, occlusion: false}
 mapping:
   kind: hilbert

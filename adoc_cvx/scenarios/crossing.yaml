@@ -29,6 +29,7 @@ goal:
 obstacles:
   truth: []
   prior: []
+  events: []
 sensor: {radius: 1.0, occlusion: false}
 mapping:
   kind: hilbert

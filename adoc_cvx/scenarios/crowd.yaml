@@ -44,6 +44,7 @@ obstacles:
   - rect: [9.75, 0.0, 10.25, 2.0]
   - rect: [9.75, 5.0, 10.25, 11.0]
   - rect: [9.75, 14.0, 10.25, 16.0]
+  events: []
 sensor: {radius: 1.0, occlusion: false}
 mapping:
   kind: hilbert

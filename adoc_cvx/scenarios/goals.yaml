@@ -47,6 +47,7 @@ obstacles:
   - circle: [12.53, 14.56, 0.62]
   - circle: [9.55, 11.62, 0.73]
   - circle: [12.79, 5.28, 0.6]
+  events: []
 sensor: {radius: 1.0, occlusion: false}
 mapping:
   kind: hilbert

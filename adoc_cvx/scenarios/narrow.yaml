@@ -33,6 +33,7 @@ obstacles:
   prior:
   - rect: [7.75, 0.0, 8.25, 4.9]
   - rect: [7.75, 6.1, 8.25, 12.0]
+  events: []
 sensor: {radius: 1.0, occlusion: false}
 mapping:
   kind: hilbert

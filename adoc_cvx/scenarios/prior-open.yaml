@@ -41,6 +41,7 @@ obstacles:
   - rect: [7.75, 14.5, 8.25, 16.0]
   - rect: [12.75, 0.0, 13.25, 0.5]
   - rect: [12.75, 2.5, 13.25, 16.0]
+  events: []
 sensor: {radius: 1.0, occlusion: false}
 mapping:
   kind: hilbert

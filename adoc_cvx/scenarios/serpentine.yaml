@@ -41,6 +41,7 @@ obstacles:
   - rect: [8.75, 2.0, 9.25, 12.0]
   - rect: [11.75, 0.0, 12.25, 10.0]
   - rect: [14.75, 2.0, 15.25, 12.0]
+  events: []
 sensor: {radius: 1.0, occlusion: false}
 mapping:
   kind: hilbert

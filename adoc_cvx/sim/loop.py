@@ -49,7 +49,7 @@ from adoc_cvx.planning import SuccessCheck, SwarmEstimator, check_success
 from adoc_cvx.sim.metrics import summarize
 from adoc_cvx.sim.protocol import MethodFactory, SwarmMethod
 from adoc_cvx.sim.sampling import sample_free_positions
-from adoc_cvx.world import OccupancyGrid, rasterize
+from adoc_cvx.world import ChangingWorld, OccupancyGrid, rasterize
 
 __all__ = [
     "StepInfo",
@@ -206,8 +206,9 @@ def simulate(
 class _Setup:
     """What one run is made of, built once before the first step."""
 
-    truth: OccupancyGrid
+    truth: OccupancyGrid  # at step 0
     prior: OccupancyGrid
+    world: ChangingWorld  # the true obstacles as events change them
     mapper: Any
     initial_positions: np.ndarray
     method: SwarmMethod
@@ -224,7 +225,8 @@ def _set_up(
     then whatever the method factory draws (the same seed gives the same run).
     """
     res = config.mapping.resolution
-    truth = rasterize(config.obstacles.truth, config.region, res)
+    world = ChangingWorld(config.obstacles.truth, config.obstacles.events, config.region, res)
+    truth = world.grid
     prior = rasterize(config.obstacles.prior, config.region, res)
     mapper = make_mapper(
         config.mapping.kind,
@@ -239,6 +241,7 @@ def _set_up(
     return _Setup(
         truth=truth,
         prior=prior,
+        world=world,
         mapper=mapper,
         initial_positions=positions,
         method=method,
@@ -254,6 +257,7 @@ class _Swarm:
     positions: np.ndarray  # shape (N, 2), km
     obstacle_map: OccupancyGrid  # the learned map m_k
     update: Any  # the mapper's last update (what changed), handed to the method
+    trapped: np.ndarray  # shape (N,), robots covered by a shape an event added
 
 
 @dataclass
@@ -269,6 +273,7 @@ class _Record:
     snapshots: list[tuple[int, OccupancyGrid]] = field(default_factory=list)
     timings: dict[str, float] = field(default_factory=lambda: dict.fromkeys(_TIMED, 0.0))
     n_replans_seen: int = 0
+    truth_changes: list[tuple[int, OccupancyGrid]] = field(default_factory=list)
 
     @contextlib.contextmanager
     def timed(self, part: str) -> Iterator[None]:
@@ -290,7 +295,8 @@ def _start(setup: _Setup, record: _Record) -> _Swarm:
         obstacle_map = setup.mapper.obstacle_map()
         record.snapshots.append((0, obstacle_map))
         setup.method.reset(positions, obstacle_map)
-    return _Swarm(positions=positions, obstacle_map=obstacle_map, update=update)
+    trapped = np.zeros(positions.shape[0], dtype=bool)
+    return _Swarm(positions=positions, obstacle_map=obstacle_map, update=update, trapped=trapped)
 
 
 def _run_steps(
@@ -345,33 +351,64 @@ def _step(
     """
     if k > 0:
         with record.timed("mapping_s"):
+            _apply_events(k, setup, swarm, record)
             swarm.update = setup.mapper.update(swarm.positions)
             swarm.obstacle_map = setup.mapper.obstacle_map()
+    free = ~swarm.trapped
+    moving = swarm.positions[free]
     with record.timed("planning_s"):
-        target = setup.method.target(k, swarm.positions, swarm.obstacle_map, swarm.update)
+        target = setup.method.target(k, moving, swarm.obstacle_map, swarm.update)
     n_replans = len(setup.method.replan_records)
     if n_replans > record.n_replans_seen:  # a replan: keep the map it was made on
         record.n_replans_seen = n_replans
         record.snapshots.append((k, swarm.obstacle_map))
     with record.timed("control_s"):
-        step = setup.controller.step(
-            swarm.positions,
-            swarm.obstacle_map,
-            target_pdf=target.pdf,
-            target_points=target.points,
-            final_target=target.final,
-        )
-        swarm.positions = step.new_positions
+        if moving.shape[0]:
+            step = setup.controller.step(
+                moving,
+                swarm.obstacle_map,
+                target_pdf=target.pdf,
+                target_points=_free_points(target.points, free),
+                final_target=target.final,
+            )
+            swarm.positions = swarm.positions.copy()
+            swarm.positions[free] = step.new_positions
+            moving = step.new_positions
         record.frames.append(swarm.positions.copy())
     with record.timed("metrics_s"):
-        check = check_success(swarm.positions, config.goal, config.success)
+        # trapped robots are out of the success rule (docs/decisions.md, trapped robots)
+        check = check_success(
+            moving if moving.shape[0] else swarm.positions, config.goal, config.success
+        )
         if k % record.every == 0 or check.success:
             record.series_steps.append(k + 1)
-            record.wg_series.append(setup.measure.wg_distance(swarm.positions))
+            record.wg_series.append(
+                setup.measure.wg_distance(moving if moving.shape[0] else swarm.positions)
+            )
             record.arrived_series.append(check.arrived_fraction)
             if target.pdf is not None:
                 record.planned.append((k + 1, target.pdf))
     return check
+
+
+def _apply_events(k: int, setup: _Setup, swarm: _Swarm, record: _Record) -> None:
+    """Apply the obstacle events of step k (before sensing): the mapper senses the new truth
+    and robots that an added shape covers are trapped (a removal releases them)."""
+    covered_before = setup.world.covered(swarm.positions)
+    changed = setup.world.advance(k)
+    if changed is None:
+        return
+    setup.mapper.set_truth(setup.world.grid)
+    record.truth_changes.append((k, setup.world.grid))
+    covered = setup.world.covered(swarm.positions)
+    swarm.trapped = (swarm.trapped | (covered & ~covered_before)) & covered
+
+
+def _free_points(points: np.ndarray | None, free: np.ndarray) -> np.ndarray | None:
+    """Per-robot target points of the robots that are not trapped."""
+    if points is None or free.all():
+        return points
+    return points[free] if points.shape[0] == free.shape[0] else points
 
 
 def _metrics(
@@ -389,10 +426,12 @@ def _metrics(
     ``trajectory`` has shape (T + 1, N, 2); ``swarm.positions`` is its last row.
     """
     sc = config.success
+    free = ~swarm.trapped
     summary = summarize(
-        trajectory,
+        trajectory[:, free] if free.any() else trajectory,
         dt=config.time.dt,
         truth=setup.truth,
+        truth_changes=record.truth_changes,
         goal=config.goal,
         speed=config.robots.speed,
         success_fraction=sc.fraction,
@@ -405,9 +444,13 @@ def _metrics(
         "status": status,
         **summary,
         "solution_time_s": solution_time,
-        "final_wg_distance": setup.measure.wg_distance(swarm.positions),
+        "final_wg_distance": setup.measure.wg_distance(
+            swarm.positions[free] if free.any() else swarm.positions
+        ),
         "replans": len(records),
         "n_robots": int(trajectory.shape[1]),
+        "trapped_robots": int(np.count_nonzero(swarm.trapped)),
+        "obstacle_events": setup.world.n_events_applied,
         "message": message,
         "timings_s": dict(record.timings),
         "planning_time_by_part_s": _planning_parts(records),

@@ -66,6 +66,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -374,6 +375,7 @@ def summarize(
     mahalanobis2: float = SuccessParams.mahalanobis2,
     weight_tolerance: float = SuccessParams.weight_tolerance,
     frame_stride: int = 1,
+    truth_changes: Sequence[tuple[int, OccupancyGrid]] = (),
     oracle_seed: int | np.random.Generator | None = None,
     oracle_resolution: float = ORACLE_RESOLUTION_KM,
     oracle_max_robots: int = ORACLE_MAX_ROBOTS,
@@ -386,7 +388,7 @@ def summarize(
     dt : float
         Time step, h.
     truth : OccupancyGrid
-        True obstacle map.
+        True obstacle map (at t = 0; the oracle columns use it).
     goal : GMM
         Goal mixture :math:`\\wp_f`.
     speed : float, optional
@@ -398,6 +400,9 @@ def summarize(
         Passed to :func:`success_rule` (``fraction=success_fraction``) on the final frame.
     frame_stride : int
         Passed to :func:`min_separation_km`.
+    truth_changes : sequence of (int, OccupancyGrid)
+        A changing world: from frame ``t`` on (increasing ``t`` >= 1) the true map is that
+        grid; collisions are counted against the map of their frame (module notes, 4, 6).
     oracle_seed, oracle_resolution, oracle_max_robots
         ``seed``, ``resolution`` and ``max_robots`` of
         :func:`~adoc_cvx.sim.oracle.oracle_bound`; ``oracle_seed=None`` derives a seed
@@ -423,7 +428,7 @@ def summarize(
         mahalanobis2=mahalanobis2,
         weight_tolerance=weight_tolerance,
     )
-    collisions = obstacle_collisions(traj, truth, per_robot=True)
+    collisions, swept = _collisions_over_time(traj, truth, truth_changes)
     out = {
         "steps": int(traj.shape[0] - 1),
         "n_robots": int(traj.shape[1]),
@@ -435,7 +440,7 @@ def summarize(
         "fraction_per_component": [float(f) for f in check.fraction_per_component],
         "obstacle_collisions": int(collisions.sum()),
         "robots_collided": int(np.count_nonzero(collisions)),
-        "swept_collisions": swept_collisions(traj, truth),
+        "swept_collisions": swept,
         "min_separation_km": min_separation_km(traj, frame_stride=frame_stride),
     }
     if speed is not None:
@@ -455,6 +460,26 @@ def summarize(
         )
         out.update(oracle)
     return out
+
+
+def _collisions_over_time(
+    traj: np.ndarray, truth: OccupancyGrid, changes: Sequence[tuple[int, OccupancyGrid]]
+) -> tuple[np.ndarray, int]:
+    """Per-robot obstacle collisions and the total swept collisions, each frame (each step
+    t - 1 -> t) against the true map in force at frame t."""
+    pieces = [(0, truth), *changes]
+    n_frames = traj.shape[0]
+    collisions = np.zeros(traj.shape[1], dtype=np.int64)
+    swept = 0
+    for i, (t0, grid) in enumerate(pieces):
+        t1 = pieces[i + 1][0] if i + 1 < len(pieces) else n_frames
+        if t1 <= t0 or t0 >= n_frames:
+            continue
+        # frames t0..t1-1 (and the steps into them); the leading frame is not itself counted
+        part = traj[max(t0 - 1, 0) : t1]
+        collisions += obstacle_collisions(part, grid, per_robot=True)
+        swept += swept_collisions(part, grid)
+    return collisions, swept
 
 
 def _oracle_metrics(

@@ -42,12 +42,16 @@ occluders skips every segment whose bounding box holds none).
 The decisions behind these rules are recorded in ``docs/decisions.md``.
 """
 
+from .events import ChangingWorld, ObstacleEvent, event_problems
 from .gaussian_mass import ObstacleField, obstacle_mass, smoothed_obstacle_field, validate_means
 from .grid import OccupancyGrid
 from .sensing import SensorParams, sensed_mask
 from .shapes import SHAPE_KINDS, Circle, Polygon, Rect, Region, Shape, parse_obstacles, rasterize
 
 __all__ = [
+    "ObstacleEvent",
+    "ChangingWorld",
+    "event_problems",
     "obstacle_mass",
     "ObstacleField",
     "smoothed_obstacle_field",

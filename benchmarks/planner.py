@@ -12,7 +12,11 @@ cells). Timed, medians over repeats in one process:
 * ``cost_to_go_<backend>``: all K + L nodes to all L goals (L reversed Dijkstra runs);
 * ``replan_<solver>_<backend>``: one full replan (Algorithm 1 lines 4--11) from a PDF on
   roadmap nodes right after a local map change, with its parts as recorded in the
-  ``ReplanRecord``.
+  ``ReplanRecord``;
+* ``event_replan_<solver>``: an obstacle event (``obstacles.events``) closes the lower gap of
+  the first wall (a 1 x 2.5 km door) under the segment being followed: the first replan that
+  sees it (``map_change`` if it raises the segment's cost, else the scheduled one), with its
+  parts.
 
 ``--profile`` prints a pyinstrument profile of the replans (needs pyinstrument).
 """
@@ -49,6 +53,35 @@ def _toggled(grid: OccupancyGrid, x0: float, y0: float, size: float) -> Occupanc
     n = int(round(size / grid.resolution))
     occ[r0 : r0 + n, c0 : c0 + n] ^= True
     return OccupancyGrid(occ, grid.resolution, grid.origin)
+
+
+def _event_replans(
+    cfg, roadmap: Roadmap, start: GMM, prior: OccupancyGrid, repeats: int, results: dict
+) -> None:
+    """The first replan after a door closes the first wall's lower gap (y = 2.5-5 km)."""
+    door = rasterize([*cfg.obstacles.prior, *_door(cfg)], cfg.region, cfg.mapping.resolution)
+    for solver in ("emd", "CLARABEL"):
+        planner = ADOCPlanner(roadmap, cfg.goal, replace(cfg.planner.adoc, solver=solver))
+        records = []
+        for _ in range(repeats + 1):  # the first one warms up
+            planner.reset(start, prior)
+            planner.next_target(prior, None)
+            roadmap.update_costs(prior)
+            n = len(planner.records)
+            while len(planner.records) == n:  # the first replan that sees the door
+                planner.next_target(door, None)
+            records.append(planner.records[-1])
+        records = records[1:]
+        key = f"event_replan_{solver}"
+        results[f"{key}_reason"] = records[-1].reason
+        for part in ("time_total_s", "time_edge_costs_s", "time_shortest_paths_s", "time_lp_s"):
+            results[f"{key}_{part}"] = statistics.median(getattr(r, part) for r in records)
+
+
+def _door(cfg):
+    from adoc_cvx.world import Rect
+
+    return [Rect(7.0, 2.5, 8.0, 5.0)]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -139,6 +172,7 @@ def main(argv: list[str] | None = None) -> int:
                 results[f"{key}_{part}"] = statistics.median(getattr(r, part) for r in records)
             results[f"{key}_objective"] = records[-1].objective
     roadmap.shortest_path_backend = "networkx"
+    _event_replans(cfg, roadmap, start, prior, repeats, results)
 
     width = max(len(k) for k in results)
     for key, value in results.items():

@@ -8,11 +8,13 @@ import numpy as np
 
 from adoc_cvx.config import ScenarioConfig, swarm_estimator
 from adoc_cvx.mapping import MapUpdate
-from adoc_cvx.ot import GMM
+from adoc_cvx.ot import GMM, wg_distance
 from adoc_cvx.planning import ADOCPlanner, Roadmap, collocation_components
 from adoc_cvx.planning.arrival import check_success
 from adoc_cvx.sim.protocol import MethodTarget
 from adoc_cvx.world import OccupancyGrid
+
+PRIOR_COUNT = 5.0
 
 
 class ADOCMethod:
@@ -39,14 +41,17 @@ class ADOCMethod:
         self._settle_steps = params.restart_after_steps
         self._last_restart = 0
         self.restarts = 0
+        self._feedback_tolerance = params.feedback_tolerance
+        self.feedback_replans = 0
 
     @property
     def replan_records(self) -> list[Any]:
         return self.planner.records
 
     def measured_pdf(self, positions: np.ndarray) -> GMM:
-        """The robots' distribution as a GMM on the roadmap components."""
-        return self._estimator.gmm(positions)
+        """The robots' distribution: the planned PDF they track, re-estimated from their
+        positions (:meth:`~adoc_cvx.planning.SwarmEstimator.refit`)."""
+        return self._estimator.refit(positions, self.planner.current, prior_count=PRIOR_COUNT)
 
     def reset(self, positions: np.ndarray, obstacle_map: OccupancyGrid) -> None:
         self.planner.reset(self._initial, obstacle_map)
@@ -70,7 +75,12 @@ class ADOCMethod:
             self.restarts += 1
         measured = None
         if self._feedback == "measured" and self.planner.replan_due(obstacle_map, map_update):
-            measured = self.measured_pdf(positions)
+            estimate = self.measured_pdf(positions)
+            current = self.planner.current
+            lag = wg_distance(estimate, current, solver="emd").distance
+            if lag > self._feedback_tolerance:
+                measured = estimate
+                self.feedback_replans += 1
         pdf = self.planner.next_target(obstacle_map, map_update, measured=measured)
         if not self.planner.finished:
             self._last_restart = step

@@ -238,6 +238,11 @@ class ADOCPlanner:
         self._restarted = True
 
     @property
+    def current(self) -> GMM | None:
+        """:math:`\\varphi_k`: the PDF last returned (the initial one before the first step)."""
+        return self._current
+
+    @property
     def segment_steps(self) -> int:
         """:math:`T_k` of the segment being followed (0 before the first plan)."""
         return 0 if self._segment is None else self._segment.n_steps

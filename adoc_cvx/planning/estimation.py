@@ -6,7 +6,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from adoc_cvx.ot import GMM, wg_distance
-from adoc_cvx.ot.gaussian import CHI2_2DOF_95
+from adoc_cvx.ot.gaussian import CHI2_2DOF_95, CHI2_2DOF_99
 from adoc_cvx.planning.collocation import collocation_components
 
 
@@ -85,6 +85,80 @@ class SwarmEstimator:
         keep = w > 0
         return GMM(w[keep], self.means[keep], self.covariances[keep], normalize=True)
 
+    def refit(self, positions: np.ndarray, reference: GMM, *, prior_count: float) -> GMM:
+        """The measured PDF for ``feedback: measured`` and ADOC's restart: the robots inside
+        the 99% ellipse of their component of ``reference`` re-estimate it
+        (:func:`refit_mixture`); the others are binned like :meth:`gmm`. Weights are
+        shares of all robots."""
+        n = positions.shape[0]
+        fitted = refit_mixture(positions, reference, prior_count=prior_count)
+        maha2 = fitted.mahalanobis_squared(positions)
+        inlier = maha2.min(axis=1) <= CHI2_2DOF_99
+        if inlier.all():
+            return fitted
+        parts = []
+        if inlier.any():
+            inner = refit_mixture(positions[inlier], reference, prior_count=prior_count)
+            parts.append((inner, inlier.sum() / n))
+        parts.append((self.gmm(positions[~inlier]), (~inlier).sum() / n))
+        return GMM(
+            np.concatenate([g.weights * share for g, share in parts]),
+            np.concatenate([g.means for g, _ in parts]),
+            np.concatenate([g.covariances for g, _ in parts]),
+            normalize=True,
+        )
+
     def wg_distance(self, positions: np.ndarray) -> float:
         """WG distance (17) from the estimated robot PDF to the goal (exact, ``"emd"``)."""
         return float(wg_distance(self.gmm(positions), self.goal, solver="emd").distance)
+
+
+_REFIT_BATCH = 1_000_000  # robot x component entries per assignment batch (memory bound)
+
+
+def refit_mixture(positions: np.ndarray, reference: GMM, *, prior_count: float) -> GMM:
+    r"""The robots' distribution as the reference mixture re-estimated from their positions:
+    one hard-EM step started at ``reference`` (the planned PDF the robots are tracking).
+
+    Each robot is assigned to the component of largest :math:`w_k\,\mathcal N(x; \mu_k,
+    \Sigma_k)`; a component's weight is its share of robots, its mean their mean, and its
+    covariance their scatter shrunk toward the reference covariance,
+    :math:`(S_k + c\,\Sigma_k) / (n_k + c)` with :math:`c` = ``prior_count`` pseudo-robots,
+    so that a component holding one or two robots stays a proper Gaussian. Components no
+    robot chose are dropped. Cost O(N K) in batches (K the reference's components).
+
+    Parameters
+    ----------
+    positions : ndarray, shape (N, 2)
+    reference : GMM
+    prior_count : float
+        c > 0.
+
+    Returns
+    -------
+    GMM
+    """
+    n = positions.shape[0]
+    k = reference.n_components
+    log_w = np.log(np.maximum(reference.weights, 1e-300))
+    _, log_det = np.linalg.slogdet(reference.covariances)
+    owner = np.empty(n, dtype=np.intp)
+    batch = max(1, _REFIT_BATCH // max(k, 1))
+    for lo in range(0, n, batch):
+        chunk = positions[lo : lo + batch]
+        score = log_w - 0.5 * log_det - 0.5 * reference.mahalanobis_squared(chunk)
+        owner[lo : lo + batch] = np.argmax(score, axis=1)
+    count = np.bincount(owner, minlength=k).astype(float)
+    sums = np.stack([np.bincount(owner, weights=positions[:, d], minlength=k) for d in (0, 1)], 1)
+    keep = count > 0
+    means = sums[keep] / count[keep, None]
+    centred = positions - means[np.cumsum(keep)[owner] - 1]
+    scatter = np.empty((k, 2, 2))
+    for a in (0, 1):
+        for b in (0, 1):
+            prod = centred[:, a] * centred[:, b]
+            scatter[:, a, b] = np.bincount(owner, weights=prod, minlength=k)
+    covs = (scatter[keep] + prior_count * reference.covariances[keep]) / (
+        count[keep, None, None] + prior_count
+    )
+    return GMM(count[keep] / n, means, covs, normalize=True)

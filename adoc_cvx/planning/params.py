@@ -95,6 +95,9 @@ class PlannerParams(ValueEquality):
     restart_after_steps : int
         Plan again from the measured PDF this many steps after the plan reached the goal
         without the robots meeting the success rule, >= 0 (0 disables it).
+    feedback_tolerance : float
+        Under ``feedback: measured`` a replan starts from the measured PDF only when its WG
+        distance to the planned one exceeds this (km), >= 0 (0: at every replan).
     goal_tolerance : float or None
         (internal) WG distance at which a target counts as the goal; None: ``step_length``.
     stay_penalty : float or None
@@ -135,6 +138,7 @@ class PlannerParams(ValueEquality):
     fallback_solvers: tuple[str, ...] = ()
     obstacle_mass_bound: float = 0.05
     restart_after_steps: int = 50
+    feedback_tolerance: float = 0.5
     goal_tolerance: float | None = option(None, internal=True)
     stay_penalty: float | None = option(None, internal=True)
     replan_tolerance: float = option(1e-3, internal=True)
@@ -160,7 +164,12 @@ class PlannerParams(ValueEquality):
         check.flag("replan_on_map_change", "block_occupied_paths")
         check.number("pace_quantile", rule="must lie in (0, 1]", test=lambda v: 0 < v <= 1)
         check.number("pace_max_speedup", rule="must be >= 1", test=lambda v: v >= 1)
-        at_least_0 = ("obstacle_mass_bound", "replan_tolerance", "covariance_tolerance")
+        at_least_0 = (
+            "obstacle_mass_bound",
+            "replan_tolerance",
+            "covariance_tolerance",
+            "feedback_tolerance",
+        )
         check.number(*at_least_0, rule="must be >= 0", test=lambda v: v >= 0)
         check.integer("restart_after_steps", rule="must be >= 0", test=lambda v: v >= 0)
         for name in ("goal_tolerance", "stay_penalty"):

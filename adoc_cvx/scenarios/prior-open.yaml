@@ -71,6 +71,7 @@ planner:
   fallback_solvers: []
   obstacle_mass_bound: 0.05
   restart_after_steps: 50
+  feedback_tolerance: 0.5
   spp_resolution: 0.25
   assignment_exact_max: 4000
 control: {gamma: 1.0, rho_obstacle: 0.3, rho_robot: 0.1, w1: 30.0, w2: 1.0, kde_bandwidth: 0.25,

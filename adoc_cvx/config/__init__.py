@@ -56,6 +56,11 @@ Obstacles, sensing, mapping
     ``{polygon: [[x, y], ...]}`` (:func:`adoc_cvx.world.parse_obstacles`).
 ``obstacles.prior`` = ``[]``
     Obstacles of the prior map (the initial OMF), same items.
+``obstacles.events`` = ``[]``
+    Changes of the true obstacles: items ``{step: K, add: [shapes]}`` and/or
+    ``{step: K, remove: [shapes]}`` (:class:`adoc_cvx.world.ObstacleEvent`), applied after K
+    steps, before sensing; ``1 <= K <= time.max_steps``; a removed shape must equal one present
+    at step K.
 ``sensor.radius`` = ``1``
     Field-of-view radius :math:`r`.
 ``sensor.occlusion`` = ``false``
@@ -129,6 +134,9 @@ Planner (:class:`~adoc_cvx.planning.PlannerParams`, :class:`~adoc_cvx.planning.B
     Planned PDFs with more obstacle mass are flagged and logged.
 ``planner.restart_after_steps`` = ``50``
     Replan from the measured PDF this long after the plan reached :math:`\wp_f` (0: never).
+``planner.feedback_tolerance`` = ``0.5``
+    Under ``feedback: measured``, replan from the measured PDF only past this WG distance
+    to the planned one (0: always).
 ``planner.spp_resolution`` = ``0.25``
     SPP's coarse grid cell.
 ``planner.assignment_exact_max`` = ``4000``

@@ -41,6 +41,7 @@ obstacles:
   - rect: [8.75, 2.0, 9.25, 12.0]
   - rect: [11.75, 0.0, 12.25, 10.0]
   - rect: [14.75, 2.0, 15.25, 12.0]
+  events: []
 sensor: {radius: 1.0, occlusion: false}
 mapping:
   kind: hilbert
@@ -70,6 +71,7 @@ planner:
   fallback_solvers: []
   obstacle_mass_bound: 0.05
   restart_after_steps: 50
+  feedback_tolerance: 0.5
   spp_resolution: 0.25
   assignment_exact_max: 4000
 control: {gamma: 1.0, rho_obstacle: 0.3, rho_robot: 0.1, w1: 30.0, w2: 1.0, kde_bandwidth: 0.25,

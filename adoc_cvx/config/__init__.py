@@ -72,6 +72,9 @@ Obstacles, sensing, mapping
     Features are truncated beyond this many length scales.
 ``mapping.options.prior_logit`` (hilbert, grid) = ``2``
     Logit of the prior map.
+``mapping.options.prior_confidence`` (hilbert, grid) = ``1``
+    Trust in the prior map, in (0, 1]: scales ``prior_logit``; the planner's weight of
+    never-sensed prior obstacles when it explores.
 ``mapping.options.regularization`` (hilbert) = ``0.5``
     :math:`\lambda`, precision of the weights' prior.
 ``mapping.options.newton_iterations`` (hilbert) = ``8``

@@ -23,6 +23,14 @@ Bayesian log-odds grid); their options and defaults are :data:`MAPPER_OPTIONS`.
 :math:`m` that changed during that call (changes of h that leave m unchanged are not
 reported).
 
+Sensed and believed cells
+-------------------------
+A mapper records which cells were ever sensed (:meth:`_BaseMapper.sensed_mask`); an
+occupied cell of m that is occupied in the prior and was never sensed is an obstacle known
+only by belief (:meth:`_BaseMapper.belief_only_mask`). Its confidence is the mapper's
+``prior_confidence`` (it scales the prior's logit). The planner may explore through such
+cells when the goal is cut off (``docs/decisions.md``, "prior obstacles are beliefs").
+
 Decisions about the paper are recorded in ``docs/decisions.md``: the prior enters
 the Hilbert map as a logit offset; training is local Newton rather than SGD; labels are the
 true occupancy of sensed cells; mass outside W is free; ``MapUpdate`` reports changes of m.
@@ -32,7 +40,7 @@ from __future__ import annotations
 
 import math
 import numbers
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
@@ -59,11 +67,20 @@ class MapUpdate:
     bbox : tuple (x0, y0, x1, y1) of float, or None
         Km box covering every changed cell (cell edges); None when nothing changed.
     n_changed_cells : int
+    belief_only : OccupancyGrid or None
+        The cells of m occupied only by prior belief after this update
+        (:meth:`_BaseMapper.belief_only_mask`); None when the mapper does not tell.
+    prior_confidence : float
+        The mapper's confidence in its prior, in (0, 1].
+
+    Equality compares ``changed``, ``bbox`` and ``n_changed_cells`` only.
     """
 
     changed: bool
     bbox: tuple[float, float, float, float] | None
     n_changed_cells: int
+    belief_only: OccupancyGrid | None = field(default=None, compare=False)
+    prior_confidence: float = field(default=1.0, compare=False)
 
 
 class Mapper(Protocol):
@@ -74,6 +91,10 @@ class Mapper(Protocol):
     def occupancy_probability(self) -> np.ndarray: ...
 
     def obstacle_map(self) -> OccupancyGrid: ...
+
+    def sensed_mask(self) -> np.ndarray: ...
+
+    def belief_only_mask(self) -> np.ndarray: ...
 
 
 class _BaseMapper:
@@ -117,6 +138,7 @@ class _BaseMapper:
         self._observed = np.zeros(truth.shape, dtype=bool)
         self._map = prior.occupied.copy()
         self._map_grid: OccupancyGrid | None = prior
+        self.prior_confidence = 1.0  # set by the subclasses from their parameters
 
     # -- public API ----------------------------------------------------------------------
     def update(self, robot_positions: ArrayLike) -> MapUpdate:
@@ -142,12 +164,12 @@ class _BaseMapper:
         self._observed |= new
         window = self._incorporate(sensed, new)
         if window is None:
-            return MapUpdate(False, None, 0)
+            return self._result(False, None, 0)
         before, (r0, r1, c0, c1) = window
         diff = before[r0:r1, c0:c1] != self._map[r0:r1, c0:c1]
         n_changed = int(np.count_nonzero(diff))
         if n_changed == 0:
-            return MapUpdate(False, None, 0)
+            return self._result(False, None, 0)
         self._map_grid = None
         rows = np.flatnonzero(diff.any(axis=1))
         cols = np.flatnonzero(diff.any(axis=0))
@@ -159,7 +181,13 @@ class _BaseMapper:
             float(ox + (c0 + cols[-1] + 1) * res),
             float(oy + (r0 + rows[-1] + 1) * res),
         )
-        return MapUpdate(True, bbox, n_changed)
+        return self._result(True, bbox, n_changed)
+
+    def _result(
+        self, changed: bool, bbox: tuple[float, float, float, float] | None, n_changed: int
+    ) -> MapUpdate:
+        belief = OccupancyGrid(self.belief_only_mask(), self.truth.resolution, self.truth.origin)
+        return MapUpdate(changed, bbox, n_changed, belief, self.prior_confidence)
 
     def obstacle_map(self) -> OccupancyGrid:
         """The OMF m = (h > 0.5) as a grid with the geometry of ``truth``."""
@@ -170,6 +198,16 @@ class _BaseMapper:
     def observed_mask(self) -> np.ndarray:
         """Cells sensed at least once, shape (ny, nx) (a copy)."""
         return self._observed.copy()
+
+    def sensed_mask(self) -> np.ndarray:
+        """Cells whose state comes from a sensor (sensed at least once), shape (ny, nx)."""
+        return self._observed.copy()
+
+    def belief_only_mask(self) -> np.ndarray:
+        """Cells occupied in m only by prior belief: occupied in m and in the prior, never
+        sensed, shape (ny, nx). Sensing a cell removes it from this mask whatever it finds
+        (free: m clears it; occupied: it becomes a sensed obstacle)."""
+        return self._map & self.prior.occupied & ~self._observed
 
     def occupancy_probability(self) -> np.ndarray:  # pragma: no cover - overridden
         raise NotImplementedError

@@ -1,9 +1,9 @@
 r"""The ``"grid"`` mapper: a Bayesian log-odds occupancy grid (the fast alternative to the
 Hilbert map).
 
-The prior sets :math:`\pm` ``prior_logit``, each sensing adds ``hit_logit`` (occupied) or
-``miss_logit`` (free) to every sensed cell, clamped to :math:`\pm` ``clamp_logit``; the
-obstacle map is :math:`m = (\text{log-odds} > 0)`.
+The prior sets :math:`\pm` ``prior_confidence * prior_logit``, each sensing adds
+``hit_logit`` (occupied) or ``miss_logit`` (free) to every sensed cell, clamped to
+:math:`\pm` ``clamp_logit``; the obstacle map is :math:`m = (\text{log-odds} > 0)`.
 """
 
 from __future__ import annotations
@@ -29,8 +29,9 @@ class GridMapper(_BaseMapper):
     truth, prior : OccupancyGrid
     sensor_radius : float
     occlusion : bool
-    prior_logit, hit_logit, miss_logit, clamp_logit : float
-        Log-odds of a prior cell (+ occupied, - free), increments per observation, clamp
+    prior_logit, prior_confidence, hit_logit, miss_logit, clamp_logit : float
+        Log-odds of a prior cell (+- ``prior_confidence * prior_logit``), increments per
+        observation, clamp
         (defaults and checks: :class:`~adoc_cvx.mapping.GridMapperParams`, kept as
         ``params``).
     """
@@ -45,6 +46,7 @@ class GridMapper(_BaseMapper):
         occlusion: bool = False,
         *,
         prior_logit: float = _GRID.prior_logit,
+        prior_confidence: float = _GRID.prior_confidence,
         hit_logit: float = _GRID.hit_logit,
         miss_logit: float = _GRID.miss_logit,
         clamp_logit: float = _GRID.clamp_logit,
@@ -52,12 +54,15 @@ class GridMapper(_BaseMapper):
         super().__init__(truth, prior, sensor_radius, occlusion)
         self.params = p = GridMapperParams(
             prior_logit=prior_logit,
+            prior_confidence=prior_confidence,
             hit_logit=hit_logit,
             miss_logit=miss_logit,
             clamp_logit=clamp_logit,
         )
         self.clamp_logit = p.clamp_logit
-        self._logodds = np.where(prior.occupied, p.prior_logit, -p.prior_logit)
+        self.prior_confidence = p.prior_confidence
+        start = p.prior_confidence * p.prior_logit
+        self._logodds = np.where(prior.occupied, start, -start)
         self._increment = np.where(truth.occupied, p.hit_logit, p.miss_logit)
 
     def occupancy_probability(self) -> np.ndarray:

@@ -4,9 +4,11 @@ r"""The ``"hilbert"`` mapper (default; Ramos & Ott 2016, the paper's ref. [26]).
 on a lattice of inducing points (``feature_spacing``, ``length_scale``; each feature is
 the product of two 1-D Gaussians truncated at ``cutoff`` length scales, so the design
 matrix is a tensor product :math:`K_y W K_x^\top` and every evaluation or gradient is two
-small dense matrix products), and the offset :math:`b(x) = \pm` ``prior_logit`` carries
-the prior map: with :math:`w = 0` the map is the prior, so unobserved space keeps the
-prior's belief. The weights minimise the regularised logistic loss
+small dense matrix products), and the offset :math:`b(x) = \pm c\,` ``prior_logit``
+carries the prior map, :math:`c` = ``prior_confidence`` in (0, 1] scaling the offset (a
+less trusted prior is overturned by less evidence, and spills of nearby sensed cells turn
+its cells sooner): with :math:`w = 0` the map is the prior, so unobserved space keeps the
+prior's belief, whatever :math:`c`. The weights minimise the regularised logistic loss
 :math:`\sum_{c\ \mathrm{observed}} \ell(y_c, b_c + \phi_c^\top w) +
 \tfrac{\lambda}{2}\lVert w\rVert^2` over every cell observed so far, with labels
 :math:`y_c` = the true occupancy of the cell (a noise-free range sensor, as in the
@@ -114,7 +116,9 @@ class HilbertMapper(_BaseMapper):
     cutoff : float
         Features are truncated beyond ``cutoff * length_scale`` along each axis.
     prior_logit : float
-        |b(x)|: logit of the prior map (+ occupied, - free).
+        Logit of the prior map (+ occupied, - free).
+    prior_confidence : float
+        In (0, 1]: |b(x)| = ``prior_confidence * prior_logit``.
     regularization : float
         lambda, the weights' Gaussian prior precision.
     newton_iterations : int
@@ -146,6 +150,7 @@ class HilbertMapper(_BaseMapper):
         length_scale: float = _HILBERT.length_scale,
         cutoff: float = _HILBERT.cutoff,
         prior_logit: float = _HILBERT.prior_logit,
+        prior_confidence: float = _HILBERT.prior_confidence,
         regularization: float = _HILBERT.regularization,
         newton_iterations: int = _HILBERT.newton_iterations,
         newton_tol: float = _HILBERT.newton_tol,
@@ -159,6 +164,7 @@ class HilbertMapper(_BaseMapper):
             length_scale=length_scale,
             cutoff=cutoff,
             prior_logit=prior_logit,
+            prior_confidence=prior_confidence,
             regularization=regularization,
             newton_iterations=newton_iterations,
             newton_tol=newton_tol,
@@ -170,6 +176,7 @@ class HilbertMapper(_BaseMapper):
         self.length_scale = p.length_scale
         self.cutoff = p.cutoff
         self.prior_logit = p.prior_logit
+        self.prior_confidence = p.prior_confidence
         self.regularization = p.regularization
         self.newton_iterations = p.newton_iterations
         self.newton_tol = p.newton_tol
@@ -186,7 +193,8 @@ class HilbertMapper(_BaseMapper):
         self._x_overlap = _support_overlap(self._x_rows)
         self._y_overlap = _support_overlap(self._y_rows)
         self._weights = np.zeros((self._ky.shape[1], self._kx.shape[1]))
-        self._offset = np.where(prior.occupied, self.prior_logit, -self.prior_logit)
+        offset = self.prior_confidence * self.prior_logit
+        self._offset = np.where(prior.occupied, offset, -offset)
         self._logit = self._offset.copy()
         self._labels_f = truth.occupied.astype(float)
 

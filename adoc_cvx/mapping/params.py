@@ -15,6 +15,10 @@ from adoc_cvx.params import Checks, FrozenMapping
 __all__ = ["HilbertParams", "GridMapperParams", "MAPPER_PARAMS", "MAPPER_OPTIONS"]
 
 
+def _check_confidence(check: Checks) -> None:
+    check.number("prior_confidence", rule="must lie in (0, 1]", test=lambda v: 0 < v <= 1)
+
+
 @dataclass(frozen=True)
 class HilbertParams:
     """Options of the Hilbert occupancy map (:class:`adoc_cvx.mapping.HilbertMapper`).
@@ -29,7 +33,12 @@ class HilbertParams:
     cutoff : float
         Features are truncated beyond ``cutoff * length_scale`` along each axis, > 0.
     prior_logit : float
-        |b(x)|: logit of the prior map (+ occupied, - free), > 0.
+        Logit of the prior map (+ occupied, - free), > 0.
+    prior_confidence : float
+        How far the prior map is trusted, in (0, 1]: the offset is
+        b(x) = +-``prior_confidence * prior_logit``, and the planner charges an obstacle known
+        only from the prior (never sensed) with this weight instead of 1 when it explores
+        (:mod:`adoc_cvx.planning.exploration`). Sensing overrides the prior either way.
     regularization : float
         lambda, the weights' Gaussian prior precision, > 0.
     newton_iterations : int
@@ -54,6 +63,7 @@ class HilbertParams:
     length_scale: float = 0.25
     cutoff: float = 3.0
     prior_logit: float = 2.0
+    prior_confidence: float = 1.0
     regularization: float = 0.5
     newton_iterations: int = 8
     newton_tol: float = 5.0
@@ -67,6 +77,7 @@ class HilbertParams:
         check.number(*positive, "newton_tol", rule="must be > 0", test=lambda v: v > 0)
         counts = ("newton_iterations", "hessian_stride", "max_block", "max_rounds")
         check.integer(*counts, rule="must be an integer >= 1", test=lambda v: v >= 1)
+        _check_confidence(check)
         if check.passed("feature_spacing", "cutoff", "length_scale"):
             reach = 2.0 * self.cutoff * self.length_scale
             check.require(
@@ -86,6 +97,10 @@ class GridMapperParams:
     ----------
     prior_logit : float
         Log-odds of a prior cell (+ occupied, - free), > 0 and at most ``clamp_logit``.
+    prior_confidence : float
+        How far the prior map is trusted, in (0, 1]: a prior cell starts at
+        +-``prior_confidence * prior_logit``; the planner's weight of obstacles known only
+        from the prior (as for :class:`HilbertParams`).
     hit_logit : float
         Log-odds increment of an observation of an occupied cell, > 0.
     miss_logit : float
@@ -100,6 +115,7 @@ class GridMapperParams:
     """
 
     prior_logit: float = 2.0
+    prior_confidence: float = 1.0
     hit_logit: float = 2.5
     miss_logit: float = -2.5
     clamp_logit: float = 5.0
@@ -109,6 +125,7 @@ class GridMapperParams:
         positive = ("prior_logit", "hit_logit", "clamp_logit")
         check.number(*positive, rule="must be > 0", test=lambda v: v > 0)
         check.number("miss_logit", rule="must be < 0", test=lambda v: v < 0)
+        _check_confidence(check)
         if check.passed("prior_logit", "clamp_logit"):
             check.require(
                 "prior_logit",

@@ -65,7 +65,11 @@ Decisions
   in an occupied cell.
 * **Unreachable goals** raise :class:`~adoc_cvx.exceptions.UnreachableGoalError` naming the
   goal components (index and mean) that no admissible move followed by a roadmap path
-  reaches, instead of returning a plan or looping.
+  reaches, instead of returning a plan or looping -- but only once the *sensed* obstacles
+  enclose them: when the ``map_update`` names cells occupied only by prior belief, a goal
+  cut off in :math:`m_k` is planned for again on the exploration costs
+  (:mod:`adoc_cvx.planning.exploration`), and the segment is then followed and checked on
+  the sensed map.
 * **Finishing.** A target counts as :math:`\varphi_f` when all its components are goal
   components and either its exact WG distance to :math:`\varphi_f`
   (``wg_distance(..., solver="emd")``) is at most ``goal_tolerance`` or every goal weight is
@@ -85,10 +89,11 @@ from adoc_cvx.mapping import MapUpdate
 from adoc_cvx.ot import EMD, GMM, StepLPResult, solve_transport_lp, wg_distance
 from adoc_cvx.planning.cost_to_go import check_reachable, goal_list
 from adoc_cvx.planning.edge_costs import TransportCosts, _same_geometry
+from adoc_cvx.planning.exploration import enclosed_error, sensed_map
 from adoc_cvx.planning.pacing import coupling_distance, segment_length, segment_steps
 from adoc_cvx.planning.params import PlannerParams
 from adoc_cvx.planning.pruning import plan_stalls, prune_coupling
-from adoc_cvx.planning.records import ReplanRecord, lp_cost_terms
+from adoc_cvx.planning.records import ReplanRecord, flag_obstacle_mass, lp_cost_terms
 from adoc_cvx.planning.roadmap import Roadmap
 from adoc_cvx.planning.segments import (
     _Segment,
@@ -191,6 +196,8 @@ class ADOCPlanner:
         self._segment: _Segment | None = None
         self._offset = 0  # l of Algorithm 1
         self._check: tuple[OccupancyGrid, int, bool] | None = None
+        self._exploring = False  # the segment was planned on the exploration costs
+        self._sensed: tuple[OccupancyGrid, OccupancyGrid, OccupancyGrid] | None = None
 
     # ------------------------------------------------------------------ public API
 
@@ -218,6 +225,7 @@ class ADOCPlanner:
         self.finished = False
         self.step = 0
         self._bound_warned = False
+        self._exploring = False
 
     def restart(self, start: GMM) -> None:
         """Plan again from ``start`` (e.g. the measured robot PDF) at the next
@@ -252,7 +260,7 @@ class ADOCPlanner:
 
         Lets a caller build a measured PDF only when it will be used.
         """
-        return self._replan_reason(obstacle_map, map_update) is not None
+        return self._replan_reason(self._plan_map(obstacle_map, map_update)) is not None
 
     def next_target(
         self,
@@ -267,9 +275,9 @@ class ADOCPlanner:
         obstacle_map : OccupancyGrid
             :math:`m_k`.
         map_update : MapUpdate, optional
-            What the last sensing step changed. Accepted for the simulator's interface but
-            not needed: the planner compares grids itself, so changes made between replans
-            accumulate correctly.
+            What the last sensing step changed. The planner compares grids itself (changes
+            made between replans accumulate correctly); it reads the update's
+            ``belief_only`` cells and ``prior_confidence`` to explore (module notes).
         measured : GMM, optional
             The robots' actual distribution; used instead of the planned :math:`\varphi_k`
             if this call replans.
@@ -290,10 +298,10 @@ class ADOCPlanner:
         if measured is not None and not isinstance(measured, GMM):
             raise TypeError(f"measured must be a GMM or None, got {type(measured).__name__}")
         if not self.finished:
-            reason = self._replan_reason(obstacle_map, map_update)
+            reason = self._replan_reason(self._plan_map(obstacle_map, map_update))
             if reason is not None:
                 start = measured if measured is not None else self._current
-                self._replan(start, obstacle_map, reason)
+                self._replan(start, obstacle_map, reason, map_update)
         self.step += 1
         self._check = None
         if self.finished:
@@ -314,9 +322,18 @@ class ADOCPlanner:
 
     # ------------------------------------------------------------------ replanning
 
-    def _replan_reason(
-        self, obstacle_map: OccupancyGrid, map_update: MapUpdate | None
-    ) -> str | None:
+    def _plan_map(self, obstacle_map: OccupancyGrid, map_update: MapUpdate | None) -> OccupancyGrid:
+        """The map the segment is followed on: :math:`m_k`, or the sensed map if exploring."""
+        belief = None if map_update is None else map_update.belief_only
+        if not self._exploring or belief is None:
+            return obstacle_map
+        cached = self._sensed
+        if cached is None or cached[0] is not obstacle_map or cached[1] is not belief:
+            cached = (obstacle_map, belief, sensed_map(obstacle_map, belief))
+            self._sensed = cached
+        return cached[2]
+
+    def _replan_reason(self, obstacle_map: OccupancyGrid) -> str | None:
         if self._initial is None:
             raise RuntimeError("call reset(initial, obstacle_map) first")
         if not isinstance(obstacle_map, OccupancyGrid):
@@ -349,7 +366,33 @@ class ADOCPlanner:
         self._check = (obstacle_map, self.step, raised)
         return raised
 
-    def _replan(self, start: GMM, obstacle_map: OccupancyGrid, reason: str) -> None:
+    def _replan(
+        self, start: GMM, obstacle_map: OccupancyGrid, reason: str, update: MapUpdate | None
+    ) -> None:
+        """Plan on :math:`m_k`; if a goal is cut off there and ``update`` names belief-only
+        cells, plan on the exploration costs; raise only if the sensed map encloses it."""
+        belief = None if update is None else update.belief_only
+        self.roadmap.set_belief(None)
+        try:
+            self._plan(start, obstacle_map, reason, exploring=False)
+            self._exploring = False
+            return
+        except UnreachableGoalError as exc:
+            if belief is None:
+                raise
+            if not belief.occupied.any():
+                raise enclosed_error(exc, self.goal, explored=False) from exc
+        self.roadmap.set_belief(belief, update.prior_confidence)
+        try:
+            self._plan(start, sensed_map(obstacle_map, belief), reason, exploring=True)
+        except UnreachableGoalError as exc:
+            self.roadmap.set_belief(None)
+            raise enclosed_error(exc, self.goal, explored=True) from exc
+        self._exploring = True
+
+    def _plan(
+        self, start: GMM, obstacle_map: OccupancyGrid, reason: str, *, exploring: bool
+    ) -> None:
         """Algorithm 1, lines 4--11: plan a new segment from ``start`` under ``obstacle_map``."""
         t_start = time.perf_counter()
         self.roadmap.update_costs(obstacle_map)  # edge costs (42)/(52) under m_k
@@ -399,6 +442,7 @@ class ADOCPlanner:
             time_shortest_paths_s=t_paths - t_stage,
             time_lp_s=t_lp - t_paths,
             time_total_s=t_end - t_start,
+            exploring=exploring,
         )
         self.records.append(record)
         logger.debug("replan %s", record)
@@ -525,25 +569,10 @@ class ADOCPlanner:
 
     def _flag_obstacle_mass(self, step_mass: np.ndarray) -> bool:
         """Whether a planned PDF exceeds ``obstacle_mass_bound`` (logged: module notes)."""
-        max_mass = float(step_mass.max())
-        exceeded = max_mass > self.obstacle_mass_bound
-        if exceeded:
-            # a warning the first time after reset(), then at INFO: on the paper scenario the
-            # bound is exceeded at dozens of replans (the gaps are narrow for Sigma = 0.5 I),
-            # and every record carries the flag anyway
-            level = logging.INFO if self._bound_warned else logging.WARNING
-            self._bound_warned = True
-            logger.log(
-                level,
-                "step %d: the plan cannot avoid known obstacles: a planned PDF has obstacle "
-                "mass %.3g > bound %.3g (at planned step %d of %d); later violations are "
-                "logged at INFO and flagged in the replan records",
-                self.step,
-                max_mass,
-                self.obstacle_mass_bound,
-                int(step_mass.argmax()) + 1,
-                step_mass.shape[0],
-            )
+        exceeded = flag_obstacle_mass(
+            step_mass, self.obstacle_mass_bound, self.step, warned=self._bound_warned
+        )
+        self._bound_warned |= exceeded
         return exceeded
 
     def _at_goal(self, pdf: GMM) -> bool:

@@ -346,6 +346,11 @@ class _EdgeCosts:
         self.node_occupied = np.zeros(n_nodes, dtype=bool)
         self.edge_obstacle = np.zeros(n_edges)
         self.edge_blocked = np.zeros(n_edges, dtype=bool)
+        # exploration (adoc_cvx.planning.exploration): c * belief masses, off by default
+        self.belief_weight = 0.0
+        self.belief_node = np.zeros(n_nodes)
+        self.belief_edge = np.zeros(n_edges)
+        self.belief_fields: _ClassFields | None = None
         self.costs = self.assemble(np.arange(n_edges))
 
     @property
@@ -359,11 +364,10 @@ class _EdgeCosts:
 
     def assemble(self, edges: np.ndarray) -> np.ndarray:
         """Cost of the given edges from the cached masses (modified (42))."""
-        cost = self.edge_w2_squared[edges] + np.where(
-            self.charged[edges],
-            self.node_obstacle_mass[self.dst[edges]] + self.edge_obstacle[edges],
-            0.0,
-        )
+        obstacle = self.node_obstacle_mass[self.dst[edges]] + self.edge_obstacle[edges]
+        if self.belief_fields is not None:
+            obstacle = obstacle + self.belief_weight * self.belief_edge[edges]
+        cost = self.edge_w2_squared[edges] + np.where(self.charged[edges], obstacle, 0.0)
         if self.block_occupied_paths:
             cost = np.where(self.edge_blocked[edges] & self.charged[edges], np.inf, cost)
         return cost
@@ -478,8 +482,12 @@ class _EdgeCosts:
         interp_class = np.zeros(owner.shape[0], dtype=np.intp)
         interp_class[cov_index] = classes
         mass = self.fields.masses(means, interp_class)
+        node_mass = self.node_obstacle_mass[targets]
+        if self.belief_fields is not None:  # exploration: the belief term, same interpolants
+            mass = mass + self.belief_weight * self.belief_fields.masses(means, interp_class)
+            node_mass = node_mass + self.belief_weight * self.belief_node[targets]
         obstacle = np.bincount(owner, weights=mass, minlength=steps.shape[0])
-        cost = cost + np.where(charged, self.node_obstacle_mass[targets] + obstacle, 0.0)
+        cost = cost + np.where(charged, node_mass + obstacle, 0.0)
         if self.block_occupied_paths:
             counts = np.clip(steps - 1, 0, None)
             blocked = _blocked(

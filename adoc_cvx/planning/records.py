@@ -2,6 +2,7 @@ r"""What one replan of :class:`~adoc_cvx.planning.ADOCPlanner` did: :class:`Repl
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass
 
 import numpy as np
@@ -54,6 +55,9 @@ class ReplanRecord:
         The target is :math:`\varphi_f` within ``goal_tolerance``.
     time_edge_costs_s, time_stage_costs_s, time_shortest_paths_s, time_lp_s, time_total_s : float
         Wall times: roadmap cost update, stage costs (37), cost to go (30), LP (48), all.
+    exploring : bool
+        Planned on the exploration costs (:mod:`adoc_cvx.planning.exploration`): the goal was
+        cut off in :math:`m_k`, and obstacles known only from the prior were passable.
     """
 
     step: int
@@ -78,6 +82,7 @@ class ReplanRecord:
     time_shortest_paths_s: float
     time_lp_s: float
     time_total_s: float
+    exploring: bool = False
 
 
 def lp_cost_terms(result: StepLPResult, stage: np.ndarray, ctg: np.ndarray) -> tuple[float, float]:
@@ -102,3 +107,27 @@ def lp_cost_terms(result: StepLPResult, stage: np.ndarray, ctg: np.ndarray) -> t
     to_goal = result.plan_to_goal > 0
     value_bound = float(np.sum(result.plan_to_goal[to_goal] * ctg[to_goal]))
     return stage_cost, value_bound
+
+
+def flag_obstacle_mass(step_mass: np.ndarray, bound: float, step: int, *, warned: bool) -> bool:
+    """Whether a planned PDF's obstacle mass exceeds ``bound``; logged on
+    ``"adoc_cvx.planning"`` as a warning unless ``warned``, else at INFO.
+
+    On the paper scenario the bound is exceeded at dozens of replans (the gaps are narrow for
+    Sigma = 0.5 I), and every record carries the flag anyway.
+    """
+    max_mass = float(step_mass.max())
+    exceeded = max_mass > bound
+    if exceeded:
+        logging.getLogger("adoc_cvx.planning").log(
+            logging.INFO if warned else logging.WARNING,
+            "step %d: the plan cannot avoid known obstacles: a planned PDF has obstacle "
+            "mass %.3g > bound %.3g (at planned step %d of %d); later violations are "
+            "logged at INFO and flagged in the replan records",
+            step,
+            max_mass,
+            bound,
+            int(step_mass.argmax()) + 1,
+            step_mass.shape[0],
+        )
+    return exceeded

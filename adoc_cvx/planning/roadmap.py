@@ -79,6 +79,7 @@ from adoc_cvx.planning.edge_costs import (
     _same_geometry,
     changed_bbox,
 )
+from adoc_cvx.planning.exploration import belief_masses
 from adoc_cvx.planning.interpolants import _segment_index, _steps
 from adoc_cvx.planning.params import GOAL_EDGE_RULES, PlannerParams
 from adoc_cvx.world import OccupancyGrid
@@ -336,6 +337,52 @@ class Roadmap:
             int(changed.size),
             time.perf_counter() - start,
         )
+
+    def set_belief(self, belief_only: OccupancyGrid | None, weight: float = 1.0) -> int:
+        r"""Add (or, with None, remove) the exploration term ``weight`` times the obstacle
+        masses on the belief-only cells to every edge and stage cost
+        (:mod:`adoc_cvx.planning.exploration`).
+
+        Parameters
+        ----------
+        belief_only : OccupancyGrid or None
+            The cells occupied only by prior belief; None or an empty grid removes the term.
+        weight : float
+            The prior confidence c, >= 0.
+
+        Returns
+        -------
+        int
+            Edges whose cost changed.
+        """
+        costs = self._costs
+        if belief_only is None or not belief_only.occupied.any():
+            if costs.belief_fields is None:
+                return 0
+            costs.belief_fields = None
+        else:
+            if not weight >= 0:
+                raise ValueError(f"weight must be >= 0, got {weight!r}")
+            costs.belief_node, costs.belief_edge, costs.belief_fields = belief_masses(
+                costs, belief_only
+            )
+            costs.belief_weight = float(weight)
+        edges = np.arange(self.n_edges)
+        new = costs.assemble(edges)
+        differs = new != costs.costs
+        changed = edges[differs]
+        costs.costs[changed] = new[differs]
+        data = self._edge_data
+        for e, c in zip(changed.tolist(), new[differs].tolist(), strict=True):
+            data[e]["weight"] = c  # networkx attributes of changed edges only
+        if changed.size:
+            self._ctg_cache.clear()
+        return int(changed.size)
+
+    @property
+    def exploring(self) -> bool:
+        """Whether the exploration term of :meth:`set_belief` is in the costs."""
+        return self._costs.belief_fields is not None
 
     def obstacle_masses(
         self,

@@ -288,7 +288,10 @@ def test_builtin_family_scenarios_are_their_recipes(name: str) -> None:
     shipped = resources.files("adoc_cvx").joinpath("scenarios", f"{name}.yaml").read_text()
     assert shipped == builtin_recipe_yaml(name)
     cfg = load_config(name)
-    assert cfg.name == name and is_solvable(cfg)
+    # an enclosed goal is unsolvable by construction; every other recipe is solvable
+    assert cfg.name == name and is_solvable(cfg) == (
+        not BUILTIN_RECIPES[name].params.get("enclose_goal")
+    )
 
 
 def test_builtin_benchmark_scenarios_have_the_promised_sizes() -> None:

@@ -214,6 +214,24 @@ BUILTIN_RECIPES: Mapping[str, BuiltinRecipe] = MappingProxyType(
             {"robots": 500, "n_walls": 2, "gaps_per_wall": 1, "prior_open_gap": True},
             "the prior shows a passage open that is closed",
         ),
+        "prior-closed": BuiltinRecipe(
+            "walls",
+            1,
+            {
+                "robots": 400,
+                "n_walls": 1,
+                "gaps_per_wall": 1,
+                "prior_closed_gap": True,
+                "prior_open_gap": True,
+            },
+            "the prior shows the wall's only gap closed and a closed one open",
+        ),
+        "enclosed-goal": BuiltinRecipe(
+            "walls",
+            1,
+            {"robots": 400, "n_walls": 1, "gaps_per_wall": 1, "enclose_goal": True},
+            "a goal component enclosed by a ring the prior does not show (unsolvable)",
+        ),
         "serpentine": BuiltinRecipe(
             "maze",
             1,

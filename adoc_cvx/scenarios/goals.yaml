@@ -52,8 +52,8 @@ mapping:
   kind: hilbert
   resolution: 0.1
   options: {feature_spacing: 0.25, length_scale: 0.25, cutoff: 3.0, prior_logit: 2.0,
-    regularization: 0.5, newton_iterations: 8, newton_tol: 5.0, hessian_stride: 2,
-    max_block: 24, max_rounds: 3}
+    prior_confidence: 1.0, regularization: 0.5, newton_iterations: 8, newton_tol: 5.0,
+    hessian_stride: 2, max_block: 24, max_rounds: 3}
 planner:
   method: adoc
   collocation:

@@ -164,12 +164,15 @@ def test_unreachable_goal_exits_1_with_the_reason(tmp_path, capsys) -> None:
         scenario(
             obstacles={"truth": box, "prior": box},
             goal={"weights": [1.0], "means": [[4.5, 2.0]], "covariances": [_cov(0.05)]},
+            # the first sensing sees the whole box: a prior wall never sensed is only a
+            # belief the planner would go and check (tests/test_exploration.py)
+            sensor={"radius": 8.0, "occlusion": False},
         ),
     )
     code, out, err = _main(capsys, "run", path, "--out", str(tmp_path / "o"), "-q")
     assert code == 1
     assert "adoc: unreachable" in out
-    _assert_clean_error(err, "did not reach the goal (unreachable)", "goal component")
+    _assert_clean_error(err, "did not reach the goal (unreachable)", "enclosed by sensed obstacles")
     metrics = json.loads((tmp_path / "o" / "metrics.json").read_text())
     assert metrics["success"] is False and metrics["status"] == "unreachable"
     assert metrics["steps"] <= 1

@@ -159,10 +159,13 @@ def test_enclosed_goal_is_reported_unreachable_at_once() -> None:
         scenario(
             obstacles={"truth": box, "prior": box},
             goal={"weights": [1.0], "means": [[4.5, 2.0]], "covariances": [_cov(0.05)]},
+            # sensed whole at step 0: a never-sensed prior box would be explored first
+            sensor={"radius": 8.0, "occlusion": False},
         )
     )
     result = simulate(config)
     assert result.status == "unreachable" and not result.success
+    assert "enclosed by sensed obstacles" in result.message
     assert result.metrics["status"] == "unreachable" and result.metrics["success"] is False
     assert "goal component" in result.message and "reached" in result.message
     assert result.metrics["steps"] <= 1  # found during planning, not at max_steps = 200

@@ -96,7 +96,11 @@ def families():
 def scenario_dir(tmp_path_factory) -> Path:
     d = tmp_path_factory.mktemp("scenarios")
     _write(d / "free.yaml", tiny("free"))
-    _write(d / "enclosed.yaml", tiny("enclosed", obstacles={"truth": RING, "prior": RING}))
+    # the ring is sensed at step 0 (an 8 km sensor), so it is a sensed obstacle, not a belief
+    # to explore: the goal is unreachable at once, before any transport solve
+    enclosed = tiny("enclosed", obstacles={"truth": RING, "prior": RING})
+    enclosed["sensor"] = {"radius": 8.0}
+    _write(d / "enclosed.yaml", enclosed)
     return d
 
 

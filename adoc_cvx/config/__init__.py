@@ -137,6 +137,16 @@ Planner (:class:`~adoc_cvx.planning.PlannerParams`, :class:`~adoc_cvx.planning.B
 Control (:class:`~adoc_cvx.control.APFParams`; ``robots.speed`` and ``time.dt`` fill its
 ``speed`` and ``dt``)
 
+``control.law`` = ``transport``
+    Tracking law: ``transport``, ``apf`` (the paper's (53)–(57)) or ``apf-assisted``.
+``control.reassign_every`` = ``1``
+    Steps between two robot → component transports (``transport``).
+``control.switching_cost`` = ``0.5``
+    Cost (km) of leaving the component a robot follows (``transport``).
+``control.path_grid`` = ``0.25``
+    Cell of the geodesic costs and paths (``transport``).
+``control.target_quantile`` = ``0.9``
+    Ellipse probability of the per-robot target points (``transport``).
 ``control.gamma`` = ``1``
     :math:`\gamma` (53) (the paper's 0.85 over-fills the heaviest goal components).
 ``control.rho_obstacle`` = ``0.3``
@@ -208,6 +218,7 @@ from adoc_cvx.params import FrozenMapping
 
 from .loading import (
     apf_params,
+    tracking_params,
     config_to_dict,
     dump_config,
     load_config,
@@ -215,7 +226,9 @@ from .loading import (
     with_overrides,
 )
 from .schema import (
+    APF_KEYS,
     CONTROL_KEYS,
+    TRACKING_KEYS,
     MAPPER_KINDS,
     PLANNER_METHODS,
     ControlConfig,
@@ -246,11 +259,14 @@ __all__ = [
     "PLANNER_METHODS",
     "MAPPER_KINDS",
     "CONTROL_KEYS",
+    "APF_KEYS",
+    "TRACKING_KEYS",
     "load_config",
     "builtin_scenarios",
     "config_to_dict",
     "dump_config",
     "with_overrides",
     "apf_params",
+    "tracking_params",
     "swarm_estimator",
 ]

@@ -13,7 +13,8 @@ from adoc_cvx.config.keys import default_of, from_yaml, is_section, key_path, to
 from adoc_cvx.config.models import validate
 from adoc_cvx.config.problems import Problems, scan_keys
 from adoc_cvx.config.schema import (
-    CONTROL_KEYS,
+    APF_KEYS,
+    TRACKING_KEYS,
     ControlConfig,
     MappingConfig,
     ObstaclesConfig,
@@ -30,7 +31,7 @@ from adoc_cvx.config.validation import (
     check_identity,
 )
 from adoc_cvx.config.yaml_io import dump_yaml, read_source
-from adoc_cvx.control import APFParams
+from adoc_cvx.control import APFParams, TrackingParams
 from adoc_cvx.exceptions import ConfigError, ParameterError
 from adoc_cvx.mapping import MAPPER_PARAMS
 from adoc_cvx.planning import SwarmEstimator
@@ -42,6 +43,7 @@ __all__ = [
     "dump_config",
     "with_overrides",
     "apf_params",
+    "tracking_params",
     "swarm_estimator",
 ]
 
@@ -96,21 +98,30 @@ def _build_control(values: Mapping[str, Any], problems: Problems) -> ControlConf
         return None
     speed = default_of(RobotsConfig, values.get("robots"), "speed")
     dt = default_of(TimeConfig, values.get("time"), "dt")
-    try:
-        APFParams(**_control_gains(control), speed=speed, dt=dt)
-    except ParameterError as exc:
-        reported = problems.paths()
-        for field, value, rule in exc.issues:
-            outside = {"speed": "robots.speed", "dt": "time.dt"}
-            path = outside.get(field) or key_path(ControlConfig, field, "control")
-            if path not in reported:  # robots.speed and time.dt have their own checks too
-                problems.bad_value(path, value, rule)
-        return None
-    return control
+    failed = False
+    for build in (
+        lambda: TrackingParams(**_tracking_values(control)),
+        lambda: APFParams(**_control_gains(control), speed=speed, dt=dt),
+    ):
+        try:
+            build()
+        except ParameterError as exc:
+            failed = True
+            reported = problems.paths()
+            for field, value, rule in exc.issues:
+                outside = {"speed": "robots.speed", "dt": "time.dt"}
+                path = outside.get(field) or key_path(ControlConfig, field, "control")
+                if path not in reported:  # robots.speed and time.dt have their own checks too
+                    problems.bad_value(path, value, rule)
+    return None if failed else control
 
 
 def _control_gains(control: Any) -> dict[str, Any]:
-    return {name: getattr(control, name) for name in CONTROL_KEYS}
+    return {name: getattr(control, name) for name in APF_KEYS}
+
+
+def _tracking_values(control: Any) -> dict[str, Any]:
+    return {name: getattr(control, name) for name in TRACKING_KEYS}
 
 
 def _check_grids(values: Mapping[str, Any], region: Region | None, problems: Problems) -> None:
@@ -272,3 +283,9 @@ def apf_params(cfg: ScenarioConfig) -> APFParams:
     """The :class:`~adoc_cvx.control.APFParams` of a scenario: its ``control`` gains with
     ``robots.speed`` and ``time.dt``."""
     return APFParams(**_control_gains(cfg.control), speed=cfg.robots.speed, dt=cfg.time.dt)
+
+
+def tracking_params(cfg: ScenarioConfig) -> TrackingParams:
+    """The :class:`~adoc_cvx.control.TrackingParams` of a scenario: ``control.law`` and the
+    transport law's parameters."""
+    return TrackingParams(**_tracking_values(cfg.control))

@@ -10,10 +10,11 @@ metadata says otherwise (:func:`adoc_cvx.params.option`).
 from __future__ import annotations
 
 import dataclasses
+import typing
 from dataclasses import dataclass
 from typing import Any, Literal, get_args
 
-from adoc_cvx.control import APFParams
+from adoc_cvx.control import APFParams, TrackingParams
 from adoc_cvx.mapping import MAPPER_PARAMS, GridMapperParams, HilbertParams
 from adoc_cvx.ot import GMM
 from adoc_cvx.params import Checks, FrozenMapping, ValueEquality, option
@@ -34,6 +35,8 @@ __all__ = [
     "PLANNER_METHODS",
     "MAPPER_KINDS",
     "CONTROL_KEYS",
+    "APF_KEYS",
+    "TRACKING_KEYS",
 ]
 
 PlannerMethod = Literal["adoc", "pdf-apf", "sapf", "spp"]
@@ -46,11 +49,16 @@ MAPPER_KINDS: tuple[str, ...] = get_args(MapperKind)
 if set(MAPPER_KINDS) != set(MAPPER_PARAMS):  # pragma: no cover - a guard for contributors
     raise ImportError(f"mapping.kind {MAPPER_KINDS} must list the mappers {tuple(MAPPER_PARAMS)}")
 
-#: Keys of the ``control`` section: the fields of :class:`~adoc_cvx.control.APFParams`
-#: except ``speed`` and ``dt`` (which come from ``robots.speed`` and ``time.dt``).
-CONTROL_KEYS: tuple[str, ...] = tuple(
+#: Keys of the ``control`` section owned by :class:`~adoc_cvx.control.TrackingParams` (the
+#: law and the transport law's parameters) ...
+TRACKING_KEYS: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(TrackingParams))
+#: ... and by :class:`~adoc_cvx.control.APFParams`, except ``speed`` and ``dt`` (which come
+#: from ``robots.speed`` and ``time.dt``).
+APF_KEYS: tuple[str, ...] = tuple(
     f.name for f in dataclasses.fields(APFParams) if f.name not in ("speed", "dt")
 )
+#: Keys of the ``control`` section.
+CONTROL_KEYS: tuple[str, ...] = TRACKING_KEYS + APF_KEYS
 
 #: The sensor section is the sensor's own parameters.
 SensorConfig = SensorParams
@@ -160,8 +168,9 @@ def _field_names(cls: type) -> frozenset[str]:
 ControlConfig = dataclasses.make_dataclass(
     "ControlConfig",
     [
-        (f.name, f.type, dataclasses.field(default=f.default))
-        for f in dataclasses.fields(APFParams)
+        (f.name, typing.get_type_hints(cls)[f.name], dataclasses.field(default=f.default))
+        for cls in (TrackingParams, APFParams)
+        for f in dataclasses.fields(cls)
         if f.name in CONTROL_KEYS
     ],
     bases=(ValueEquality,),
@@ -169,12 +178,14 @@ ControlConfig = dataclasses.make_dataclass(
     eq=False,
     namespace={
         "__doc__": (
+            "The tracking law (``law``, :class:`adoc_cvx.control.TrackingParams`) and the "
             "APF settings: :math:`\\gamma` (53), :math:`\\varrho` (``rho_obstacle``) and "
             ":math:`\\varphi` (``rho_robot``, 54), :math:`w_1`, :math:`w_2` (55), the KDE "
             "bandwidth (km) of the predicted PDF and the controller's numerical settings.\n\n"
-            "Its fields and defaults are generated from :class:`adoc_cvx.control.APFParams` "
-            "(all except ``speed`` and ``dt``), so the two cannot drift apart; its values are "
-            "checked by APFParams (see :func:`adoc_cvx.config.apf_params`)."
+            "Its fields and defaults are generated from :class:`adoc_cvx.control.TrackingParams` "
+            "and :class:`adoc_cvx.control.APFParams` (all except ``speed`` and ``dt``), so they "
+            "cannot drift apart; its values are checked by those classes (see "
+            ":func:`adoc_cvx.config.apf_params`, :func:`adoc_cvx.config.tracking_params`)."
         )
     },
 )

@@ -38,6 +38,11 @@ Modules
                        (decisions 10–10d)
 ``controller``         :class:`APFController`: the paper's law with the stop rule (6, 12),
                        the rules and the projection, composed in :meth:`APFController.step`
+``transport_law``      :class:`TransportController` (``control.law: transport``, the
+                       default): exact robot → component transport, then paths to
+                       per-robot quantile points of the components
+``laws``               :func:`make_controller`: ``transport``, ``apf`` (the paper's APF,
+                       no rules beyond it), ``apf-assisted`` (with them)
 =====================  ==================================================================
 
 Decisions (also in ``docs/decisions.md``)
@@ -169,7 +174,15 @@ from .potentials import (
     target_points_gradient,
     target_points_potential,
 )
-from .projection import project_steps
+from .laws import literal_apf_params, make_controller
+from .projection import clearance_map, project_steps
+from .transport_law import (
+    CONTROL_LAWS,
+    TrackingParams,
+    TransportController,
+    component_capacities,
+    quantile_points,
+)
 
 __all__ = [
     "APFParams",
@@ -185,4 +198,12 @@ __all__ = [
     "target_points_potential",
     "target_points_gradient",
     "project_steps",
+    "clearance_map",
+    "CONTROL_LAWS",
+    "TrackingParams",
+    "TransportController",
+    "component_capacities",
+    "quantile_points",
+    "make_controller",
+    "literal_apf_params",
 ]

@@ -22,7 +22,6 @@ from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy import ndimage
 from scipy.spatial import cKDTree
 
 from adoc_cvx.control.density import DensityGrid
@@ -38,7 +37,7 @@ from adoc_cvx.control.potentials import (
     target_points_gradient,
     target_points_potential,
 )
-from adoc_cvx.control.projection import project_steps
+from adoc_cvx.control.projection import clearance_map, project_steps
 from adoc_cvx.control.rules import (
     _component_shares,
     _deficit_target,
@@ -172,16 +171,10 @@ class APFController:
     def clearance_map(self, obstacle_map: OccupancyGrid) -> OccupancyGrid:
         """The map the steps are projected against: m_k dilated by ``clearance_cells``
         (decision 11), cached while the same map object is passed."""
-        cells = int(self.params.clearance_cells)
-        if cells == 0:
-            return obstacle_map
         cache = self._clearance_cache
         if cache is not None and cache[0] is obstacle_map:
             return cache[1]
-        occ = obstacle_map.occupied
-        if occ.any():
-            occ = ndimage.binary_dilation(occ, structure=np.ones((3, 3), bool), iterations=cells)
-        inflated = OccupancyGrid(occ, obstacle_map.resolution, obstacle_map.origin)
+        inflated = clearance_map(obstacle_map, int(self.params.clearance_cells))
         self._clearance_cache = (obstacle_map, inflated)
         return inflated
 

@@ -5,11 +5,12 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import ArrayLike
+from scipy import ndimage
 
 from adoc_cvx.control.params import _as_positions
 from adoc_cvx.world import OccupancyGrid
 
-__all__ = ["project_steps"]
+__all__ = ["project_steps", "clearance_map"]
 
 
 def project_steps(
@@ -62,3 +63,14 @@ def project_steps(
         slide = np.where(use_x[:, None], sx, np.where(use_y[:, None], sy, 0.0))
         new[b] = p[b] + slide
     return new, blocked
+
+
+def clearance_map(obstacle_map: OccupancyGrid, cells: int) -> OccupancyGrid:
+    """``obstacle_map`` with its occupied cells dilated by ``cells`` cells (8-neighbourhood),
+    the map steps are projected against (decision 11); ``cells = 0`` returns it unchanged."""
+    if cells == 0:
+        return obstacle_map
+    occ = obstacle_map.occupied
+    if occ.any():
+        occ = ndimage.binary_dilation(occ, structure=np.ones((3, 3), bool), iterations=cells)
+    return OccupancyGrid(occ, obstacle_map.resolution, obstacle_map.origin)

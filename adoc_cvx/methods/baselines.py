@@ -108,6 +108,7 @@ class PDFAPFMethod:
     """PDF-APF: attraction (53) toward the goal PDF itself."""
 
     name = "pdf-apf"
+    control_law = "apf"  # the paper's APF toward phi_f, none of ADOC's rules
 
     def __init__(self, config: ScenarioConfig, *, rng: np.random.Generator | None = None) -> None:
         self._goal = config.goal
@@ -129,6 +130,7 @@ class SAPFMethod:
     """SAPF: each robot attracted to its own goal position sampled from the goal PDF."""
 
     name = "sapf"
+    control_law = "apf"
 
     def __init__(self, config: ScenarioConfig, *, rng: np.random.Generator) -> None:
         self._goal = config.goal
@@ -177,6 +179,7 @@ class SPPMethod:
     """SPP: per-robot shortest paths on the latest map toward assigned goal positions."""
 
     name = "spp"
+    control_law = "apf"
 
     def __init__(self, config: ScenarioConfig, *, rng: np.random.Generator) -> None:
         self._goal = config.goal

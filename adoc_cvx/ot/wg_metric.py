@@ -37,6 +37,7 @@ from typing import Any
 
 import cvxpy as cp
 import numpy as np
+from numpy.typing import ArrayLike
 import scipy.optimize
 import scipy.sparse as sp
 
@@ -50,7 +51,7 @@ try:  # POT is optional: "emd" falls back to scipy's HiGHS without it
 except ImportError:  # pragma: no cover - exercised by monkeypatching _ot in the tests
     _ot = None
 
-__all__ = ["TransportResult", "wg_distance"]
+__all__ = ["TransportResult", "wg_distance", "exact_transport_plan"]
 
 _FORBIDDEN_MASS_TOL = 1e-10
 
@@ -137,6 +138,34 @@ def _exact_ot(
     plan = np.zeros_like(cost)
     plan[rows, cols] = np.maximum(res.x, 0.0)
     return plan
+
+
+def exact_transport_plan(a: ArrayLike, b: ArrayLike, cost: ArrayLike) -> np.ndarray:
+    """Exact optimal transport plan between the marginals ``a`` and ``b`` (the ``"emd"``
+    path: POT's network simplex, or SciPy's HiGHS without POT).
+
+    Parameters
+    ----------
+    a : array_like, shape (n,)
+    b : array_like, shape (m,)
+        Non-negative, with equal sums (e.g. robot counts and component capacities).
+    cost : array_like, shape (n, m)
+        ``inf`` marks forbidden pairs, which carry no mass.
+
+    Returns
+    -------
+    ndarray, shape (n, m)
+        A vertex of the transportation polytope: with integer marginals its entries are
+        integers (up to round-off).
+
+    Raises
+    ------
+    SolverError
+        If no optimum is reached or the marginals need a forbidden pair.
+    """
+    return _exact_ot(
+        np.asarray(a, dtype=float), np.asarray(b, dtype=float), np.asarray(cost, dtype=float), {}
+    )
 
 
 # --------------------------------------------------------------------------- WG metric

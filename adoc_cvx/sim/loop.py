@@ -40,8 +40,8 @@ from typing import Any
 
 import numpy as np
 
-from adoc_cvx.config import ScenarioConfig, apf_params, swarm_estimator
-from adoc_cvx.control import APFController
+from adoc_cvx.config import ScenarioConfig, apf_params, swarm_estimator, tracking_params
+from adoc_cvx.control import APFController, TransportController, make_controller
 from adoc_cvx.exceptions import SolverError, UnreachableGoalError
 from adoc_cvx.mapping import make_mapper
 from adoc_cvx.ot import GMM
@@ -211,7 +211,7 @@ class _Setup:
     mapper: Any
     initial_positions: np.ndarray
     method: SwarmMethod
-    controller: APFController
+    controller: APFController | TransportController
     measure: SwarmEstimator
 
 
@@ -242,7 +242,10 @@ def _set_up(
         mapper=mapper,
         initial_positions=positions,
         method=method,
-        controller=APFController(apf_params(config)),
+        # a method may fix its law (the baselines use the paper's APF); else ``control.law``
+        controller=make_controller(
+            apf_params(config), tracking_params(config), law=getattr(method, "control_law", None)
+        ),
         measure=swarm_estimator(config),
     )
 

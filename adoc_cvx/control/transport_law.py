@@ -1,0 +1,410 @@
+r"""The transport tracking law (``control.law: transport``, ADOC's default; beyond the paper).
+
+Every ``reassign_every`` steps the robots are assigned to the components of the planned PDF
+:math:`\hat\wp^*_{k+1}` by an exact capacity-constrained transport (robots × components,
+capacities :math:`w_c N` rounded to whole robots by largest remainders, cost the geodesic
+distance on :math:`m_k` from the robot to the component's mean plus ``switching_cost`` for
+leaving the component followed so far). Each robot then heads at speed :math:`v` for its
+own target point :math:`\mu_c + L_c z_i` (:math:`\Sigma_c = L_c L_c^\top`, :math:`z_i` a fixed
+per-robot quantile point of the standard normal inside its ``target_quantile`` ellipse), in
+a straight line where the way is clear and along the shortest path of a coarse grid of
+:math:`m_k` otherwise, and stops on it. Steps are projected against :math:`m_k` dilated by
+``clearance_cells`` like the APF's (:func:`~adoc_cvx.control.project_steps`). There is no
+robot-robot term: crowding is resolved by the simulator's safety layer.
+
+Why, and what was measured: ``docs/decisions.md``, "Decision: the transport tracking law".
+
+Symbols
+-------
+=======================================  =================================================
+paper / issue                            code
+=======================================  =================================================
+:math:`\hat\wp^*_{k+1}` (target PDF)     ``target_pdf``
+robot → component assignment             ``TransportController.assignment``
+capacities :math:`w_c N`                 :func:`component_capacities`
+per-robot quantile point :math:`z_i`     :func:`quantile_points`
+=======================================  =================================================
+
+Large swarms: robots in the same coarse cell that followed the same component have the same
+costs, so the transport is solved exactly between such groups and the components (at most
+min(N, cells × (C + 1)) rows), then each group's flows are dealt to its robots in index
+order.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal, get_args
+
+import numpy as np
+from numpy.typing import ArrayLike
+from scipy import ndimage
+from scipy.sparse import csgraph
+
+from adoc_cvx.control.params import APFParams, ControlStep, _as_positions
+from adoc_cvx.control.projection import clearance_map, project_steps
+from adoc_cvx.ot import GMM, exact_transport_plan
+from adoc_cvx.params import Checks
+from adoc_cvx.planning import grid_graph
+from adoc_cvx.world import OccupancyGrid
+
+__all__ = [
+    "CONTROL_LAWS",
+    "TrackingParams",
+    "TransportController",
+    "component_capacities",
+    "quantile_points",
+]
+
+ControlLaw = Literal["transport", "apf", "apf-assisted"]
+#: The values of ``control.law``.
+CONTROL_LAWS: tuple[str, ...] = get_args(ControlLaw)
+
+_NEIGHBOURS = np.array(
+    [(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)], dtype=np.intp
+)
+#: a robot goes straight when the segment to its target is clear this far (km) ...
+_LINE_OF_SIGHT_KM = 2.0
+#: ... and the geodesic to the component is at most this much longer than the straight line
+#: (8-connected grid paths exceed the straight line by up to 8.2 %)
+_DETOUR_RATIO = 1.1
+
+
+@dataclass(frozen=True)
+class TrackingParams:
+    """Which law tracks the target PDF, and the parameters of the transport law.
+
+    Parameters
+    ----------
+    law : {"transport", "apf", "apf-assisted"}
+        ``transport``: this module. ``apf``: the paper's APF (53)–(57) with none of the rules
+        beyond it (:class:`~adoc_cvx.control.APFController` with the far field and the
+        surplus rule off). ``apf-assisted``: the APF with those rules (labelled as such).
+    reassign_every : int
+        Steps between two transport assignments, >= 1 (in between each robot keeps its
+        component unless that component disappears).
+    switching_cost : float
+        Added to the cost (km) of every component but the one a robot followed, >= 0.
+    path_grid : float
+        Cell side (km) of the coarse grid of the geodesic costs and paths, > 0.
+    target_quantile : float
+        The per-robot target points are quantile points of the component inside its
+        ellipse of this probability, in (0, 1).
+    """
+
+    law: ControlLaw = "transport"
+    reassign_every: int = 1
+    switching_cost: float = 0.5
+    path_grid: float = 0.25
+    target_quantile: float = 0.9
+
+    def __post_init__(self) -> None:
+        check = Checks(self)
+        check.one_of("law", CONTROL_LAWS)
+        check.integer("reassign_every", rule="must be >= 1", test=lambda v: v >= 1)
+        check.number("switching_cost", rule="must be >= 0", test=lambda v: v >= 0)
+        check.number("path_grid", rule="must be > 0", test=lambda v: v > 0)
+        check.number("target_quantile", rule="must be in (0, 1)", test=lambda v: 0 < v < 1)
+        check.done()
+
+
+def component_capacities(weights: ArrayLike, n_robots: int) -> np.ndarray:
+    """Robots per component: ``weights * n_robots`` rounded by largest remainders (sum N).
+
+    Returns
+    -------
+    ndarray of int, shape (C,)
+    """
+    w = np.asarray(weights, dtype=float)
+    exact = w / w.sum() * n_robots
+    counts = np.floor(exact).astype(np.intp)
+    short = int(n_robots - counts.sum())
+    if short > 0:
+        order = np.argsort(-(exact - counts), kind="stable")
+        counts[order[:short]] += 1
+    return counts
+
+
+def quantile_points(n: int, probability: float) -> np.ndarray:
+    """``n`` fixed, well spread points of the standard normal in 2-D, conditioned on its
+    ``probability`` ellipse (radius :math:`\\sqrt{-2\\ln(1 - u\\,p)}`, u and the angle from
+    the R2 low-discrepancy sequence), shape (n, 2). Point i depends on i only."""
+    i = np.arange(n, dtype=float) + 0.5
+    g = 1.32471795724474602596  # plastic number: the R2 sequence
+    u = np.mod(i / g, 1.0)
+    angle = 2.0 * np.pi * np.mod(i / g**2, 1.0)
+    radius = np.sqrt(-2.0 * np.log1p(-u * probability))
+    return np.column_stack([radius * np.cos(angle), radius * np.sin(angle)])
+
+
+class _GeodesicFields:
+    """Shortest-path distances on a coarse 8-connected grid of the map (soft clearance as in
+    :class:`~adoc_cvx.planning.GridPathPlanner`), one Dijkstra per source cell, cached until
+    the coarse grid changes."""
+
+    def __init__(self, resolution: float, clearance: float, clearance_penalty: float = 4.0):
+        self.resolution = resolution
+        self.clearance = clearance
+        self.clearance_penalty = clearance_penalty
+        self._map: OccupancyGrid | None = None
+        self._blocked: np.ndarray | None = None
+        self._graph = None
+        self._fields: dict[int, np.ndarray] = {}
+        self.n_dijkstra = 0
+
+    def update(self, obstacle_map: OccupancyGrid) -> None:
+        if obstacle_map is self._map:
+            return
+        factor = max(1, int(round(self.resolution / obstacle_map.resolution)))
+        ny, nx = obstacle_map.shape
+        cy, cx = -(-ny // factor), -(-nx // factor)
+
+        def coarsen(fine: np.ndarray) -> np.ndarray:
+            padded = np.zeros((cy * factor, cx * factor), dtype=bool)
+            padded[:ny, :nx] = fine
+            return padded.reshape(cy, factor, cx, factor).any(axis=(1, 3))
+
+        blocked = coarsen(obstacle_map.occupied)
+        near = coarsen(obstacle_map.distance_field < self.clearance)
+        self._map = obstacle_map
+        self.res = factor * obstacle_map.resolution
+        self.origin = obstacle_map.origin
+        if self._blocked is not None and np.array_equal(blocked, self._blocked):
+            return
+        self._blocked = blocked
+        self.shape = blocked.shape
+        self._nearest = ndimage.distance_transform_edt(blocked, return_indices=True)[1]
+        factor_field = 1.0 + self.clearance_penalty * near
+        self._graph = grid_graph(blocked, self.res, node_factor=factor_field)
+        self._fields.clear()
+
+    def cells(self, points: np.ndarray) -> np.ndarray:
+        cy, cx = self.shape
+        c = np.clip(((points[:, 0] - self.origin[0]) / self.res).astype(np.intp), 0, cx - 1)
+        r = np.clip(((points[:, 1] - self.origin[1]) / self.res).astype(np.intp), 0, cy - 1)
+        return r * cx + c
+
+    def nearest_free(self, cells: np.ndarray) -> np.ndarray:
+        """Blocked cells replaced by the nearest free one (a goal next to a wall)."""
+        blocked = self._blocked.ravel()[cells]
+        if not blocked.any():
+            return cells
+        rows, cols = self._nearest
+        out = cells.copy()
+        out[blocked] = rows.ravel()[cells[blocked]] * self.shape[1] + cols.ravel()[cells[blocked]]
+        return out
+
+    def fields(self, sources: np.ndarray) -> np.ndarray:
+        """Distances from each source cell to every cell, shape (len(sources), cells)."""
+        missing = np.array([s for s in np.unique(sources) if int(s) not in self._fields])
+        if missing.size:
+            dist = csgraph.dijkstra(self._graph, directed=False, indices=missing)
+            self.n_dijkstra += missing.size
+            for s, row in zip(missing, dist, strict=True):
+                self._fields[int(s)] = row
+        return np.stack([self._fields[int(s)] for s in sources])
+
+    def line_of_sight(self, starts: np.ndarray, ends: np.ndarray, max_length: float):
+        delta = ends - starts
+        length = np.linalg.norm(delta, axis=1)
+        reach = np.minimum(length, max_length)
+        n_samples = int(np.ceil(reach.max(initial=0.0) / (0.5 * self.res))) + 1
+        t = np.linspace(0.0, 1.0, n_samples)
+        scale = np.where(length > 0, reach / np.maximum(length, 1e-300), 0.0)
+        coarse = OccupancyGrid(self._blocked, self.res, self.origin)
+        return ~coarse.segments_blocked(
+            starts, delta, fractions=t[None, :] * scale[:, None], outside="nearest"
+        )
+
+    def waypoints(
+        self, positions: np.ndarray, fields: np.ndarray, source: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Centre of the neighbouring free cell minimising (hop + remaining distance) for each
+        robot on the distance field ``fields[source[m]]`` (no corner cutting), and whether no
+        finite route exists, shapes (n, 2) and (n,)."""
+        cy, cx = self.shape
+        cells = self.cells(positions)
+        rows, cols = np.divmod(cells, cx)
+        nr = rows[:, None] + _NEIGHBOURS[None, :, 0]
+        nc = cols[:, None] + _NEIGHBOURS[None, :, 1]
+        valid = (nr >= 0) & (nr < cy) & (nc >= 0) & (nc < cx)
+        nr, nc = np.clip(nr, 0, cy - 1), np.clip(nc, 0, cx - 1)
+        free = ~self._blocked
+        valid &= free[nr, nc]
+        diagonal = (_NEIGHBOURS[:, 0] != 0) & (_NEIGHBOURS[:, 1] != 0)
+        corners = free[nr, np.broadcast_to(cols[:, None], nc.shape)] & free[
+            np.broadcast_to(rows[:, None], nr.shape), nc
+        ]
+        valid &= ~diagonal[None, :] | corners
+        centres = np.stack(
+            [self.origin[0] + (nc + 0.5) * self.res, self.origin[1] + (nr + 0.5) * self.res], -1
+        )
+        hop = np.linalg.norm(centres - positions[:, None, :], axis=-1)
+        remaining = fields[source[:, None], nr * cx + nc]
+        score = np.where(valid, hop + remaining, np.inf)
+        best = np.argmin(score, axis=1)
+        target = centres[np.arange(positions.shape[0]), best]
+        stuck = ~np.isfinite(score[np.arange(positions.shape[0]), best])
+        return target, stuck
+
+
+class TransportController:
+    """The transport tracking law (module notes).
+
+    Parameters
+    ----------
+    params : APFParams
+        Uses ``speed``, ``dt``, ``rho_obstacle`` (the paths' soft clearance) and
+        ``clearance_cells`` (the projection).
+    tracking : TrackingParams, optional
+
+    Attributes
+    ----------
+    assignment : ndarray of int, shape (N,) or None
+        Each robot's component of the last target PDF.
+    n_switches : int
+        Robots that changed component (beyond the component's own continuation) at the last
+        assignment; ``total_switches`` sums them over the run.
+    """
+
+    def __init__(self, params: APFParams, tracking: TrackingParams | None = None) -> None:
+        self.params = params
+        self.tracking = TrackingParams() if tracking is None else tracking
+        self._fields = _GeodesicFields(self.tracking.path_grid, params.rho_obstacle)
+        self._clearance_cache: tuple[OccupancyGrid, OccupancyGrid] | None = None
+        self._z: np.ndarray | None = None
+        self._followed_means: np.ndarray | None = None
+        self._steps = 0
+        self.assignment: np.ndarray | None = None
+        self.n_switches = 0
+        self.total_switches = 0
+
+    # ------------------------------------------------------------------ assignment
+    def _kept_components(self, means: np.ndarray, n: int) -> np.ndarray:
+        """For each robot, the current component continuing the one it followed (nearest mean
+        within the distance components can move between two assignments), else -1."""
+        if self._followed_means is None or self._followed_means.shape[0] != n:
+            return np.full(n, -1, dtype=np.intp)
+        d2 = ((self._followed_means[:, None, :] - means[None, :, :]) ** 2).sum(-1)
+        kept = np.argmin(d2, axis=1)
+        reach = 3.0 * self.params.step_length * self.tracking.reassign_every
+        kept[d2[np.arange(n), kept] > reach**2] = -1
+        return kept
+
+    def _assign(self, p: np.ndarray, target: GMM, mean_cells: np.ndarray) -> np.ndarray:
+        """Exact transport of robot groups (same coarse cell, same kept component) to the
+        components; returns each robot's component."""
+        n, n_comp = p.shape[0], target.n_components
+        kept = self._kept_components(target.means, n)
+        due = self._steps % self.tracking.reassign_every == 0
+        if not due and self.assignment is not None and np.all(kept >= 0):
+            return kept
+        cells = self._fields.nearest_free(self._fields.cells(p))
+        key = cells * (n_comp + 1) + (kept + 1)
+        groups, group_of, counts = np.unique(key, return_inverse=True, return_counts=True)
+        g_cells, g_kept = np.divmod(groups, n_comp + 1)
+        g_kept -= 1
+        geodesic = self._fields.fields(mean_cells)[:, g_cells].T  # (G, C)
+        # unreachable components: a finite, large cost, so the capacities stay feasible
+        finite = np.isfinite(geodesic)
+        big = 10.0 * (float(geodesic[finite].max()) if finite.any() else 1.0) + 1.0
+        cost = np.where(finite, geodesic, big) + self.tracking.switching_cost
+        has = g_kept >= 0
+        cost[np.flatnonzero(has), g_kept[has]] -= self.tracking.switching_cost
+        capacity = component_capacities(target.weights, n)
+        flows = np.rint(exact_transport_plan(counts, capacity, cost)).astype(np.intp)
+        # deal each group's flows to its robots in index order
+        order = np.argsort(group_of, kind="stable")
+        comp_sorted = np.repeat(np.tile(np.arange(n_comp), groups.size), flows.ravel())
+        if comp_sorted.size != n:  # pragma: no cover - the plan is integral
+            raise RuntimeError("the transport plan is not integral")
+        assignment = np.empty(n, dtype=np.intp)
+        assignment[order] = comp_sorted  # the robots of a group are interchangeable
+        self.n_switches = int(np.count_nonzero((kept >= 0) & (assignment != kept)))
+        self.total_switches += self.n_switches
+        return assignment
+
+    # ------------------------------------------------------------------ the step
+    def _clearance(self, obstacle_map: OccupancyGrid) -> OccupancyGrid:
+        cache = self._clearance_cache
+        if cache is not None and cache[0] is obstacle_map:
+            return cache[1]
+        inflated = clearance_map(obstacle_map, self.params.clearance_cells)
+        self._clearance_cache = (obstacle_map, inflated)
+        return inflated
+
+    def target_points(self, target: GMM, assignment: np.ndarray, n: int) -> np.ndarray:
+        """Each robot's point of its component, ``mu_c + L_c z_i``, shape (N, 2)."""
+        if self._z is None or self._z.shape[0] != n:
+            self._z = quantile_points(n, self.tracking.target_quantile)
+        chol = np.linalg.cholesky(target.covariances)
+        return target.means[assignment] + np.einsum("nij,nj->ni", chol[assignment], self._z)
+
+    def step(
+        self,
+        positions: ArrayLike,
+        obstacle_map: OccupancyGrid,
+        *,
+        target_pdf: GMM | None = None,
+        target_points: ArrayLike | None = None,
+        final_target: bool = False,
+    ) -> ControlStep:
+        """One step toward the planned PDF (``target_points`` are not supported: per-robot
+        targets are the APF's; ``final_target`` changes nothing here).
+
+        Returns
+        -------
+        ControlStep
+            ``potential_before`` / ``potential_after``: the robots' mean straight-line
+            distance (km) to their target points before and after the step.
+        """
+        if target_points is not None or not isinstance(target_pdf, GMM):
+            raise ValueError("the transport law needs target_pdf (a GMM) and no target_points")
+        p = _as_positions(positions)
+        n = p.shape[0]
+        if n == 0:
+            empty = np.zeros((0, 2))
+            return ControlStep(empty, np.zeros(0, bool), empty, 0, np.zeros(0, bool), 0.0, 0.0)
+        self._fields.update(obstacle_map)
+        mean_cells = self._fields.nearest_free(self._fields.cells(target_pdf.means))
+        assignment = self._assign(p, target_pdf, mean_cells)
+        self.assignment = assignment
+        self._followed_means = target_pdf.means[assignment]
+        self._steps += 1
+        goal = self.target_points(target_pdf, assignment, n)
+        direction, reach = self._directions(p, goal, target_pdf, mean_cells, assignment)
+        ell = self.params.step_length
+        steps = direction * np.minimum(ell, reach)[:, None]
+        new, projected = project_steps(p, steps, self._clearance(obstacle_map))
+        velocities = (new - p) / self.params.dt + 0.0
+        moving = np.any(new != p, axis=1)
+        before = float(np.linalg.norm(goal - p, axis=1).mean())
+        after = float(np.linalg.norm(goal - new, axis=1).mean())
+        return ControlStep(velocities, moving, new, int(projected.sum()), projected, before, after)
+
+    def _directions(self, p, goal, target, mean_cells, assignment):
+        """Unit directions and the distance a robot may cover toward its goal this step (its
+        straight-line distance to the goal when it goes straight, else unlimited)."""
+        n = p.shape[0]
+        delta = goal - p
+        length = np.linalg.norm(delta, axis=1)
+        # go straight where the next stretch is clear and no wall forces a detour
+        fields = self._fields.fields(mean_cells)
+        cells = self._fields.nearest_free(self._fields.cells(p))
+        geodesic = fields[assignment, cells]
+        to_mean = np.linalg.norm(target.means[assignment] - p, axis=1)
+        straight = self._fields.line_of_sight(p, goal, _LINE_OF_SIGHT_KM) & (
+            geodesic <= _DETOUR_RATIO * to_mean + 2.0 * self._fields.res
+        )
+        direction = np.where(length[:, None] > 0, delta / np.maximum(length, 1e-300)[:, None], 0)
+        reach = np.where(straight, length, math.inf)
+        around = np.flatnonzero(~straight)
+        if around.size:
+            ways, stuck = self._fields.waypoints(p[around], fields, assignment[around])
+            ways[stuck] = goal[around[stuck]]
+            d = ways - p[around]
+            norm = np.linalg.norm(d, axis=1)
+            direction[around] = np.where(norm[:, None] > 0, d / np.maximum(norm, 1e-300)[:, None], 0)
+            reach[around[stuck]] = length[around[stuck]]
+        return direction, reach

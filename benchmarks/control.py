@@ -1,4 +1,4 @@
-"""Per-step time of the APF controller versus the number of robots.
+"""Per-step time of the APF controller and of the transport law versus the number of robots.
 
 The paper's region (20 x 16 km) with a 400 x 320 obstacle map (0.05 km cells, a few
 rectangular obstacles) and a three-component goal PDF as the target. Robots are spread
@@ -7,9 +7,13 @@ radius grows like N^2 / area (about 10 neighbours each at N = 100,000); it is pr
 configuration is timed over several consecutive steps in one process; medians are printed
 (and written as JSON with ``--json``).
 
+The transport law (``control.law: transport``) is timed on a moving planned PDF of 30
+components (the means drift by D = 0.05 km per step, as a planned segment's do), so its
+caches of geodesic fields are exercised as in a run.
+
 Usage::
 
-    python benchmarks/control.py [--quick] [--json PATH]
+    python benchmarks/control.py [--quick] [--law apf|transport|both] [--json PATH]
 """
 
 from __future__ import annotations
@@ -21,7 +25,7 @@ import time
 import numpy as np
 from scipy.spatial import cKDTree
 
-from adoc_cvx.control import APFController, APFParams
+from adoc_cvx.control import APFController, APFParams, TransportController
 from adoc_cvx.io import atomic_write_json
 from adoc_cvx.ot import GMM
 from adoc_cvx.world import OccupancyGrid
@@ -72,15 +76,64 @@ def time_steps(n_robots: int, n_steps: int, seed: int = 0) -> dict:
     }
 
 
+def moving_plan(step: int) -> GMM:
+    """A planned PDF of 30 components on a 6 x 5 grid, drifting east by 0.05 km per step."""
+    xs, ys = np.meshgrid(np.linspace(2, 12, 6), np.linspace(2, 14, 5))
+    means = np.column_stack([xs.ravel() + 0.05 * step, ys.ravel()])
+    weights = np.linspace(1.0, 2.0, means.shape[0])
+    return GMM(weights / weights.sum(), means, np.repeat(0.5 * np.eye(2)[None], 30, 0))
+
+
+def time_transport_steps(n_robots: int, n_steps: int, seed: int = 0) -> dict:
+    grid = paper_like_map()
+    rng = np.random.default_rng(seed)
+    positions = rng.uniform((0, 0), (20, 16), size=(2 * n_robots, 2))
+    positions = positions[~grid.is_occupied(positions)][:n_robots]
+    controller = TransportController(APFParams())
+    controller.step(positions, grid, target_pdf=moving_plan(0))  # warm-up (first fields)
+    times, switches = [], []
+    for k in range(1, n_steps + 1):
+        target = moving_plan(k)
+        t0 = time.perf_counter()
+        out = controller.step(positions, grid, target_pdf=target)
+        times.append(time.perf_counter() - t0)
+        switches.append(controller.n_switches)
+        positions = out.new_positions
+    return {
+        "law": "transport",
+        "n_robots": int(positions.shape[0]),
+        "steps": n_steps,
+        "median_step_s": float(np.median(times)),
+        "min_step_s": float(np.min(times)),
+        "median_switches": float(np.median(switches)),
+        "dijkstra_runs": controller._fields.n_dijkstra,
+    }
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer robots and steps")
     parser.add_argument("--json", metavar="PATH", help="write the results as JSON")
+    parser.add_argument("--law", choices=["apf", "transport", "both"], default="both")
     args = parser.parse_args()
     sizes = [500, 10_000, 100_000]
     n_steps = 3 if args.quick else 10
     if args.quick:
         sizes = [500, 10_000]
+    transport = []
+    if args.law in ("transport", "both"):
+        transport = [time_transport_steps(n, n_steps) for n in sizes]
+        print(f"{'N':>8} {'median step (s)':>16} {'per robot (us)':>15} {'switches':>9}")
+        for row in transport:
+            print(
+                f"{row['n_robots']:>8} {row['median_step_s']:>16.4f} "
+                f"{1e6 * row['median_step_s'] / row['n_robots']:>15.2f} "
+                f"{row['median_switches']:>9.1f}"
+            )
+    if args.law == "transport":
+        if args.json:
+            atomic_write_json(args.json, {"machine": platform.platform(), "transport": transport})
+        return
     rows = [time_steps(n, n_steps) for n in sizes]
     base = rows[0]
     print(
@@ -102,7 +155,9 @@ def main() -> None:
         )
         print(f"marginal cost {1e6 * ratio:.2f} us per robot per step")
     if args.json:
-        atomic_write_json(args.json, {"machine": platform.platform(), "results": rows})
+        atomic_write_json(
+            args.json, {"machine": platform.platform(), "results": rows, "transport": transport}
+        )
 
 
 if __name__ == "__main__":

@@ -35,16 +35,18 @@ def free_scenario(name: str = "test", **top: object) -> dict:
 
 
 def interrupt_at_call(monkeypatch, call: int) -> None:
-    """Make the ``call``-th APF control step raise KeyboardInterrupt (a Ctrl-C mid-run)."""
-    from adoc_cvx.control import APFController
+    """Make the ``call``-th control step (of any law) raise KeyboardInterrupt (a Ctrl-C
+    mid-run)."""
+    from adoc_cvx.control import APFController, TransportController
 
-    original = APFController.step
     calls = {"n": 0}
 
-    def step(self, *args, **kwargs):
-        calls["n"] += 1
-        if calls["n"] == call:
-            raise KeyboardInterrupt
-        return original(self, *args, **kwargs)
+    for cls in (APFController, TransportController):
 
-    monkeypatch.setattr(APFController, "step", step)
+        def step(self, *args, _original=cls.step, **kwargs):
+            calls["n"] += 1
+            if calls["n"] == call:
+                raise KeyboardInterrupt
+            return _original(self, *args, **kwargs)
+
+        monkeypatch.setattr(cls, "step", step)

@@ -56,11 +56,19 @@ def test_each_method_reaches_the_goal_on_an_obstacle_free_map(
     result = comparison.runs[method]
     m = result.metrics
     assert _rule(free_config, result.positions[0]).success is False  # nothing to do at t = 0
-    assert result.status == "success", f"{method}: {result.message}"
-    assert m["steps"] < free_config.time.max_steps and m["obstacle_collisions"] == 0
     goal = free_config.goal.means[0]
     start = np.linalg.norm(result.positions[0].mean(axis=0) - goal)
     end = np.linalg.norm(result.positions[-1].mean(axis=0) - goal)
+    assert m["obstacle_collisions"] == 0
+    if method == "pdf-apf":
+        # the paper's APF toward phi_f (law ``apf``): (53) pulls only where the goal's density
+        # reaches, so the swarm's tail lags (Table I: PDF-APF fails); measured 63 % arrived
+        # after the 200 steps, the centroid 1.24 km from the goal
+        assert result.status == "max_steps"
+        assert start - end > 1.2 and 0.3 < m["arrived_fraction"] < 0.95
+        return
+    assert result.status == "success", f"{method}: {result.message}"
+    assert m["steps"] < free_config.time.max_steps
     # the centroid closed most of its ~3 km gap (success is declared on first entry into
     # the goal's 99 % ellipse, 1.66 km wide, so it need not sit on the goal yet)
     assert start > 2.5 and start - end > 1.8

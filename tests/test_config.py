@@ -15,6 +15,7 @@ import yaml
 
 from adoc_cvx.config import (
     PLANNER_METHODS,
+    TRACKING_KEYS,
     ControlConfig,
     ScenarioConfig,
     apf_params,
@@ -24,7 +25,7 @@ from adoc_cvx.config import (
     load_config,
     with_overrides,
 )
-from adoc_cvx.control import APFParams
+from adoc_cvx.control import APFParams, TrackingParams
 from adoc_cvx.exceptions import ConfigError
 from adoc_cvx.mapping import MAPPER_OPTIONS
 from adoc_cvx.ot import GMM, available_solvers
@@ -199,9 +200,11 @@ def test_defaults_are_the_papers_values() -> None:
         "networkx",
     )
     assert pl.replan_on_map_change is True and dict(pl.solver_options) == {}
-    apf = APFParams()
+    apf, tracking = APFParams(), TrackingParams()
     for f in dataclasses.fields(ControlConfig):
-        assert getattr(cfg.control, f.name) == getattr(apf, f.name), f.name
+        owner = tracking if f.name in TRACKING_KEYS else apf
+        assert getattr(cfg.control, f.name) == getattr(owner, f.name), f.name
+    assert cfg.control.law == "transport"
     assert (cfg.control.gamma, cfg.control.rho_obstacle, cfg.control.rho_robot) == (1.0, 0.3, 0.1)
     assert (cfg.success.fraction, cfg.success.mahalanobis2, cfg.success.weight_tolerance) == (
         0.95,
@@ -212,9 +215,11 @@ def test_defaults_are_the_papers_values() -> None:
 
 
 def test_control_config_mirrors_apf_params() -> None:
-    # one source of truth: every APFParams field except speed/dt is configurable
+    # one source of truth: every APFParams field except speed/dt is configurable, and every
+    # TrackingParams field (the law and the transport law's parameters)
     apf_fields = {f.name for f in dataclasses.fields(APFParams)} - {"speed", "dt"}
-    assert {f.name for f in dataclasses.fields(ControlConfig)} == apf_fields
+    tracking_fields = {f.name for f in dataclasses.fields(TrackingParams)}
+    assert {f.name for f in dataclasses.fields(ControlConfig)} == apf_fields | tracking_fields
     cfg = load_config(with_value("control", {"gamma": 0.5, "w1": 7.0}))
     params = apf_params(cfg)
     assert isinstance(params, APFParams)

@@ -218,19 +218,19 @@ from adoc_cvx.params import FrozenMapping
 
 from .loading import (
     apf_params,
-    tracking_params,
     config_to_dict,
     dump_config,
     load_config,
     swarm_estimator,
+    tracking_params,
     with_overrides,
 )
 from .schema import (
     APF_KEYS,
     CONTROL_KEYS,
-    TRACKING_KEYS,
     MAPPER_KINDS,
     PLANNER_METHODS,
+    TRACKING_KEYS,
     ControlConfig,
     MappingConfig,
     ObstaclesConfig,

@@ -163,6 +163,7 @@ Decisions (also in ``docs/decisions.md``)
 
 from .controller import APFController
 from .density import DensityGrid
+from .laws import literal_apf_params, make_controller
 from .params import APFParams, ControlStep
 from .potentials import (
     attraction_gradient,
@@ -174,7 +175,6 @@ from .potentials import (
     target_points_gradient,
     target_points_potential,
 )
-from .laws import literal_apf_params, make_controller
 from .projection import clearance_map, project_steps
 from .transport_law import (
     CONTROL_LAWS,

@@ -8,9 +8,12 @@ leaving the component followed so far). Each robot then heads at speed :math:`v`
 own target point :math:`\mu_c + L_c z_i` (:math:`\Sigma_c = L_c L_c^\top`, :math:`z_i` a fixed
 per-robot quantile point of the standard normal inside its ``target_quantile`` ellipse), in
 a straight line where the way is clear and along the shortest path of a coarse grid of
-:math:`m_k` otherwise, and stops on it. Steps are projected against :math:`m_k` dilated by
-``clearance_cells`` like the APF's (:func:`~adoc_cvx.control.project_steps`). There is no
-robot-robot term: crowding is resolved by the simulator's safety layer.
+:math:`m_k` otherwise, and stops within half a step of it (every move is a full step
+:math:`v\Delta t`, the paper's constant speed, as for target points in the APF). In
+transit the target points are pulled halfway to the means (``TRANSIT_SPREAD``). Steps are
+projected against :math:`m_k` dilated by ``clearance_cells`` like the APF's
+(:func:`~adoc_cvx.control.project_steps`). There is no robot-robot term: crowding is
+resolved by the simulator's safety layer.
 
 Why, and what was measured: ``docs/decisions.md``, "Decision: the transport tracking law".
 
@@ -69,6 +72,8 @@ _LINE_OF_SIGHT_KM = 2.0
 #: ... and the geodesic to the component is at most this much longer than the straight line
 #: (8-connected grid paths exceed the straight line by up to 8.2 %)
 _DETOUR_RATIO = 1.1
+#: in transit the target points are pulled halfway to the component means
+TRANSIT_SPREAD = 0.5
 
 
 @dataclass(frozen=True)
@@ -233,9 +238,10 @@ class _GeodesicFields:
         free = ~self._blocked
         valid &= free[nr, nc]
         diagonal = (_NEIGHBOURS[:, 0] != 0) & (_NEIGHBOURS[:, 1] != 0)
-        corners = free[nr, np.broadcast_to(cols[:, None], nc.shape)] & free[
-            np.broadcast_to(rows[:, None], nr.shape), nc
-        ]
+        corners = (
+            free[nr, np.broadcast_to(cols[:, None], nc.shape)]
+            & free[np.broadcast_to(rows[:, None], nr.shape), nc]
+        )
         valid &= ~diagonal[None, :] | corners
         centres = np.stack(
             [self.origin[0] + (nc + 0.5) * self.res, self.origin[1] + (nr + 0.5) * self.res], -1
@@ -334,12 +340,17 @@ class TransportController:
         self._clearance_cache = (obstacle_map, inflated)
         return inflated
 
-    def target_points(self, target: GMM, assignment: np.ndarray, n: int) -> np.ndarray:
-        """Each robot's point of its component, ``mu_c + L_c z_i``, shape (N, 2)."""
+    def target_points(
+        self, target: GMM, assignment: np.ndarray, n: int, *, final: bool = True
+    ) -> np.ndarray:
+        """Each robot's point of its component, ``mu_c + s L_c z_i``, shape (N, 2), with
+        ``s = 1`` for the final target and ``TRANSIT_SPREAD`` in transit."""
         if self._z is None or self._z.shape[0] != n:
             self._z = quantile_points(n, self.tracking.target_quantile)
         chol = np.linalg.cholesky(target.covariances)
-        return target.means[assignment] + np.einsum("nij,nj->ni", chol[assignment], self._z)
+        spread = 1.0 if final else TRANSIT_SPREAD
+        offset = np.einsum("nij,nj->ni", chol[assignment], spread * self._z)
+        return target.means[assignment] + offset
 
     def step(
         self,
@@ -351,7 +362,8 @@ class TransportController:
         final_target: bool = False,
     ) -> ControlStep:
         """One step toward the planned PDF (``target_points`` are not supported: per-robot
-        targets are the APF's; ``final_target`` changes nothing here).
+        targets are the APF's). In transit (``final_target`` False) the target points are
+        pulled toward the component means by ``TRANSIT_SPREAD``.
 
         Returns
         -------
@@ -372,10 +384,12 @@ class TransportController:
         self.assignment = assignment
         self._followed_means = target_pdf.means[assignment]
         self._steps += 1
-        goal = self.target_points(target_pdf, assignment, n)
+        goal = self.target_points(target_pdf, assignment, n, final=final_target)
         direction, reach = self._directions(p, goal, target_pdf, mean_cells, assignment)
+        # the paper's constant speed, as for target points (decision 12): a full step unless
+        # the robot is within half a step of its target point
         ell = self.params.step_length
-        steps = direction * np.minimum(ell, reach)[:, None]
+        steps = direction * np.where(reach > 0.5 * ell, ell, 0.0)[:, None]
         new, projected = project_steps(p, steps, self._clearance(obstacle_map))
         velocities = (new - p) / self.params.dt + 0.0
         moving = np.any(new != p, axis=1)
@@ -386,7 +400,6 @@ class TransportController:
     def _directions(self, p, goal, target, mean_cells, assignment):
         """Unit directions and the distance a robot may cover toward its goal this step (its
         straight-line distance to the goal when it goes straight, else unlimited)."""
-        n = p.shape[0]
         delta = goal - p
         length = np.linalg.norm(delta, axis=1)
         # go straight where the next stretch is clear and no wall forces a detour
@@ -405,6 +418,7 @@ class TransportController:
             ways[stuck] = goal[around[stuck]]
             d = ways - p[around]
             norm = np.linalg.norm(d, axis=1)
-            direction[around] = np.where(norm[:, None] > 0, d / np.maximum(norm, 1e-300)[:, None], 0)
+            unit = d / np.maximum(norm, 1e-300)[:, None]
+            direction[around] = np.where(norm[:, None] > 0, unit, 0.0)
             reach[around[stuck]] = length[around[stuck]]
         return direction, reach

@@ -37,9 +37,9 @@ from typing import Any
 
 import cvxpy as cp
 import numpy as np
-from numpy.typing import ArrayLike
 import scipy.optimize
 import scipy.sparse as sp
+from numpy.typing import ArrayLike
 
 from adoc_cvx.exceptions import SolverError
 from adoc_cvx.ot.gaussian import w2_squared

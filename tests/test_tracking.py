@@ -1,0 +1,200 @@
+"""Tests for the tracking laws: the transport law (marginals, optimality against a brute-force
+assignment, stability, an L-shaped corridor with a known geodesic, quantile points) and the
+law registry (``apf`` is the paper's APF, the baselines use it)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.optimize import linear_sum_assignment
+
+from adoc_cvx.config import config_to_dict, load_config, tracking_params
+from adoc_cvx.control import (
+    APFController,
+    APFParams,
+    TrackingParams,
+    TransportController,
+    component_capacities,
+    make_controller,
+    quantile_points,
+)
+from adoc_cvx.exceptions import ConfigError
+from adoc_cvx.methods import PDFAPFMethod, SAPFMethod, SPPMethod
+from adoc_cvx.ot import GMM
+from adoc_cvx.world import OccupancyGrid
+
+
+def open_map(width: float = 10.0, height: float = 8.0, res: float = 0.05) -> OccupancyGrid:
+    return OccupancyGrid(np.zeros((round(height / res), round(width / res)), bool), res)
+
+
+def three_components(shift: float = 0.0) -> GMM:
+    cov = np.array([0.3 * np.eye(2), [[0.4, 0.1], [0.1, 0.2]], 0.2 * np.eye(2)])
+    return GMM([0.5, 0.3, 0.2], [[7.0 + shift, 2.0], [7.5 + shift, 6.0], [3.0 + shift, 6.5]], cov)
+
+
+def test_capacities_are_largest_remainder_roundings() -> None:
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        w = rng.dirichlet(np.ones(rng.integers(1, 12)))
+        n = int(rng.integers(1, 1000))
+        cap = component_capacities(w, n)
+        assert cap.sum() == n
+        assert np.all(np.abs(cap - w * n) < 1.0)
+        # largest remainders: every rounded-up component has a remainder >= every rounded-down
+        up = cap > np.floor(w * n + 1e-12)
+        rem = w * n - np.floor(w * n)
+        if up.any() and (~up).any():
+            assert rem[up].min() >= rem[~up].max() - 1e-12
+
+
+def test_assignment_marginals_equal_the_capacities_and_the_cost_is_optimal() -> None:
+    rng = np.random.default_rng(1)
+    grid = open_map()
+    p = rng.uniform((0.2, 0.2), (9.8, 7.8), size=(37, 2))
+    target = three_components()
+    ctrl = TransportController(APFParams(), TrackingParams(switching_cost=0.0))
+    ctrl.step(p, grid, target_pdf=target)
+    cap = component_capacities(target.weights, p.shape[0])
+    assert np.array_equal(np.bincount(ctrl.assignment, minlength=3), cap)
+    # brute force: the same geodesic costs, one column per robot slot
+    fields = ctrl._fields
+    mean_cells = fields.nearest_free(fields.cells(target.means))
+    cost = fields.fields(mean_cells)[:, fields.nearest_free(fields.cells(p))].T  # (N, C)
+    slots = np.repeat(np.arange(3), cap)
+    rows, cols = linear_sum_assignment(cost[:, slots])
+    best = cost[rows, slots[cols]].sum()
+    ours = cost[np.arange(p.shape[0]), ctrl.assignment].sum()
+    assert ours == pytest.approx(best, rel=1e-12, abs=1e-9)
+
+
+def test_switching_cost_bounds_the_swaps_on_a_moving_plan() -> None:
+    rng = np.random.default_rng(2)
+    grid = open_map(14.0)
+    p = rng.uniform((0.5, 0.5), (6.0, 7.5), size=(120, 2))
+
+    def switches(cost: float) -> int:
+        ctrl = TransportController(APFParams(), TrackingParams(switching_cost=cost))
+        q = p.copy()
+        for k in range(80):
+            q = ctrl.step(q, grid, target_pdf=three_components(0.05 * k)).new_positions
+        return ctrl.total_switches
+
+    with_cost, without = switches(0.5), switches(0.0)
+    # a robot may change component when the plan moves it, but not back and forth: at most
+    # one switch per 200 robot-steps (measured: 0 with the cost, 54 without)
+    assert with_cost <= 120 * 80 // 200
+    assert without > with_cost
+
+
+def test_robots_spread_as_the_components_and_settle() -> None:
+    grid = open_map()
+    rng = np.random.default_rng(3)
+    p = rng.uniform((0.5, 0.5), (2.0, 2.0), size=(400, 2))
+    target = three_components()
+    ctrl = TransportController(APFParams(), TrackingParams())
+    for _ in range(400):
+        out = ctrl.step(p, grid, target_pdf=target, final_target=True)
+        p = out.new_positions
+    assert not out.moving.any()  # every robot stands on its target point
+    q = TrackingParams().target_quantile
+    for c in range(3):
+        mine = p[ctrl.assignment == c]
+        assert abs(mine.shape[0] - target.weights[c] * 400) < 1
+        d2 = target.mahalanobis_squared(mine)[:, c]
+        # quantile points of the q-ellipse: a fraction s / q lies inside the s-ellipse
+        inside_half = np.mean(d2 <= -2 * math.log(1 - q / 2))
+        assert inside_half == pytest.approx(0.5, abs=0.12)
+        # each robot is within half a step of its point inside the q-ellipse
+        slack = (
+            0.5 * APFParams().step_length / math.sqrt(np.linalg.eigvalsh(target.covariances[c])[0])
+        )
+        assert d2.max() <= (math.sqrt(-2 * math.log(1 - q)) + slack) ** 2
+
+
+def test_quantile_points_are_the_conditioned_normal() -> None:
+    z = quantile_points(4000, 0.9)
+    r2 = (z**2).sum(axis=1)
+    assert r2.max() <= -2 * math.log(0.1) + 1e-12
+    for s in (0.2, 0.45, 0.7):
+        assert np.mean(r2 <= -2 * math.log(1 - s)) == pytest.approx(s / 0.9, abs=0.01)
+    assert np.abs(z.mean(axis=0)).max() < 0.02
+    assert np.array_equal(quantile_points(10, 0.9), quantile_points(4000, 0.9)[:10])
+
+
+def l_corridor(res: float = 0.05) -> OccupancyGrid:
+    """An 8 x 8 km map, all walls except an L: x in [0, 2] (y in [0, 8]) and y in [6, 8]."""
+    occ = np.ones((round(8 / res), round(8 / res)), bool)
+    xs = (np.arange(occ.shape[1]) + 0.5) * res
+    ys = (np.arange(occ.shape[0]) + 0.5) * res
+    occ[:, xs < 2.0] = False
+    occ[ys > 6.0, :] = False
+    return OccupancyGrid(occ, res)
+
+
+def test_the_law_reaches_a_goal_around_the_corner_of_an_l_corridor() -> None:
+    grid = l_corridor()
+    start = np.array([[1.0, 0.5]])
+    goal = GMM([1.0], [[7.0, 7.0]], [0.01 * np.eye(2)])
+    ctrl = TransportController(APFParams(), TrackingParams())
+    p, travelled, steps = start, 0.0, 0
+    while steps < 1000:
+        out = ctrl.step(p, grid, target_pdf=goal, final_target=True)
+        travelled += float(np.linalg.norm(out.new_positions - p))
+        p, steps = out.new_positions, steps + 1
+        if not out.moving.any():
+            break
+        assert not grid.is_occupied(p).any()
+    target = ctrl.target_points(goal, ctrl.assignment, 1)
+    assert np.linalg.norm(p - target) <= 0.5 * APFParams().step_length + 1e-12
+    # the geodesic from (1, 0.5) around the corner (1, 7) to the target point: the free
+    # space is convex on each leg, so it is the two straight legs via the inner corner
+    corner = np.array([2.0, 6.0])
+    geodesic = float(np.linalg.norm(corner - start[0]) + np.linalg.norm(target[0] - corner))
+    ell = APFParams().step_length
+    assert geodesic - ell <= travelled <= 1.15 * geodesic
+    assert steps <= 1.15 * geodesic / APFParams().step_length + 2
+
+
+def test_laws_by_name_and_the_literal_apf() -> None:
+    prm = APFParams()
+    assert isinstance(make_controller(prm), TransportController)
+    literal = make_controller(prm, law="apf")
+    assert isinstance(literal, APFController)
+    assert literal.params.far_field_fraction == 0.0 and literal.params.surplus_tolerance == 1.0
+    assisted = make_controller(prm, law="apf-assisted")
+    assert assisted.params == prm
+    with pytest.raises(ConfigError, match="control.law.*'bogus'.*transport"):
+        make_controller(prm, law="bogus")
+    for method in (PDFAPFMethod, SAPFMethod, SPPMethod):
+        assert method.control_law == "apf"
+
+
+def test_literal_apf_leaves_a_straggler_where_the_assisted_one_moves_it() -> None:
+    """The far-field rule is the only thing that moves a robot beyond the kernel's reach of a
+    PDF target: the paper's (53) has no pull there."""
+    grid = open_map()
+    target = GMM([1.0], [[8.0, 4.0]], [0.2 * np.eye(2)])
+    p = np.vstack([np.random.default_rng(4).normal((8.0, 4.0), 0.4, size=(30, 2)), [[1.0, 1.0]]])
+    literal = make_controller(APFParams(), law="apf").step(p, grid, target_pdf=target)
+    assisted = make_controller(APFParams(), law="apf-assisted").step(p, grid, target_pdf=target)
+    assert not literal.moving[-1]
+    assert assisted.moving[-1]
+    heading = assisted.velocities[-1] / np.linalg.norm(assisted.velocities[-1])
+    assert heading @ (target.means[0] - p[-1]) / np.linalg.norm(target.means[0] - p[-1]) > 0.99
+
+
+def test_control_law_key_is_validated_and_reaches_the_params() -> None:
+    data = config_to_dict(load_config("small"))
+    assert data["control"]["law"] == "transport"
+    data["control"]["law"] = "apf"
+    assert tracking_params(load_config(data)).law == "apf"
+    data["control"]["law"] = "magic"
+    with pytest.raises(ConfigError, match="control.law"):
+        load_config(data)
+    data["control"]["law"] = "transport"
+    data["control"]["reassign_every"] = 0
+    with pytest.raises(ConfigError, match="control.reassign_every"):
+        load_config(data)

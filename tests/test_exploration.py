@@ -169,8 +169,25 @@ RING = [
 SMALL_WALL = [(3.75, 0.0, 4.25, 1.5), (3.75, 4.5, 4.25, 6.0)]
 
 
-def test_goal_enclosed_in_truth_ends_unreachable_soon_after_the_ring_is_sensed() -> None:
+@pytest.mark.parametrize(
+    "law",
+    [
+        "apf-assisted",
+        pytest.param(
+            "transport",
+            marks=pytest.mark.xfail(
+                strict=True,
+                reason="known gap: the planner decides 'enclosed' on its roadmap; under the "
+                "transport law the robots stop short of the ring's far side and the run ends "
+                "unreachable (the right component) before a cell-level flood fill of the "
+                "sensed obstacles closes the ring",
+            ),
+        ),
+    ],
+)
+def test_goal_enclosed_in_truth_ends_unreachable_soon_after_the_ring_is_sensed(law) -> None:
     doc = _small(SMALL_WALL + RING, SMALL_WALL, 600)
+    doc.setdefault("control", {})["law"] = law
     # the log-odds grid infers nothing beyond the sensed cells: the ring is closed in m_k only
     # once every cell of it was sensed
     doc["mapping"] = {"kind": "grid", "resolution": RES, "options": {}}

@@ -310,7 +310,9 @@ TABLE_COLUMNS = (
     ("arrived_fraction", "Arrived"),
     ("obstacle_collisions", "Collisions"),
     ("min_separation_km", "Min separation (km)"),
+    ("separation_violations", "Separation violations"),
     ("swept_collisions", "Swept collisions"),
+    ("robots_slowed_fraction", "Slowed"),
     ("oracle_distance_km", "Oracle D (km)"),
     ("distance_ratio", "D / oracle"),
     ("oracle_steps", "Oracle T"),
@@ -379,7 +381,7 @@ def _format_cell(key: str, value: Any) -> str:
         return "-"
     if isinstance(value, bool):
         return "yes" if value else "no"
-    if key == "arrived_fraction":
+    if key in ("arrived_fraction", "robots_slowed_fraction"):
         return f"{value:.1%}"
     if isinstance(value, float):
         return f"{value:.4g}" if key == "min_separation_km" else f"{value:.2f}"

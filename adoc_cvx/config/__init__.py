@@ -9,7 +9,8 @@ algorithms own — :class:`~adoc_cvx.planning.PlannerParams` and
 (``control``), :class:`~adoc_cvx.mapping.HilbertParams` or
 :class:`~adoc_cvx.mapping.GridMapperParams` (``mapping.options``),
 :class:`~adoc_cvx.world.SensorParams` (``sensor``),
-:class:`~adoc_cvx.planning.SuccessParams` (``success``) — plus the sections the configuration
+:class:`~adoc_cvx.planning.SuccessParams` (``success``),
+:class:`~adoc_cvx.control.SafetyParams` (``robots.radius``) — plus the sections the configuration
 owns (:mod:`adoc_cvx.config.schema`). Each dataclass holds its defaults and checks its own
 values; the YAML schema (strict pydantic models rejecting unknown keys) is generated from
 their fields (:mod:`adoc_cvx.config.models`), and the dict form (:func:`config_to_dict`) is
@@ -40,6 +41,10 @@ Scenario, region, robots, time
     :math:`N`.
 ``robots.speed`` = ``5``
     Robot speed :math:`\|u_i\|`.
+``robots.radius`` = ``0.01``
+    Body radius :math:`r` (>= 0, 0: point robots); no two robots are ever closer than
+    :math:`2r` (:mod:`adoc_cvx.control.safety`), and ``control.rho_robot`` must be at least
+    :math:`2r`.
 ``time.dt`` = ``0.01``
     :math:`\Delta t`.
 ``time.max_steps`` = ``2000``

@@ -113,6 +113,21 @@ def _control_gains(control: Any) -> dict[str, Any]:
     return {name: getattr(control, name) for name in CONTROL_KEYS}
 
 
+def _check_bodies(robots: RobotsConfig | None, control: Any, problems: Problems) -> None:
+    """The APF's robot-robot influence distance must reach past the bodies: with
+    ``control.rho_robot < 2 * robots.radius`` two robots would touch before repelling."""
+    if robots is None or control is None:
+        return
+    if control.rho_robot < robots.safety.separation:
+        problems.bad_value(
+            "control.rho_robot",
+            control.rho_robot,
+            f"must be at least 2 x robots.radius ({robots.safety.separation:g} km, "
+            f"robots.radius = {robots.radius:g}): the robot-robot repulsion (54) must act "
+            "before two bodies touch",
+        )
+
+
 def _check_grids(values: Mapping[str, Any], region: Region | None, problems: Problems) -> None:
     planner = values.get("planner")
     check_grids(
@@ -137,6 +152,7 @@ def _assemble(values: Mapping[str, Any], problems: Problems) -> ScenarioConfig |
     }
     sections["mapping"] = _build_mapping(values.get("mapping", {}), problems)
     sections["control"] = _build_control(values, problems)
+    _check_bodies(sections["robots"], sections["control"], problems)
     _check_grids(values, region, problems)
     shapes = build_obstacles(problems, values.get("obstacles", {}), region)
     initial = build_gmm(problems, "initial", values["initial"], region)

@@ -13,7 +13,7 @@ import dataclasses
 from dataclasses import dataclass
 from typing import Any, Literal, get_args
 
-from adoc_cvx.control import APFParams
+from adoc_cvx.control import APFParams, SafetyParams
 from adoc_cvx.mapping import MAPPER_PARAMS, GridMapperParams, HilbertParams
 from adoc_cvx.ot import GMM
 from adoc_cvx.params import Checks, FrozenMapping, ValueEquality, option
@@ -60,16 +60,25 @@ SuccessConfig = SuccessParams
 
 @dataclass(frozen=True, eq=False)
 class RobotsConfig(ValueEquality):
-    """Swarm size :math:`N` (>= 1) and robot speed :math:`\\|u_i\\|` (km/h, > 0)."""
+    """Swarm size :math:`N` (>= 1), robot speed :math:`\\|u_i\\|` (km/h, > 0) and the
+    bodies: :class:`~adoc_cvx.control.SafetyParams` (``safety``), whose ``radius`` is the
+    YAML key ``robots.radius`` and reads through as ``cfg.robots.radius``."""
 
     count: int = 500
     speed: float = 5.0
+    safety: SafetyParams = option(default_factory=SafetyParams, flatten=True)
 
     def __post_init__(self) -> None:
         check = Checks(self)
         check.integer("count", rule="must be >= 1", test=lambda v: v >= 1)
         check.number("speed", rule="must be > 0", test=lambda v: v > 0)
+        check.require("safety", isinstance(self.safety, SafetyParams), "must be a SafetyParams")
         check.done()
+
+    @property
+    def radius(self) -> float:
+        """Body radius (km), ``safety.radius``."""
+        return self.safety.radius
 
 
 @dataclass(frozen=True, eq=False)

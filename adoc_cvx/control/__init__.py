@@ -38,6 +38,9 @@ Modules
                        (decisions 10–10d)
 ``controller``         :class:`APFController`: the paper's law with the stop rule (6, 12),
                        the rules and the projection, composed in :meth:`APFController.step`
+``safety``             :func:`enforce_safety`, :class:`SafetyParams`: robot bodies and
+                       swept obstacle checks on any proposed step, by construction (the
+                       simulator applies it after the law; decision 14)
 =====================  ==================================================================
 
 Decisions (also in ``docs/decisions.md``)
@@ -154,6 +157,10 @@ Decisions (also in ``docs/decisions.md``)
     every robot farther than half a step from its target, or within ``rho_robot`` of
     another robot, moves at v along -grad U, as the paper states for all methods; the
     descent rule stays for PDF targets, where no robot has a target of its own.
+14. **Robot bodies and the safety layer** (:mod:`adoc_cvx.control.safety`, beyond the
+    paper): every proposed step is shortened, never redirected, until no two bodies of
+    radius ``robots.radius`` overlap at any time of the step and no step touches a cell of
+    m_k; see ``docs/decisions.md``, "robot bodies and a safety layer".
 """
 
 from .controller import APFController
@@ -170,6 +177,7 @@ from .potentials import (
     target_points_potential,
 )
 from .projection import project_steps
+from .safety import SafeStep, SafetyParams, conflicting_pairs, enforce_safety
 
 __all__ = [
     "APFParams",
@@ -185,4 +193,8 @@ __all__ = [
     "target_points_potential",
     "target_points_gradient",
     "project_steps",
+    "SafetyParams",
+    "SafeStep",
+    "enforce_safety",
+    "conflicting_pairs",
 ]

@@ -4,7 +4,7 @@
 name: crossing
 seed: 1
 region: {width: 10.0, height: 16.0}
-robots: {count: 400, speed: 5.0}
+robots: {count: 400, speed: 5.0, radius: 0.01}
 time: {dt: 0.01, max_steps: 900}
 initial:
   weights: [0.5, 0.5]

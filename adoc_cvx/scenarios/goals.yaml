@@ -4,7 +4,7 @@
 name: goals
 seed: 1
 region: {width: 30.0, height: 20.0}
-robots: {count: 800, speed: 5.0}
+robots: {count: 800, speed: 5.0, radius: 0.01}
 time: {dt: 0.01, max_steps: 2000}
 initial:
   weights: [1.0]

@@ -4,7 +4,7 @@
 name: narrow
 seed: 1
 region: {width: 16.0, height: 12.0}
-robots: {count: 500, speed: 5.0}
+robots: {count: 500, speed: 5.0, radius: 0.01}
 time: {dt: 0.01, max_steps: 1100}
 initial:
   weights: [0.369, 0.631]

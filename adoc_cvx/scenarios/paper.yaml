@@ -10,8 +10,9 @@ seed: 0
 # Region of interest W = [0, W] x [0, H], W = 20 km, H = 16 km.
 region: {width: 20.0, height: 16.0}
 
-# N = 500 robots with single-integrator dynamics (61), ||u_i|| = 5 km/h.
-robots: {count: 500, speed: 5.0}
+# N = 500 robots with single-integrator dynamics (61), ||u_i|| = 5 km/h, bodies of radius
+# 10 m (beyond the paper: no two robots ever closer than 20 m, see docs/decisions.md).
+robots: {count: 500, speed: 5.0, radius: 0.01}
 
 # Delta t = 0.01 h; at most T_f = 2000 steps.
 time: {dt: 0.01, max_steps: 2000}
@@ -97,8 +98,7 @@ control:
   rho_obstacle: 0.3       # varrho: obstacle region of influence, km
   rho_robot: 0.1          # varphi: robot-robot region of influence (54), km
 
-# A run succeeds when 95 % of the robots are within the 95 % ellipse (chi^2_2 = 5.991)
-# of a goal component and each component's share is within 0.05 of its weight.
-success: {fraction: 0.95, mahalanobis2: 5.991, weight_tolerance: 0.05}
+# success: the default rule (95 % of the robots within the 99 % ellipse, chi^2_2 = 9.2103,
+# of a goal component, each component's share within 0.05 of its weight; docs/decisions.md).
 
 output: {dir: runs/paper, figures: true, animation: false}

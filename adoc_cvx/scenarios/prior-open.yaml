@@ -4,7 +4,7 @@
 name: prior-open
 seed: 1
 region: {width: 20.0, height: 16.0}
-robots: {count: 500, speed: 5.0}
+robots: {count: 500, speed: 5.0, radius: 0.01}
 time: {dt: 0.01, max_steps: 1400}
 initial:
   weights: [0.578, 0.422]

@@ -1,19 +1,27 @@
 """The simulator loop shared by every method (Algorithm 1, lines 1–18).
 
-Each step: sense → update the map → (re)plan → next target → APF control → integrate
-(eq. 5, single integrator, eq. 61) → record; the loop stops at success or at ``max_steps``.
+Each step: sense → update the map → (re)plan → next target → APF control → safety layer →
+integrate (eq. 5, single integrator, eq. 61) → record; the loop stops at success or at
+``max_steps``.
 
 Methods plug in through one small interface, :class:`SwarmMethod`: ``reset`` once with the
 initial robot positions and map, then ``target`` every step, returning either a target PDF
 (ADOC, PDF-APF) or one target point per robot (SAPF, SPP). Everything else — sensing,
-mapping, APF repulsion, the speed rule, the success rule and the metrics — is the same for
-every method.
+mapping, APF repulsion, the speed rule, the safety layer, the success rule and the
+metrics — is the same for every method.
 
 Decisions
 ---------
 * Initial positions are sampled from the initial GMM and re-drawn (vectorised rejection, at
   most 100 rounds) where a sample falls outside the region or inside a TRUE obstacle: a robot
-  cannot start inside a wall.
+  cannot start inside a wall. With bodies (``robots.radius`` r > 0) a sample closer than 2r
+  to an earlier one is re-drawn too, so the start is separated; a GMM that cannot hold N
+  separated robots is a ``ConfigError`` naming ``robots.radius`` and ``robots.count``.
+* The law's proposed positions pass through :func:`~adoc_cvx.control.enforce_safety`
+  (robots only slow down or wait) before they are integrated; ``robots_slowed_fraction`` is
+  the mean over steps of the fraction of robots it slowed. D̄ and Ē come from the recorded
+  positions, so they use the speeds actually flown (``docs/decisions.md``, "robot bodies
+  and a safety layer").
 * ``feedback="measured"`` (beyond the paper): at every replan the ADOC planner receives the
   robots' actual distribution, estimated as weights on the roadmap components G (each robot
   assigned to the goal component whose 95% ellipse holds it, else to the collocation component
@@ -41,14 +49,14 @@ from typing import Any
 import numpy as np
 
 from adoc_cvx.config import ScenarioConfig, apf_params, swarm_estimator
-from adoc_cvx.control import APFController
-from adoc_cvx.exceptions import SolverError, UnreachableGoalError
+from adoc_cvx.control import APFController, SafetyParams, enforce_safety
+from adoc_cvx.exceptions import ConfigError, SolverError, UnreachableGoalError
 from adoc_cvx.mapping import make_mapper
 from adoc_cvx.ot import GMM
 from adoc_cvx.planning import SuccessCheck, SwarmEstimator, check_success
 from adoc_cvx.sim.metrics import summarize
 from adoc_cvx.sim.protocol import MethodFactory, SwarmMethod
-from adoc_cvx.sim.sampling import sample_free_positions
+from adoc_cvx.sim.sampling import CrowdedSamplesError, sample_free_positions
 from adoc_cvx.world import OccupancyGrid, rasterize
 
 __all__ = [
@@ -122,9 +130,15 @@ class SimulationResult:
 
 
 def sample_initial_positions(
-    initial: GMM, n: int, truth: OccupancyGrid, rng: np.random.Generator
+    initial: GMM,
+    n: int,
+    truth: OccupancyGrid,
+    rng: np.random.Generator,
+    *,
+    radius: float = 0.0,
 ) -> np.ndarray:
-    """``n`` robot positions drawn from ``initial``, none outside the region or in an obstacle.
+    """``n`` robot positions drawn from ``initial``, none outside the region or in an
+    obstacle, no two closer than ``2 * radius`` (km).
 
     Returns
     -------
@@ -132,12 +146,20 @@ def sample_initial_positions(
 
     Raises
     ------
+    ConfigError
+        If the robots cannot be separated (naming ``robots.radius`` and ``robots.count``).
     ValueError
         If after :data:`~adoc_cvx.sim.sampling.MAX_REDRAW_ROUNDS` rounds of re-drawing some
         samples still fall in obstacles.
     """
     try:
-        return sample_free_positions(initial, n, truth, rng)
+        return sample_free_positions(initial, n, truth, rng, separation=2.0 * radius)
+    except CrowdedSamplesError as exc:
+        raise ConfigError(
+            f"robots.radius = {radius:g} km with robots.count = {n}: the initial GMM cannot "
+            f"hold {n} robots at least {2 * radius:g} km apart ({exc}); lower robots.radius "
+            "or robots.count, or widen the initial components"
+        ) from exc
     except ValueError as exc:
         raise ValueError(
             "could not place the robots: the initial GMM puts almost all its mass outside the "
@@ -212,6 +234,7 @@ class _Setup:
     initial_positions: np.ndarray
     method: SwarmMethod
     controller: APFController
+    safety: SafetyParams
     measure: SwarmEstimator
 
 
@@ -234,7 +257,9 @@ def _set_up(
         occlusion=config.sensor.occlusion,
         params=config.mapping.params,
     )
-    positions = sample_initial_positions(config.initial, config.robots.count, truth, rng)
+    positions = sample_initial_positions(
+        config.initial, config.robots.count, truth, rng, radius=config.robots.radius
+    )
     method = method_factory(config, rng=rng)
     return _Setup(
         truth=truth,
@@ -243,6 +268,7 @@ def _set_up(
         initial_positions=positions,
         method=method,
         controller=APFController(apf_params(config)),
+        safety=config.robots.safety,
         measure=swarm_estimator(config),
     )
 
@@ -267,6 +293,7 @@ class _Record:
     arrived_series: list[float] = field(default_factory=list)
     planned: list[tuple[int, GMM]] = field(default_factory=list)
     snapshots: list[tuple[int, OccupancyGrid]] = field(default_factory=list)
+    slowed: list[float] = field(default_factory=list)  # fraction slowed by the safety layer
     timings: dict[str, float] = field(default_factory=lambda: dict.fromkeys(_TIMED, 0.0))
     n_replans_seen: int = 0
 
@@ -278,7 +305,7 @@ class _Record:
         self.timings[part] += time.perf_counter() - t0
 
 
-_TIMED = ("mapping_s", "planning_s", "control_s", "metrics_s")
+_TIMED = ("mapping_s", "planning_s", "control_s", "safety_s", "metrics_s")
 
 
 def _start(setup: _Setup, record: _Record) -> _Swarm:
@@ -338,7 +365,8 @@ def _run_steps(
 def _step(
     k: int, config: ScenarioConfig, setup: _Setup, swarm: _Swarm, record: _Record
 ) -> SuccessCheck:
-    """One step k: sense and map, target, APF control and integration (eq. 5), record.
+    """One step k: sense and map, target, APF control, the safety layer and integration
+    (eq. 5), record.
 
     Returns the success check (:func:`~adoc_cvx.planning.check_success`) of the new
     positions.
@@ -361,7 +389,10 @@ def _step(
             target_points=target.points,
             final_target=target.final,
         )
-        swarm.positions = step.new_positions
+    with record.timed("safety_s"):
+        safe = enforce_safety(swarm.positions, step.new_positions, swarm.obstacle_map, setup.safety)
+        swarm.positions = safe.new_positions
+        record.slowed.append(safe.slowed_fraction)
         record.frames.append(swarm.positions.copy())
     with record.timed("metrics_s"):
         check = check_success(swarm.positions, config.goal, config.success)
@@ -398,7 +429,9 @@ def _metrics(
         success_fraction=sc.fraction,
         mahalanobis2=sc.mahalanobis2,
         weight_tolerance=sc.weight_tolerance,
+        radius=config.robots.radius,
     )
+    summary["robots_slowed_fraction"] = float(np.mean(record.slowed)) if record.slowed else 0.0
     records = setup.method.replan_records
     return {
         "method": setup.method.name,

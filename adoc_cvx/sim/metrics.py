@@ -37,7 +37,9 @@ Decisions (also in ``docs/decisions.md``)
    assigned to it within ``weight_tolerance`` of its weight. The default ellipse is the 99 %
    one (chi-square quantile 9.2103), not the 95 % one (5.991): with the 95 % ellipse and
    ``fraction = 0.95`` a swarm distributed *exactly* as the goal succeeds only about half of
-   the time (its expected arrived fraction is 0.95 itself).
+   the time (its expected arrived fraction is 0.95 itself). :func:`summarize` also reports
+   ``arrived_fraction_95`` and ``arrived_fraction_99``, the fractions inside the 95 % and
+   99 % ellipses (exact chi-square quantiles), whatever the configured rule.
 4. **Collisions** are counted in robot-steps against the *true* map: the number of pairs
    (t, i), t = 1..T, with robot i at time t in an occupied truth cell or outside the region
    (``OccupancyGrid.is_occupied``). The initial positions (t = 0) are the scenario's and are
@@ -52,7 +54,8 @@ Decisions (also in ``docs/decisions.md``)
    missed. Every step counted by :func:`obstacle_collisions` is also counted here.
 7. **Separation violations** count the robot-steps (t, i), t = 1..T, with another robot
    closer than ``2 * radius`` (strictly) at time t: one ``cKDTree.query_pairs`` per frame.
-   Like collisions, the initial positions (t = 0) are not counted.
+   Like collisions, the initial positions (t = 0) are not counted. :func:`summarize` reports
+   them for its ``radius`` (0, point robots: none by definition).
 8. **Oracle columns** (:mod:`adoc_cvx.sim.oracle`): :func:`summarize` matches the initial
    positions to goal samples on the true map. Its goal samples are seeded by default from
    the initial positions themselves (a hash of their bytes), so every method run from the
@@ -73,7 +76,7 @@ from scipy.spatial import cKDTree
 
 from adoc_cvx.exceptions import UnreachableGoalError
 from adoc_cvx.ot import GMM
-from adoc_cvx.ot.gaussian import CHI2_2DOF_95, CHI2_2DOF_99  # noqa: F401  (re-exported)
+from adoc_cvx.ot.gaussian import CHI2_2DOF_95, CHI2_2DOF_99
 from adoc_cvx.planning import SuccessParams, success_rule
 from adoc_cvx.sim.oracle import ORACLE_MAX_ROBOTS, ORACLE_RESOLUTION_KM, oracle_bound
 from adoc_cvx.world import OccupancyGrid
@@ -374,6 +377,7 @@ def summarize(
     mahalanobis2: float = SuccessParams.mahalanobis2,
     weight_tolerance: float = SuccessParams.weight_tolerance,
     frame_stride: int = 1,
+    radius: float = 0.0,
     oracle_seed: int | np.random.Generator | None = None,
     oracle_resolution: float = ORACLE_RESOLUTION_KM,
     oracle_max_robots: int = ORACLE_MAX_ROBOTS,
@@ -398,6 +402,8 @@ def summarize(
         Passed to :func:`success_rule` (``fraction=success_fraction``) on the final frame.
     frame_stride : int
         Passed to :func:`min_separation_km`.
+    radius : float
+        Robot body radius (km) of :func:`separation_violations`; 0: point robots.
     oracle_seed, oracle_resolution, oracle_max_robots
         ``seed``, ``resolution`` and ``max_robots`` of
         :func:`~adoc_cvx.sim.oracle.oracle_bound`; ``oracle_seed=None`` derives a seed
@@ -409,7 +415,9 @@ def summarize(
         ``steps`` (T), ``n_robots``, ``mean_distance_km``, ``mean_energy_j_per_kg``,
         ``success``, ``success_status``, ``arrived_fraction``, ``fraction_per_component``
         (list), ``obstacle_collisions`` (robot-steps), ``robots_collided``,
-        ``swept_collisions`` (robot-steps), ``min_separation_km``, and with ``speed``
+        ``swept_collisions`` (robot-steps), ``min_separation_km``,
+        ``separation_violations`` (robot-steps), ``arrived_fraction_95``,
+        ``arrived_fraction_99``, and with ``speed``
         ``moving_steps_from_distance``, ``moving_steps_from_energy``,
         ``oracle_distance_km``, ``oracle_steps``, ``distance_ratio`` and ``time_ratio``.
     """
@@ -424,6 +432,12 @@ def summarize(
         weight_tolerance=weight_tolerance,
     )
     collisions = obstacle_collisions(traj, truth, per_robot=True)
+    inside = {
+        f"arrived_fraction_{level}": success_rule(
+            traj[-1], goal, mahalanobis2=chi2
+        ).arrived_fraction
+        for level, chi2 in ((95, CHI2_2DOF_95), (99, CHI2_2DOF_99))
+    }
     out = {
         "steps": int(traj.shape[0] - 1),
         "n_robots": int(traj.shape[1]),
@@ -432,11 +446,13 @@ def summarize(
         "success": bool(check.success),
         "success_status": check.status,
         "arrived_fraction": check.arrived_fraction,
+        **inside,
         "fraction_per_component": [float(f) for f in check.fraction_per_component],
         "obstacle_collisions": int(collisions.sum()),
         "robots_collided": int(np.count_nonzero(collisions)),
         "swept_collisions": swept_collisions(traj, truth),
         "min_separation_km": min_separation_km(traj, frame_stride=frame_stride),
+        "separation_violations": separation_violations(traj, radius) if radius > 0 else 0,
     }
     if speed is not None:
         from_d, from_e = step_equivalents(distance, energy, speed=speed, dt=dt, eta=eta)

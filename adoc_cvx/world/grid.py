@@ -231,6 +231,82 @@ class OccupancyGrid:
             hit |= ~inside
         return hit.any(axis=1)
 
+    def segments_touch_occupied(
+        self, starts: ArrayLike, displacements: ArrayLike, *, leave_start_cell: bool = True
+    ) -> np.ndarray:
+        """Whether each straight step ``start -> start + displacement`` touches an occupied
+        cell, exactly (the swept test of :mod:`adoc_cvx.control.safety`).
+
+        Unlike :meth:`segments_blocked`, nothing is sampled: the segment's points
+        ``start + t * displacement``, ``0 < t <= 1``, are intersected with the closed square
+        of every occupied cell its bounding box meets (slab method), so a step that cuts
+        the corner of an occupied cell by any amount is caught, and so is one that slides
+        along its edge. The start point itself (``t = 0``) is excluded, so a robot standing
+        on the edge of an occupied cell may step away from it. A step whose end lies outside
+        the grid also counts (the region is convex: both ends inside keep the whole step
+        inside). A zero displacement never touches.
+
+        Parameters
+        ----------
+        starts, displacements : array_like, shape (n, 2)
+            Start points and ``end - start`` (km).
+        leave_start_cell : bool
+            The (half-open) cell holding the start is not counted when it is occupied, so a
+            robot that the map now places in an obstacle may leave it.
+
+        Returns
+        -------
+        ndarray of bool, shape (n,)
+        """
+        p = np.atleast_2d(np.asarray(starts, dtype=float))
+        d = np.atleast_2d(np.asarray(displacements, dtype=float))
+        if p.ndim != 2 or p.shape[1] != 2 or d.shape != p.shape:
+            raise ValueError(f"starts and displacements must be (n, 2), got {p.shape}, {d.shape}")
+        moving = np.any(d != 0, axis=1)
+        end = p + d
+        _, _, end_inside = self._cell_coordinates(end[:, 0], end[:, 1])
+        touched = moving & ~end_inside
+        seg = np.flatnonzero(moving & end_inside)
+        if seg.size:
+            cand_seg, rows, cols = self._swept_candidates(p[seg], d[seg], leave_start_cell)
+            hit = _segment_meets_cells(
+                p[seg][cand_seg], d[seg][cand_seg], rows, cols, self.resolution, self.origin
+            )
+            touched[seg[cand_seg[hit]]] = True
+        return touched
+
+    def _swept_candidates(
+        self, p: np.ndarray, d: np.ndarray, leave_start_cell: bool
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The occupied cells whose closed squares may meet each segment: ``(segment, row,
+        col)`` triples, from the bounding boxes of pieces no longer than a cell per axis."""
+        res, (ox, oy), (ny, nx) = self.resolution, self.origin, self.shape
+        n_pieces = np.maximum(1, np.ceil(np.abs(d).max(axis=1) / res)).astype(np.intp)
+        piece = np.repeat(np.arange(p.shape[0]), n_pieces)
+        k = np.arange(piece.size) - np.repeat(np.cumsum(n_pieces) - n_pieces, n_pieces)
+        a = p[piece] + (k / n_pieces[piece])[:, None] * d[piece]  # k = 0: the start, exactly
+        b = p[piece] + ((k + 1) / n_pieces[piece])[:, None] * d[piece]  # last: the end
+        lo, hi = np.minimum(a, b), np.maximum(a, b)
+        tol = 1e-9  # cells: a square touching the box edge within round-off is a candidate
+        col_lo = np.ceil((lo[:, 0] - ox) / res - tol).astype(np.intp) - 1
+        col_hi = np.floor((hi[:, 0] - ox) / res + tol).astype(np.intp)
+        row_lo = np.ceil((lo[:, 1] - oy) / res - tol).astype(np.intp) - 1
+        row_hi = np.floor((hi[:, 1] - oy) / res + tol).astype(np.intp)
+        width = int((col_hi - col_lo).max()) + 1
+        height = int((row_hi - row_lo).max()) + 1
+        rows = (row_lo[:, None] + np.arange(height))[:, :, None] + np.zeros(width, np.intp)
+        cols = (col_lo[:, None] + np.arange(width))[:, None, :] + np.zeros((1, height, 1), np.intp)
+        valid = (rows <= row_hi[:, None, None]) & (cols <= col_hi[:, None, None])
+        valid &= (rows >= 0) & (rows < ny) & (cols >= 0) & (cols < nx)
+        flat = np.where(valid, rows * nx + cols, 0)
+        valid &= np.take(self.occupied.ravel(), flat)
+        if leave_start_cell:
+            start_cell, start_inside = self._flat_cell_index(p[:, 0], p[:, 1])
+            own = np.where(start_inside, start_cell, -1)[piece]
+            valid &= flat != own[:, None, None]
+        which, r_idx, c_idx = np.nonzero(valid)
+        return piece[which], rows[which, r_idx, c_idx], cols[which, r_idx, c_idx]
+
     def _fractions(
         self, displacements: np.ndarray, spacing: float | None, fractions: ArrayLike | None
     ) -> np.ndarray:
@@ -305,6 +381,29 @@ class OccupancyGrid:
             ]
         )
         return dist, grad
+
+
+def _segment_meets_cells(
+    p: np.ndarray,
+    d: np.ndarray,
+    rows: np.ndarray,
+    cols: np.ndarray,
+    resolution: float,
+    origin: tuple[float, float],
+) -> np.ndarray:
+    """Whether ``p + t d`` for some ``0 < t <= 1`` lies in the closed square of cell
+    ``(row, col)``, element-wise (slab method); shapes (m, 2), (m, 2), (m,), (m,)."""
+    lo = np.column_stack([origin[0] + cols * resolution, origin[1] + rows * resolution])
+    hi = lo + resolution
+    moving = d != 0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ta, tb = (lo - p) / d, (hi - p) / d
+    inside = (lo <= p) & (p <= hi)  # for an axis without motion: always or never in the slab
+    t_min = np.where(moving, np.minimum(ta, tb), np.where(inside, -np.inf, np.inf))
+    t_max = np.where(moving, np.maximum(ta, tb), np.where(inside, np.inf, -np.inf))
+    t_enter = np.maximum(t_min.max(axis=1), 0.0)
+    t_exit = np.minimum(t_max.min(axis=1), 1.0)
+    return (t_enter <= t_exit) & (t_exit > 0.0)
 
 
 # --------------------------------------------------------------------------------------

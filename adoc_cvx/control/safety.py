@@ -1,0 +1,262 @@
+r"""The safety layer: robot bodies and steps that never cross a known obstacle, by construction.
+
+Whatever law proposes the robots' next positions (the APF controller of every method), the
+simulator hands the proposal to :func:`enforce_safety`, which only ever *shortens* steps:
+robot ``i`` moves to :math:`x_i + \alpha_i (\hat x_i - x_i)` with a step fraction
+:math:`\alpha_i \in [0, 1]`. Robots may slow down or wait (speed :math:`\le v`), never speed
+up or turn. Decision "robot bodies and a safety layer" in ``docs/decisions.md``.
+
+Guarantee
+---------
+During the step robot ``i`` is at :math:`x_i(t) = x_i + t\,\alpha_i d_i`,
+:math:`t \in [0, 1]`, :math:`d_i = \hat x_i - x_i` (straight, constant speed). A pair
+*conflicts* when :math:`\min_t |x_j(t) - x_i(t)| < \min(s, |x_j - x_i|)`, with
+:math:`s = 2r(1 + 10^{-9})` (the margin absorbs round-off in the next step's differences),
+computed in closed form (the minimum of a quadratic in ``t``). A step is *blocked* when it
+touches an occupied cell of the known map :math:`m_k` (other than an occupied start cell)
+or ends outside the region (:meth:`~adoc_cvx.world.OccupancyGrid.segments_touch_occupied`,
+exact, no sampling). Then:
+
+1. :math:`\alpha = 1`; up to ``max_halvings`` rounds halve :math:`\alpha` of every robot in
+   a conflicting pair or with a blocked step;
+2. then, while any robot with :math:`\alpha > 0` is in a conflicting pair or has a blocked
+   step, all such robots get :math:`\alpha = 0`.
+
+Claim: on return no pair conflicts and no step is blocked; hence if no two robots are
+closer than :math:`2r` at the start of the step, none is at any time during it or at its
+end. Proof: a robot with :math:`\alpha = 0` does not move, so its step touches nothing
+(``t = 0`` is excluded and its start is where it already is), and two such robots keep
+their distance :math:`|x_j - x_i|`, which is not below :math:`\min(s, |x_j - x_i|)`: a
+conflicting pair or a blocked step always involves a robot with :math:`\alpha > 0`. A
+stopped robot *can* still be hit by one that moves (the conflict of that pair is found like
+any other); so each pass of step 2 that finds a conflict or a blocked step sets at least one
+more :math:`\alpha` to 0, the number of moving robots strictly decreases, and step 2 ends
+after at most (number of moving robots + 1) passes, with nothing left to find. The bound is
+a bound: in practice step 2 runs once or twice.
+
+Cost: one :class:`scipy.spatial.cKDTree` of the step midpoints per call, queried for the
+pairs whose swept segments may come within :math:`s` (radius :math:`s + \max_i |d_i|`);
+every round then evaluates those pairs and the still-blocked steps, vectorised. Nothing is
+N x N as long as steps are short (the simulator's are at most :math:`v\Delta t`).
+
+Symbols
+-------
+=====================================  ==================================================
+text                                   code
+=====================================  ==================================================
+:math:`r` (body radius, km)            ``SafetyParams.radius`` (YAML ``robots.radius``)
+:math:`\alpha_i`                       ``SafeStep.fractions``
+:math:`d_i`                            ``proposed - positions``
+=====================================  ==================================================
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import ArrayLike
+from scipy.spatial import cKDTree
+
+from adoc_cvx.control.params import _as_positions
+from adoc_cvx.params import Checks, option
+from adoc_cvx.world import OccupancyGrid
+
+__all__ = ["SafetyParams", "SafeStep", "enforce_safety", "conflicting_pairs"]
+
+#: Relative margin on 2r for accepted steps (see the module notes).
+SEPARATION_MARGIN = 1e-9
+
+
+@dataclass(frozen=True)
+class SafetyParams:
+    """Robot bodies and the safety layer (:func:`enforce_safety`).
+
+    Parameters
+    ----------
+    radius : float
+        Body radius :math:`r` (km), >= 0: no two robots are ever closer than ``2 * radius``.
+        0 means point robots (only the obstacle part of the layer acts). The default 0.01 km
+        (10 m) is the paper scenario's; the scale benchmarks use 0.01 sqrt(500 / N).
+    max_halvings : int
+        Rounds that halve the step fractions before the remaining conflicts stop their
+        robots, >= 0 (not a YAML key).
+    """
+
+    radius: float = 0.01
+    max_halvings: int = option(4, internal=True)
+
+    def __post_init__(self) -> None:
+        check = Checks(self)
+        check.number("radius", rule="must be >= 0 (0: point robots)", test=lambda v: v >= 0)
+        check.integer("max_halvings", rule="must be >= 0", test=lambda v: v >= 0)
+        check.done()
+
+    @property
+    def separation(self) -> float:
+        """The smallest allowed distance between two robots, ``2 * radius`` (km)."""
+        return 2.0 * self.radius
+
+
+@dataclass(frozen=True)
+class SafeStep:
+    """Result of :func:`enforce_safety`.
+
+    Attributes
+    ----------
+    new_positions : ndarray, shape (N, 2)
+        ``positions + fractions[:, None] * (proposed - positions)``.
+    fractions : ndarray, shape (N,)
+        Step fractions :math:`\\alpha_i` in [0, 1] (1 for robots that were not proposed to
+        move).
+    slowed : ndarray of bool, shape (N,)
+        Robots proposed to move whose step was shortened (``fractions < 1``).
+    stopped : ndarray of bool, shape (N,)
+        Robots proposed to move that were stopped (``fractions == 0``).
+    rounds : int
+        Passes made (halving rounds plus stopping passes).
+    """
+
+    new_positions: np.ndarray
+    fractions: np.ndarray
+    slowed: np.ndarray
+    stopped: np.ndarray
+    rounds: int
+
+    @property
+    def slowed_fraction(self) -> float:
+        """Fraction of all robots that were slowed (0 for an empty swarm)."""
+        return float(self.slowed.mean()) if self.slowed.size else 0.0
+
+
+class _Pairs(NamedTuple):
+    """Candidate pairs (i < j) whose full steps may come within the separation."""
+
+    i: np.ndarray
+    j: np.ndarray
+    offset: np.ndarray  # x_j - x_i at the start, (P, 2)
+    limit_sq: np.ndarray  # min(s, |x_j - x_i|)^2, (P,)
+
+
+def _candidate_pairs(p: np.ndarray, d: np.ndarray, separation: float) -> _Pairs:
+    """Pairs whose swept segments (at fraction 1) may come within ``separation``: a shorter
+    step sweeps a subset of the full one, so no other pair can conflict at any fraction."""
+    empty = np.zeros(0, dtype=np.intp)
+    half = 0.5 * np.linalg.norm(d, axis=1)
+    if separation <= 0 or p.shape[0] < 2:
+        return _Pairs(empty, empty, np.zeros((0, 2)), np.zeros(0))
+    mid = p + 0.5 * d
+    reach = separation + 2.0 * float(half.max())
+    pairs = cKDTree(mid).query_pairs(reach, output_type="ndarray")
+    i, j = (pairs[:, 0], pairs[:, 1]) if pairs.size else (empty, empty)
+    gap = np.linalg.norm(mid[j] - mid[i], axis=1)
+    keep = gap < separation + half[i] + half[j]
+    i, j = i[keep], j[keep]
+    offset = p[j] - p[i]
+    limit_sq = np.minimum(separation**2, np.einsum("pk,pk->p", offset, offset))
+    return _Pairs(i, j, offset, limit_sq)
+
+
+def _conflicts(pairs: _Pairs, steps: np.ndarray) -> np.ndarray:
+    """Which candidate pairs come closer than their limit while moving by ``steps`` (the
+    closest approach of two straight, simultaneous, constant-speed motions)."""
+    if pairs.i.size == 0:
+        return np.zeros(0, dtype=bool)
+    rel = steps[pairs.j] - steps[pairs.i]
+    rel_sq = np.einsum("pk,pk->p", rel, rel)
+    along = np.einsum("pk,pk->p", pairs.offset, rel)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.where(rel_sq > 0, np.clip(-along / rel_sq, 0.0, 1.0), 0.0)
+    closest = pairs.offset + t[:, None] * rel
+    return np.einsum("pk,pk->p", closest, closest) < pairs.limit_sq
+
+
+def _involved(pairs: _Pairs, steps: np.ndarray, blocked: np.ndarray) -> np.ndarray:
+    """Robots with a blocked step or at fault in a conflicting pair: moving toward the other
+    robot (``step_i . (x_j - x_i) > 0``). A conflict needs ``(step_j - step_i) . (x_j - x_i)
+    < 0``, so at least one robot of the pair is at fault, and it moves."""
+    bad = _conflicts(pairs, steps)
+    involved = blocked.copy()
+    i, j, off = pairs.i[bad], pairs.j[bad], pairs.offset[bad]
+    involved[i[np.einsum("pk,pk->p", steps[i], off) > 0]] = True
+    involved[j[np.einsum("pk,pk->p", steps[j], off) < 0]] = True
+    return involved
+
+
+def enforce_safety(
+    positions: ArrayLike,
+    proposed: ArrayLike,
+    obstacle_map: OccupancyGrid,
+    params: SafetyParams | None = None,
+) -> SafeStep:
+    """Shorten the proposed steps until no two bodies meet and no step touches a known
+    obstacle (module notes: the rounds and the proof).
+
+    Parameters
+    ----------
+    positions : array_like, shape (N, 2)
+        Current positions (km), assumed separated by at least ``2 * radius`` (the layer
+        never lets a pair that is closer come any closer).
+    proposed : array_like, shape (N, 2)
+        The positions the control law proposes.
+    obstacle_map : OccupancyGrid
+        The known map :math:`m_k`.
+    params : SafetyParams, optional
+
+    Returns
+    -------
+    SafeStep
+    """
+    params = SafetyParams() if params is None else params
+    p = _as_positions(positions)
+    d = _as_positions(proposed, "proposed") - p
+    if d.shape != p.shape:
+        raise ValueError(f"proposed has shape {d.shape}, positions {p.shape}")
+    n = p.shape[0]
+    moving = np.any(d != 0, axis=1)
+    alpha = np.ones(n)
+    pairs = _candidate_pairs(p, d, params.separation * (1.0 + SEPARATION_MARGIN))
+    blocked = obstacle_map.segments_touch_occupied(p, d) if n else np.zeros(0, bool)
+    rounds = 0
+    for _ in range(params.max_halvings):
+        involved = _involved(pairs, alpha[:, None] * d, blocked)
+        if not involved.any():
+            break
+        rounds += 1
+        alpha[involved] *= 0.5
+        recheck = np.flatnonzero(blocked)  # shortened steps inside a free one stay free
+        blocked[recheck] = obstacle_map.segments_touch_occupied(
+            p[recheck], alpha[recheck, None] * d[recheck]
+        )
+    for _ in range(int(moving.sum()) + 1):  # each pass stops at least one more robot
+        involved = _involved(pairs, alpha[:, None] * d, blocked)
+        if not involved.any():
+            break
+        rounds += 1
+        alpha[involved] = 0.0
+        blocked[involved] = False  # a robot that does not move touches nothing
+    else:  # pragma: no cover - excluded by the proof in the module notes
+        raise RuntimeError("the safety layer did not converge")
+    new_positions = p + alpha[:, None] * d
+    slowed = moving & (alpha < 1)
+    return SafeStep(new_positions, alpha, slowed, moving & (alpha == 0), rounds)
+
+
+def conflicting_pairs(
+    positions: ArrayLike, new_positions: ArrayLike, separation: float
+) -> np.ndarray:
+    """Pairs ``(i, j)``, ``i < j``, that come closer than ``min(separation, start distance)``
+    at some time while moving in straight lines from ``positions`` to ``new_positions``.
+
+    The check :func:`enforce_safety` makes its result pass, for tests and diagnostics.
+
+    Returns
+    -------
+    ndarray of int, shape (P, 2)
+    """
+    p = _as_positions(positions)
+    d = _as_positions(new_positions, "new_positions") - p
+    pairs = _candidate_pairs(p, d, float(separation))
+    bad = _conflicts(pairs, d)
+    return np.column_stack([pairs.i[bad], pairs.j[bad]])

@@ -14,7 +14,8 @@ hundreds of robots within 0.1 km of each other), so no implementation can cost O
 and such a swarm cannot even fit into the goal ellipses without touching. ``density`` scales
 phi = 0.1 sqrt(500 / N) km, which keeps the expected neighbour count per robot at the
 N = 500 level; ``paper`` keeps 0.1 km (the full run also probes it for a few steps at
-N = 10,000 for comparison).
+N = 10,000 for comparison). The body radius ``robots.radius`` (0.01 km at N = 500) is scaled
+the same way, r = 0.01 sqrt(500 / N) km, so 2r stays a fifth of phi.
 """
 
 from __future__ import annotations
@@ -39,11 +40,15 @@ def robot_radius(robots: int, rule: str, paper_radius: float) -> float:
 
 
 def _sized(config, robots: int, solver: str, rule: str):
+    """The scenario at ``robots`` robots; under ``density`` both phi and the body radius
+    (``robots.radius``) shrink by sqrt(500 / N), so 2r stays below phi."""
     from dataclasses import replace
 
     cfg = with_overrides(config, robots=robots, solver=solver)
     radius = robot_radius(robots, rule, config.control.rho_robot)
-    return replace(cfg, control=replace(cfg.control, rho_robot=radius))
+    body = robot_radius(robots, rule, config.robots.radius)
+    robots_cfg = replace(cfg.robots, safety=replace(cfg.robots.safety, radius=body))
+    return replace(cfg, control=replace(cfg.control, rho_robot=radius), robots=robots_cfg)
 
 
 def _scaling_probe(config, robots: int, steps: int, solver: str, rule: str) -> dict:
@@ -55,6 +60,7 @@ def _scaling_probe(config, robots: int, steps: int, solver: str, rule: str) -> d
     return {
         "robots": robots,
         "rho_robot_km": cfg.control.rho_robot,
+        "radius_km": cfg.robots.radius,
         "steps": len(times),
         "median_step_s": float(np.median(times)),
         "median_step_after_first_s": float(np.median(times[1:])) if len(times) > 1 else None,

@@ -334,3 +334,23 @@ def test_success_rule_accepts_a_share_exactly_at_the_tolerance() -> None:
     positions[0] = [10.0, 10.0]
     check = success_rule(positions, goal, fraction=0.95, weight_tolerance=0.05)
     assert check.success and check.arrived_fraction == pytest.approx(0.95)
+
+
+def test_arrived_fractions_at_both_ellipses() -> None:
+    # robots at squared Mahalanobis distances 1 (inside both), 7 (only inside the 99 %
+    # ellipse: 5.99 < 7 < 9.21) and 10 (outside both) of a unit goal component
+    goal = GMM([1.0], [[5.0, 5.0]], [[[1.0, 0.0], [0.0, 1.0]]])
+    radii = np.sqrt([1.0, 7.0, 10.0, 1.0, 7.0, 7.0])
+    angle = np.linspace(0.0, 2 * np.pi, radii.size, endpoint=False)  # no two robots coincide
+    final = 5.0 + radii[:, None] * np.column_stack([np.cos(angle), np.sin(angle)])
+    traj = np.stack([final, final])
+    truth = OccupancyGrid(np.zeros((20, 20), dtype=bool), 0.5)
+    out = summarize(traj, dt=0.01, truth=truth, goal=goal)
+    assert out["arrived_fraction_95"] == pytest.approx(2 / 6)
+    assert out["arrived_fraction_99"] == pytest.approx(5 / 6)
+    assert out["arrived_fraction"] == out["arrived_fraction_99"]  # the default rule: 99 %
+    assert out["separation_violations"] == 0  # radius 0: point robots
+    close = final.copy()
+    close[1] = close[0] + [0.01, 0.0]
+    out = summarize(np.stack([final, close]), dt=0.01, truth=truth, goal=goal, radius=0.01)
+    assert out["separation_violations"] == 2  # both robots of the pair, at t = 1

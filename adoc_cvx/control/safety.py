@@ -17,22 +17,25 @@ touches an occupied cell of the known map :math:`m_k` (other than an occupied st
 or ends outside the region (:meth:`~adoc_cvx.world.OccupancyGrid.segments_touch_occupied`,
 exact, no sampling). Then:
 
-1. :math:`\alpha = 1`; up to ``max_halvings`` rounds halve :math:`\alpha` of every robot in
-   a conflicting pair or with a blocked step;
-2. then, while any robot with :math:`\alpha > 0` is in a conflicting pair or has a blocked
-   step, all such robots get :math:`\alpha = 0`.
+1. :math:`\alpha = 1`; up to ``max_halvings`` rounds halve :math:`\alpha` of every robot
+   *involved*: with a blocked step, or at fault in a conflicting pair, i.e. moving toward the
+   other robot (:math:`\alpha_i d_i \cdot (x_j - x_i) > 0`; a robot moving away from the
+   other, e.g. the one ahead in a queue, keeps its step);
+2. then, while any robot is involved, all involved robots get :math:`\alpha = 0`.
 
 Claim: on return no pair conflicts and no step is blocked; hence if no two robots are
 closer than :math:`2r` at the start of the step, none is at any time during it or at its
 end. Proof: a robot with :math:`\alpha = 0` does not move, so its step touches nothing
 (``t = 0`` is excluded and its start is where it already is), and two such robots keep
-their distance :math:`|x_j - x_i|`, which is not below :math:`\min(s, |x_j - x_i|)`: a
-conflicting pair or a blocked step always involves a robot with :math:`\alpha > 0`. A
-stopped robot *can* still be hit by one that moves (the conflict of that pair is found like
-any other); so each pass of step 2 that finds a conflict or a blocked step sets at least one
-more :math:`\alpha` to 0, the number of moving robots strictly decreases, and step 2 ends
-after at most (number of moving robots + 1) passes, with nothing left to find. The bound is
-a bound: in practice step 2 runs once or twice.
+their distance :math:`|x_j - x_i|`, which is not below :math:`\min(s, |x_j - x_i|)`. A
+conflict needs the distance to shrink, :math:`(\alpha_j d_j - \alpha_i d_i) \cdot
+(x_j - x_i) < 0`, so :math:`\alpha_j d_j \cdot (x_j - x_i) < 0` or
+:math:`\alpha_i d_i \cdot (x_j - x_i) > 0`: every conflicting pair has a robot at fault,
+and it moves (:math:`\alpha > 0`); a blocked step moves too. A stopped robot *can* still
+be hit by one that moves (that robot is then at fault, and found like any other); so each
+pass of step 2 that finds anything sets at least one more :math:`\alpha` to 0, the number
+of moving robots strictly decreases, and step 2 ends after at most (number of moving robots
++ 1) passes, with nothing left to find.
 
 Cost: one :class:`scipy.spatial.cKDTree` of the step midpoints per call, queried for the
 pairs whose swept segments may come within :math:`s` (radius :math:`s + \max_i |d_i|`);

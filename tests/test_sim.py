@@ -11,7 +11,7 @@ import pytest
 from _scenarios import diag_cov, free_scenario, interrupt_at_call
 
 from adoc_cvx.api import simulate
-from adoc_cvx.config import load_config, with_overrides
+from adoc_cvx.config import config_to_dict, load_config, with_overrides
 from adoc_cvx.exceptions import SolverError
 from adoc_cvx.methods import method_names
 from adoc_cvx.ot import GMM
@@ -95,10 +95,13 @@ def test_progress_callback_once_per_step_with_increasing_steps(free_config, free
     assert infos[-1].arrived_fraction == pytest.approx(result.metrics["arrived_fraction"])
 
 
-def test_table_one_consistency_at_full_speed(free_config, free_run) -> None:
-    """Every move covers speed * dt = 0.05 km, so D(0) = 0.05 x mean moving steps and the
+def test_table_one_consistency_at_full_speed(free_config) -> None:
+    """Point robots (``robots.radius = 0``: the safety layer slows nobody for a neighbour):
+    every move covers speed * dt = 0.05 km, so D(0) = 0.05 x mean moving steps and the
     distance and energy step counts of Table I agree (metrics decision 2)."""
-    result, _ = free_run
+    data = config_to_dict(free_config)
+    data["robots"]["radius"] = 0.0
+    result = simulate(load_config(data))
     m = result.metrics
     lengths = np.linalg.norm(np.diff(result.positions, axis=0), axis=2)  # (T, N)
     moving = lengths > 1e-12

@@ -43,6 +43,9 @@ Modules
                        per-robot quantile points of the components
 ``laws``               :func:`make_controller`: ``transport``, ``apf`` (the paper's APF,
                        no rules beyond it), ``apf-assisted`` (with them)
+``safety``             :func:`enforce_safety`, :class:`SafetyParams`: robot bodies and
+                       swept obstacle checks on any proposed step, by construction (the
+                       simulator applies it after the law; decision 14)
 =====================  ==================================================================
 
 The docstrings of this package cite the decisions by these numbers ("decision 6").
@@ -63,6 +66,7 @@ Decisions (docs/decisions.md, "control"):
 11. one map cell of clearance
 12. per-robot targets keep constant speed
 13. gamma is 1 by default
+14. robot bodies and a safety layer (`robots.radius`, `control/safety.py`)
 """
 
 from .controller import APFController
@@ -80,6 +84,7 @@ from .potentials import (
     target_points_potential,
 )
 from .projection import clearance_map, project_steps
+from .safety import SafeStep, SafetyParams, conflicting_pairs, enforce_safety
 from .transport_law import (
     CONTROL_LAWS,
     TrackingParams,
@@ -110,4 +115,8 @@ __all__ = [
     "quantile_points",
     "make_controller",
     "literal_apf_params",
+    "SafetyParams",
+    "SafeStep",
+    "enforce_safety",
+    "conflicting_pairs",
 ]

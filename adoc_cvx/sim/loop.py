@@ -1,13 +1,14 @@
 """The simulator loop shared by every method (Algorithm 1, lines 1–18).
 
-Each step: sense → update the map → (re)plan → next target → APF control → integrate
-(eq. 5, single integrator, eq. 61) → record; the loop stops at success or at ``max_steps``.
+Each step: sense → update the map → (re)plan → next target → APF control → safety layer →
+integrate (eq. 5, single integrator, eq. 61) → record; the loop stops at success or at
+``max_steps``.
 
 Methods plug in through one small interface, :class:`SwarmMethod`: ``reset`` once with the
 initial robot positions and map, then ``target`` every step, returning either a target PDF
 (ADOC, PDF-APF) or one target point per robot (SAPF, SPP). Everything else — sensing,
-mapping, APF repulsion, the speed rule, the success rule and the metrics — is the same for
-every method.
+mapping, APF repulsion, the speed rule, the safety layer, the success rule and the
+metrics — is the same for every method.
 
 Decisions (docs/decisions.md, "sim and metrics"):
 
@@ -26,6 +27,10 @@ Decisions (docs/decisions.md, "methods (baselines)"):
 Decisions (docs/decisions.md, "io, api and CLI"):
 
 * Ctrl-C keeps what was recorded
+
+Decisions (docs/decisions.md, "control"):
+
+* robot bodies and a safety layer (`robots.radius`, `control/safety.py`)
 """
 
 from __future__ import annotations
@@ -39,15 +44,21 @@ from typing import Any
 import numpy as np
 
 from adoc_cvx.config import ScenarioConfig, apf_params, swarm_estimator, tracking_params
-from adoc_cvx.control import APFController, TransportController, make_controller
-from adoc_cvx.exceptions import SolverError, UnreachableGoalError
+from adoc_cvx.control import (
+    APFController,
+    SafetyParams,
+    TransportController,
+    enforce_safety,
+    make_controller,
+)
+from adoc_cvx.exceptions import ConfigError, SolverError, UnreachableGoalError
 from adoc_cvx.mapping import make_mapper
 from adoc_cvx.ot import GMM
 from adoc_cvx.planning import SuccessCheck, SwarmEstimator, check_success
 from adoc_cvx.sim.metrics import summarize
 from adoc_cvx.sim.plan_length import planned_distance_km
 from adoc_cvx.sim.protocol import MethodFactory, SwarmMethod
-from adoc_cvx.sim.sampling import sample_free_positions
+from adoc_cvx.sim.sampling import CrowdedSamplesError, sample_free_positions
 from adoc_cvx.world import ChangingWorld, OccupancyGrid, rasterize
 
 __all__ = [
@@ -125,9 +136,15 @@ class SimulationResult:
 
 
 def sample_initial_positions(
-    initial: GMM, n: int, truth: OccupancyGrid, rng: np.random.Generator
+    initial: GMM,
+    n: int,
+    truth: OccupancyGrid,
+    rng: np.random.Generator,
+    *,
+    radius: float = 0.0,
 ) -> np.ndarray:
-    """``n`` robot positions drawn from ``initial``, none outside the region or in an obstacle.
+    """``n`` robot positions drawn from ``initial``, none outside the region or in an
+    obstacle, no two closer than ``2 * radius`` (km).
 
     Returns
     -------
@@ -135,12 +152,20 @@ def sample_initial_positions(
 
     Raises
     ------
+    ConfigError
+        If the robots cannot be separated (naming ``robots.radius`` and ``robots.count``).
     ValueError
         If after :data:`~adoc_cvx.sim.sampling.MAX_REDRAW_ROUNDS` rounds of re-drawing some
         samples still fall in obstacles.
     """
     try:
-        return sample_free_positions(initial, n, truth, rng)
+        return sample_free_positions(initial, n, truth, rng, separation=2.0 * radius)
+    except CrowdedSamplesError as exc:
+        raise ConfigError(
+            f"robots.radius = {radius:g} km with robots.count = {n}: the initial GMM cannot "
+            f"hold {n} robots at least {2 * radius:g} km apart ({exc}); lower robots.radius "
+            "or robots.count, or widen the initial components"
+        ) from exc
     except ValueError as exc:
         raise ValueError(
             "could not place the robots: the initial GMM puts almost all its mass outside the "
@@ -217,6 +242,7 @@ class _Setup:
     initial_positions: np.ndarray
     method: SwarmMethod
     controller: APFController | TransportController
+    safety: SafetyParams
     measure: SwarmEstimator
 
 
@@ -240,7 +266,9 @@ def _set_up(
         occlusion=config.sensor.occlusion,
         params=config.mapping.params,
     )
-    positions = sample_initial_positions(config.initial, config.robots.count, truth, rng)
+    positions = sample_initial_positions(
+        config.initial, config.robots.count, truth, rng, radius=config.robots.radius
+    )
     method = method_factory(config, rng=rng)
     return _Setup(
         truth=truth,
@@ -253,6 +281,7 @@ def _set_up(
         controller=make_controller(
             apf_params(config), tracking_params(config), law=getattr(method, "control_law", None)
         ),
+        safety=config.robots.safety,
         measure=swarm_estimator(config),
     )
 
@@ -281,6 +310,7 @@ class _Record:
     planned_km: float = 0.0  # the planned PDF's path length so far
     planned_km_series: list[float] = field(default_factory=list)
     snapshots: list[tuple[int, OccupancyGrid]] = field(default_factory=list)
+    slowed: list[float] = field(default_factory=list)  # fraction slowed by the safety layer
     timings: dict[str, float] = field(default_factory=lambda: dict.fromkeys(_TIMED, 0.0))
     n_replans_seen: int = 0
     truth_changes: list[tuple[int, OccupancyGrid]] = field(default_factory=list)
@@ -293,7 +323,7 @@ class _Record:
         self.timings[part] += time.perf_counter() - t0
 
 
-_TIMED = ("mapping_s", "planning_s", "control_s", "metrics_s")
+_TIMED = ("mapping_s", "planning_s", "control_s", "safety_s", "metrics_s")
 
 
 def _start(setup: _Setup, record: _Record) -> _Swarm:
@@ -354,7 +384,8 @@ def _run_steps(
 def _step(
     k: int, config: ScenarioConfig, setup: _Setup, swarm: _Swarm, record: _Record
 ) -> SuccessCheck:
-    """One step k: sense and map, target, APF control and integration (eq. 5), record.
+    """One step k: sense and map, target, APF control, the safety layer and integration
+    (eq. 5), record.
 
     Returns the success check (:func:`~adoc_cvx.planning.check_success`) of the new
     positions.
@@ -375,6 +406,7 @@ def _step(
         record.n_replans_seen = n_replans
         record.snapshots.append((k, swarm.obstacle_map))
     with record.timed("control_s"):
+        proposed = swarm.positions
         if moving.shape[0]:
             step = setup.controller.step(
                 moving,
@@ -383,9 +415,13 @@ def _step(
                 target_points=_free_points(target.points, free),
                 final_target=target.final,
             )
-            swarm.positions = swarm.positions.copy()
-            swarm.positions[free] = step.new_positions
-            moving = step.new_positions
+            proposed = swarm.positions.copy()
+            proposed[free] = step.new_positions
+    with record.timed("safety_s"):
+        safe = enforce_safety(swarm.positions, proposed, swarm.obstacle_map, setup.safety)
+        swarm.positions = safe.new_positions
+        moving = swarm.positions[free]
+        record.slowed.append(safe.slowed_fraction)
         record.frames.append(swarm.positions.copy())
     with record.timed("metrics_s"):
         # trapped robots are out of the success rule (docs/decisions.md, trapped robots)
@@ -461,7 +497,9 @@ def _metrics(
         success_fraction=sc.fraction,
         mahalanobis2=sc.mahalanobis2,
         weight_tolerance=sc.weight_tolerance,
+        radius=config.robots.radius,
     )
+    summary["robots_slowed_fraction"] = float(np.mean(record.slowed)) if record.slowed else 0.0
     records = setup.method.replan_records
     planned = record.planned_km if record.last_target is not None else None
     oracle = summary.get("oracle_distance_km")

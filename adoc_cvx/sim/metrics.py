@@ -25,6 +25,7 @@ Decisions (docs/decisions.md, "sim and metrics"):
 * minimum separation per frame
 * separation violations
 * oracle seeded by the initial positions
+* one success rule, the 99 % ellipse, stated once
 """
 
 from __future__ import annotations
@@ -39,7 +40,7 @@ from scipy.spatial import cKDTree
 
 from adoc_cvx.exceptions import UnreachableGoalError
 from adoc_cvx.ot import GMM
-from adoc_cvx.ot.gaussian import CHI2_2DOF_95, CHI2_2DOF_99  # noqa: F401  (re-exported)
+from adoc_cvx.ot.gaussian import CHI2_2DOF_95, CHI2_2DOF_99
 from adoc_cvx.planning import SuccessParams, success_rule
 from adoc_cvx.sim.oracle import ORACLE_MAX_ROBOTS, ORACLE_RESOLUTION_KM, oracle_bound
 from adoc_cvx.world import OccupancyGrid
@@ -365,6 +366,7 @@ def summarize(
     weight_tolerance: float = SuccessParams.weight_tolerance,
     frame_stride: int = 1,
     truth_changes: Sequence[tuple[int, OccupancyGrid]] = (),
+    radius: float = 0.0,
     oracle_seed: int | np.random.Generator | None = None,
     oracle_resolution: float = ORACLE_RESOLUTION_KM,
     oracle_max_robots: int = ORACLE_MAX_ROBOTS,
@@ -392,6 +394,8 @@ def summarize(
     truth_changes : sequence of (int, OccupancyGrid)
         A changing world: from frame ``t`` on (increasing ``t`` >= 1) the true map is that
         grid; collisions are counted against the map of their frame (module notes, 4, 6).
+    radius : float
+        Robot body radius (km) of :func:`separation_violations`; 0: point robots.
     oracle_seed, oracle_resolution, oracle_max_robots
         ``seed``, ``resolution`` and ``max_robots`` of
         :func:`~adoc_cvx.sim.oracle.oracle_bound`; ``oracle_seed=None`` derives a seed
@@ -403,7 +407,9 @@ def summarize(
         ``steps`` (T), ``n_robots``, ``mean_distance_km``, ``mean_energy_j_per_kg``,
         ``success``, ``success_status``, ``arrived_fraction``, ``fraction_per_component``
         (list), ``obstacle_collisions`` (robot-steps), ``robots_collided``,
-        ``swept_collisions`` (robot-steps), ``min_separation_km``, and with ``speed``
+        ``swept_collisions`` (robot-steps), ``min_separation_km``,
+        ``separation_violations`` (robot-steps), ``arrived_fraction_95``,
+        ``arrived_fraction_99``, and with ``speed``
         ``moving_steps_from_distance``, ``moving_steps_from_energy``,
         ``oracle_distance_km``, ``oracle_steps``, ``distance_ratio`` and ``time_ratio``.
     """
@@ -418,6 +424,12 @@ def summarize(
         weight_tolerance=weight_tolerance,
     )
     collisions, swept = _collisions_over_time(traj, truth, truth_changes)
+    inside = {
+        f"arrived_fraction_{level}": success_rule(
+            traj[-1], goal, mahalanobis2=chi2
+        ).arrived_fraction
+        for level, chi2 in ((95, CHI2_2DOF_95), (99, CHI2_2DOF_99))
+    }
     out = {
         "steps": int(traj.shape[0] - 1),
         "n_robots": int(traj.shape[1]),
@@ -426,11 +438,13 @@ def summarize(
         "success": bool(check.success),
         "success_status": check.status,
         "arrived_fraction": check.arrived_fraction,
+        **inside,
         "fraction_per_component": [float(f) for f in check.fraction_per_component],
         "obstacle_collisions": int(collisions.sum()),
         "robots_collided": int(np.count_nonzero(collisions)),
         "swept_collisions": swept,
         "min_separation_km": min_separation_km(traj, frame_stride=frame_stride),
+        "separation_violations": separation_violations(traj, radius) if radius > 0 else 0,
     }
     if speed is not None:
         from_d, from_e = step_equivalents(distance, energy, speed=speed, dt=dt, eta=eta)

@@ -198,3 +198,22 @@ def test_control_law_key_is_validated_and_reaches_the_params() -> None:
     data["control"]["reassign_every"] = 0
     with pytest.raises(ConfigError, match="control.reassign_every"):
         load_config(data)
+
+
+def test_separation_steering_turns_close_robots_apart_and_nothing_else() -> None:
+    """Two robots 50 m apart (within rho_robot = 0.1 km) heading the same way are turned away
+    from each other; a robot far from both, a robot that is not moving, and separation 0 keep
+    their directions."""
+    from adoc_cvx.control import APFParams, TrackingParams, TransportController
+
+    p = np.array([[1.0, 1.0], [1.05, 1.0], [5.0, 5.0], [1.0, 1.08]])
+    direction = np.tile([[0.0, 1.0]], (4, 1))
+    moving = np.array([True, True, True, False])
+    steer = TransportController(APFParams(), TrackingParams(separation=1.0))
+    out = steer._separated(p, direction, moving)
+    np.testing.assert_allclose(np.linalg.norm(out, axis=1), 1.0)
+    assert out[0, 0] < 0 < out[1, 0]  # apart along x
+    np.testing.assert_array_equal(out[2], direction[2])  # no neighbour within rho_robot
+    np.testing.assert_array_equal(out[3], direction[3])  # not moving: left as it is
+    off = TransportController(APFParams(), TrackingParams(separation=0.0))
+    np.testing.assert_array_equal(off._separated(p, direction, moving), direction)

@@ -18,6 +18,7 @@ resolved by the simulator's safety layer.
 Decisions (docs/decisions.md, "control"):
 
 * the transport tracking law (`control.law: transport`, ADOC's default)
+* the transport law steers moving robots apart (`control.separation`)
 
 Symbols
 -------
@@ -46,6 +47,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy import ndimage
 from scipy.sparse import csgraph
+from scipy.spatial import cKDTree
 
 from adoc_cvx.control.params import APFParams, ControlStep, _as_positions
 from adoc_cvx.control.projection import clearance_map, project_steps
@@ -98,6 +100,11 @@ class TrackingParams:
     target_quantile : float
         The per-robot target points are quantile points of the component inside its
         ellipse of this probability, in (0, 1).
+    separation : float
+        Weight of the separation steering, >= 0: a moving robot's direction is turned away
+        from the robots within ``control.rho_robot`` (each neighbour at distance d adds its
+        unit offset times ``1 - d / rho_robot``) before it is normalised to the speed, so
+        robots pass each other instead of waiting in the safety layer. 0 disables it.
     """
 
     law: ControlLaw = "transport"
@@ -105,6 +112,7 @@ class TrackingParams:
     switching_cost: float = 0.5
     path_grid: float = 0.25
     target_quantile: float = 0.9
+    separation: float = 1.0
 
     def __post_init__(self) -> None:
         check = Checks(self)
@@ -113,6 +121,7 @@ class TrackingParams:
         check.number("switching_cost", rule="must be >= 0", test=lambda v: v >= 0)
         check.number("path_grid", rule="must be > 0", test=lambda v: v > 0)
         check.number("target_quantile", rule="must be in (0, 1)", test=lambda v: 0 < v < 1)
+        check.number("separation", rule="must be >= 0", test=lambda v: v >= 0)
         check.done()
 
 
@@ -388,6 +397,7 @@ class TransportController:
         self._steps += 1
         goal = self.target_points(target_pdf, assignment, n, final=final_target)
         direction, reach = self._directions(p, goal, target_pdf, mean_cells, assignment)
+        direction = self._separated(p, direction, reach > 0.5 * self.params.step_length)
         # the paper's constant speed, as for target points (decision 12): a full step unless
         # the robot is within half a step of its target point
         ell = self.params.step_length
@@ -398,6 +408,34 @@ class TransportController:
         before = float(np.linalg.norm(goal - p, axis=1).mean())
         after = float(np.linalg.norm(goal - new, axis=1).mean())
         return ControlStep(velocities, moving, new, int(projected.sum()), projected, before, after)
+
+    def _separated(self, p: np.ndarray, direction: np.ndarray, moving: np.ndarray) -> np.ndarray:
+        """The moving robots' unit directions turned away from their neighbours within
+        ``rho_robot`` (separation steering, :class:`TrackingParams`); shape (N, 2)."""
+        weight, radius = self.tracking.separation, self.params.rho_robot
+        if weight == 0 or p.shape[0] < 2:
+            return direction
+        pairs = cKDTree(p).query_pairs(radius, output_type="ndarray")
+        if pairs.size == 0:
+            return direction
+        i, j = pairs[:, 0], pairs[:, 1]
+        offset = p[i] - p[j]
+        dist = np.linalg.norm(offset, axis=1)
+        keep = dist > 0
+        i, j, offset, dist = i[keep], j[keep], offset[keep], dist[keep]
+        push = offset * ((1.0 - dist / radius) / dist)[:, None]
+        n = p.shape[0]
+        away = np.stack(
+            [
+                np.bincount(i, push[:, c], minlength=n) - np.bincount(j, push[:, c], minlength=n)
+                for c in range(2)
+            ],
+            axis=1,
+        )
+        steered = direction + weight * away
+        norm = np.linalg.norm(steered, axis=1)
+        unit = np.where(norm[:, None] > 0, steered / np.maximum(norm, 1e-300)[:, None], 0.0)
+        return np.where(moving[:, None], unit, direction)
 
     def _directions(self, p, goal, target, mean_cells, assignment):
         """Unit directions and the distance a robot may cover toward its goal this step (its

@@ -65,6 +65,10 @@ def parse_yaml(text: str, origin: str) -> Any:
         raise ConfigError(f"{origin}: YAML error: {exc}") from exc
 
 
+#: YAML files of the scenarios folder that are sweeps, not scenarios (``adoc-cvx sweep suite``).
+_NOT_SCENARIOS = frozenset({"suite.yaml"})
+
+
 def builtin_scenarios() -> list[str]:
     """Names of the scenarios shipped in ``adoc_cvx/scenarios`` (usable with
     :func:`load_config`)."""
@@ -72,7 +76,7 @@ def builtin_scenarios() -> list[str]:
     return sorted(
         entry.name[: -len(".yaml")]
         for entry in folder.iterdir()
-        if entry.is_file() and entry.name.endswith(".yaml")
+        if entry.is_file() and entry.name.endswith(".yaml") and entry.name not in _NOT_SCENARIOS
     )
 
 

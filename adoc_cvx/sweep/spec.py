@@ -26,6 +26,7 @@ import difflib
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -276,6 +277,10 @@ def _check_product(problems: _Problems, spec: SweepSpec) -> None:
         )
 
 
+#: Sweep files shipped in ``adoc_cvx/scenarios`` (``adoc-cvx sweep suite``).
+BUILTIN_SWEEPS: tuple[str, ...] = ("suite",)
+
+
 def load_sweep(source: str | os.PathLike | Mapping[str, Any]) -> SweepSpec:
     """Read and check a sweep file (or an already-parsed mapping).
 
@@ -301,10 +306,16 @@ def load_sweep(source: str | os.PathLike | Mapping[str, Any]) -> SweepSpec:
         raw, origin, base_dir = source, "from a mapping", None
     else:
         path = Path(source)
-        if not path.is_file():
-            raise ConfigError(f"sweep file {str(path)!r} not found")
-        raw = parse_yaml(path.read_text(encoding="utf-8"), f"in {path}")
-        origin, base_dir = f"in {path}", str(path.resolve().parent)
+        if not path.is_file() and str(source) in BUILTIN_SWEEPS:
+            resource = resources.files("adoc_cvx").joinpath("scenarios", f"{source}.yaml")
+            raw = parse_yaml(resource.read_text(encoding="utf-8"), f"in the built-in {source!r}")
+            origin, base_dir = f"in the built-in sweep {str(source)!r}", None
+        elif not path.is_file():
+            builtins = ", ".join(BUILTIN_SWEEPS)
+            raise ConfigError(f"sweep file {str(path)!r} not found (built-in sweeps: {builtins})")
+        else:
+            raw = parse_yaml(path.read_text(encoding="utf-8"), f"in {path}")
+            origin, base_dir = f"in {path}", str(path.resolve().parent)
     problems = _Problems()
     if not isinstance(raw, Mapping):
         problems.add("<top level>", f"a sweep file is a mapping of {', '.join(SWEEP_KEYS)}")

@@ -362,8 +362,10 @@ def test_runs_report_the_planned_path_length() -> None:
     adoc = run(cfg, method="adoc")
     planned = adoc.metrics["planned_distance_km"]
     assert planned == pytest.approx(adoc.sim.planned_distance_series[-1])
-    # the goal mean is 3 km from the start mean: the plan moves its mass about that far
-    assert 2.5 < planned < 4.0
+    # the plan moves its mass toward the goal mean 3 km away at about D = 0.05 km a step,
+    # and the run stops when the swarm enters the goal's ellipse
+    steps, step_length = adoc.metrics["steps"], cfg.planner.step_length
+    assert 0.5 * step_length * steps < planned < min(4.0, 1.5 * step_length * steps + 0.1)
     assert adoc.metrics["planned_ratio"] == pytest.approx(
         planned / adoc.metrics["oracle_distance_km"]
     )

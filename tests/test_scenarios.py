@@ -394,3 +394,16 @@ def test_a_generated_scenario_runs() -> None:
     cfg = generate("narrow", 0, width=8.0, height=6.0, robots=15, gap_width=1.5, max_steps=15)
     result = run(cfg, solver="emd")
     assert result.metrics["steps"] == 15
+
+
+def test_the_builtin_suite_is_a_valid_sweep() -> None:
+    """``adoc-cvx sweep suite``: the shipped sweep file loads by name and every cell's config
+    validates before any work (scenarios x methods x seeds), and it is not a scenario."""
+    from adoc_cvx.config import builtin_scenarios
+    from adoc_cvx.sweep import load_sweep
+    from adoc_cvx.sweep.cells import expand_cells
+
+    spec = load_sweep("suite")
+    cells = expand_cells(spec)
+    assert len(cells) == (12 + 2 + 2 + 1 + 1 + 1) * 4 * 3
+    assert "paper" in {c.scenario for c in cells} and "suite" not in builtin_scenarios()

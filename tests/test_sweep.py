@@ -716,15 +716,3 @@ def test_table1_benchmark_script_runs_as_a_sweep(dask_scheduler, scenario_dir, t
     assert set(data["medians"]) == {"adoc", "pdf-apf", "sapf", "spp"}
     assert data["ratios_to_spp"]["spp"]["steps"] in (1.0, None)
     assert (tmp_path / "t1" / "report" / "report.md").is_file()
-
-
-def test_the_builtin_suite_is_a_valid_sweep() -> None:
-    """``adoc-cvx sweep suite``: the shipped sweep file loads by name and every cell's config
-    validates before any work (scenarios x methods x seeds), and it is not a scenario."""
-    from adoc_cvx.config import builtin_scenarios
-    from adoc_cvx.sweep.cells import expand_cells
-
-    spec = load_sweep("suite")
-    cells = expand_cells(spec)
-    assert len(cells) == (12 + 2 + 2 + 1 + 1 + 1) * 4 * 3
-    assert "paper" in {c.scenario for c in cells} and "suite" not in builtin_scenarios()

@@ -703,7 +703,7 @@ def test_table1_benchmark_script_runs_as_a_sweep(dask_scheduler, scenario_dir, t
     import json
 
     path = os.pathsep.join(p for p in (str(ROOT), os.environ.get("PYTHONPATH")) if p)
-    argv = [sys.executable, str(ROOT / "benchmarks" / "sweep_table1.py")]
+    argv = [sys.executable, str(ROOT / "benchmarks" / "table1.py")]
     argv += ["--scenario", str(scenario_dir / "free.yaml"), "--seeds", "1", "--robots", "10"]
     argv += ["--solver", "emd", "--max-steps", "40", "--scheduler", dask_scheduler]
     argv += ["--out", str(tmp_path / "t1"), "--json", str(tmp_path / "t1.json")]

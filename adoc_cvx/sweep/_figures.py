@@ -80,7 +80,9 @@ def plot_success_heatmap(rates) -> Figure:
     n_methods, n_families = values.shape
     fig = Figure(figsize=(1.4 + 1.1 * n_families, 1.2 + 0.5 * n_methods), layout="constrained")
     ax = fig.subplots()
-    image = ax.imshow(np.ma.masked_invalid(values), cmap="RdYlGn", vmin=0.0, vmax=1.0)
+    image = ax.imshow(
+        np.ma.masked_invalid(values), cmap="RdYlGn", vmin=0.0, vmax=1.0, aspect="auto"
+    )
     ax.set_xticks(np.arange(n_families), [str(c) for c in rates.columns], rotation=30)
     ax.set_yticks(np.arange(n_methods), [str(i) for i in rates.index])
     for (i, j), value in np.ndenumerate(values):

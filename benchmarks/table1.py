@@ -20,12 +20,17 @@ import os
 import sys
 import time
 
-from table1 import PAPER_TABLE_I
-
 from adoc_cvx.io import atomic_write
 from adoc_cvx.sweep import build_report, run_sweep
 
 METHODS = ("adoc", "pdf-apf", "sapf", "spp")
+#: Table I of the paper: T (steps), solution time (min), D(0) (km), E(T) (J/kg).
+PAPER_TABLE_I = {
+    "adoc": {"steps": 701, "solution_time_min": 37.0544, "D": 28.5623, "E": 545.1525},
+    "pdf-apf": {"steps": 2000, "solution_time_min": 60.2447, "D": 99.95, "E": 1928.0478},
+    "sapf": {"steps": 2000, "solution_time_min": 19.6193, "D": 100.8671, "E": 3747.0543},
+    "spp": {"steps": 1414, "solution_time_min": 141.2573, "D": 41.9044, "E": 808.1635},
+}
 #: (results column, paper key, label)
 COLUMNS = (
     ("steps", "steps", "T"),

@@ -407,3 +407,15 @@ def test_the_builtin_suite_is_a_valid_sweep() -> None:
     cells = expand_cells(spec)
     assert len(cells) == (12 + 2 + 2 + 1 + 1 + 1) * 4 * 3
     assert "paper" in {c.scenario for c in cells} and "suite" not in builtin_scenarios()
+
+
+def test_crowd_scales_the_robot_radius_and_phi_together() -> None:
+    """Above 500 robots both the body radius and phi shrink as sqrt(500 / N), so phi >= 2r."""
+    from adoc_cvx.scenarios._fields import crowd_body_radius, crowd_rho_robot
+
+    assert crowd_body_radius(500) == 0.01 and crowd_rho_robot(500) == 0.1
+    for n in (2000, 3000, 100_000):
+        assert crowd_body_radius(n) == pytest.approx(0.01 * (500 / n) ** 0.5, abs=1e-5)
+        assert crowd_rho_robot(n) >= 2 * crowd_body_radius(n)
+    cfg = generate("crowd", 0, robots=3000)
+    assert cfg.robots.radius == crowd_body_radius(3000) < 0.01

@@ -58,6 +58,8 @@ START_VARIANCE = (0.15, 0.4)
 GOAL_VARIANCE = (0.15, 0.35)
 #: The paper's robot-robot influence radius phi (km), set for N = 500 robots.
 PAPER_RHO_ROBOT = 0.1
+#: The paper scenario's robot body radius (km), ``robots.radius``.
+PAPER_BODY_RADIUS = 0.01
 
 
 def param(default: Any, doc: str) -> Any:

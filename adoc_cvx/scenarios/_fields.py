@@ -18,6 +18,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from ._common import (
+    PAPER_BODY_RADIUS,
     PAPER_RHO_ROBOT,
     START_STRIP,
     CommonParams,
@@ -227,6 +228,15 @@ def build_goals(p: GoalsParams, name: str, seed: int, rng: np.random.Generator) 
     return doc
 
 
+def crowd_body_radius(robots: int) -> float:
+    r"""The robot body radius (km) for ``robots`` robots: the paper scenario's 0.01 km up to
+    500 robots, :math:`0.01\sqrt{500 / N}` beyond (the scale benchmark's rule, so that
+    :math:`\varphi \ge 2r` keeps holding), rounded to 0.01 m."""
+    if robots <= 500:
+        return PAPER_BODY_RADIUS
+    return round(PAPER_BODY_RADIUS * math.sqrt(500.0 / robots), 5)
+
+
 def crowd_rho_robot(robots: int) -> float:
     r"""The robot-robot influence radius :math:`\varphi` (km) for ``robots`` robots: the paper's
     0.1 km up to 500 robots, :math:`0.1\sqrt{500 / N}` beyond (the rule of the scale benchmark,
@@ -241,8 +251,8 @@ def crowd_rho_robot(robots: int) -> float:
 class CrowdParams(CommonParams):
     r"""Parameters of the ``crowd`` family: a large swarm through ``n_walls`` walls with
     ``gaps_per_wall`` wide gaps (the ``walls`` layout), with ``control.rho_robot``
-    (:math:`\varphi`) set by :func:`crowd_rho_robot`. The schema has no robot body radius yet;
-    when it gets one, it will follow the same :math:`0.1\sqrt{500/N}` km rule."""
+    (:math:`\varphi`) set by :func:`crowd_rho_robot` and the body radius ``robots.radius`` by
+    :func:`crowd_body_radius`: both shrink as :math:`\sqrt{500/N}` above 500 robots."""
 
     family: ClassVar[str] = "crowd"
 
@@ -272,6 +282,7 @@ def build_crowd(p: CrowdParams, name: str, seed: int, rng: np.random.Generator) 
     """The ``crowd`` document (see :class:`CrowdParams`)."""
     doc = build_walls(p.as_walls(), name, seed, rng)
     doc["control"] = {"rho_robot": crowd_rho_robot(p.robots)}
+    doc["robots"]["radius"] = crowd_body_radius(p.robots)
     return doc
 
 

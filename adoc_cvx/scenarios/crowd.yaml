@@ -4,7 +4,7 @@
 name: crowd
 seed: 1
 region: {width: 20.0, height: 16.0}
-robots: {count: 3000, speed: 5.0, radius: 0.01}
+robots: {count: 3000, speed: 5.0, radius: 0.00408}
 time: {dt: 0.01, max_steps: 1400}
 initial:
   weights: [0.28, 0.218, 0.27, 0.232]

@@ -228,3 +228,31 @@ def test_mahalanobis_squared_closed_forms() -> None:
     np.testing.assert_allclose(diag, [[4.0 + 0.25]], rtol=1e-15)
     with pytest.raises(ValueError, match="shapes disagree"):
         mahalanobis_squared(np.zeros((3, 2)), np.zeros((2, 3)), np.stack([np.eye(3)] * 2))
+
+
+def test_stratified_labels_hold_every_share_to_rounding() -> None:
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        k = int(rng.integers(1, 7))
+        weights = rng.dirichlet(np.ones(k))
+        gmm = GMM(weights, rng.normal(size=(k, 2)), np.tile(np.eye(2), (k, 1, 1)))
+        n = int(rng.integers(1, 2000))
+        labels = gmm.stratified_labels(n)
+        counts = np.bincount(labels, minlength=k)
+        assert labels.shape == (n,) and counts.sum() == n
+        assert np.all(np.abs(counts - n * gmm.weights) < 1.0)
+        # largest remainder: every count is floor or ceil, the ceilings go to larger remainders
+        frac = n * gmm.weights - np.floor(n * gmm.weights)
+        up = counts > np.floor(n * gmm.weights)
+        if up.any() and (~up).any():
+            assert frac[up].min() >= frac[~up].max() - 1e-12
+
+
+def test_sample_components_draws_from_the_given_components() -> None:
+    gmm = GMM([0.5, 0.5], [[0.0, 0.0], [10.0, 0.0]], [np.eye(2), 0.25 * np.eye(2)])
+    labels = np.repeat([0, 1], 4000)
+    pts = gmm.sample_components(labels, 1)
+    np.testing.assert_allclose(pts[:4000].mean(axis=0), [0.0, 0.0], atol=0.06)
+    np.testing.assert_allclose(pts[4000:].mean(axis=0), [10.0, 0.0], atol=0.03)
+    np.testing.assert_allclose(np.cov(pts[4000:].T), 0.25 * np.eye(2), atol=0.02)
+    np.testing.assert_array_equal(pts, gmm.sample_components(labels, 1))  # seeded

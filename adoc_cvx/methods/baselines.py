@@ -13,6 +13,7 @@ rule as ADOC; only the attraction differs:
 Decisions (docs/decisions.md, "methods (baselines)"):
 
 * SAPF and SPP share one assignment
+* baseline goal samples hold every weight exactly
 
 Decisions (docs/decisions.md, "planning"):
 
@@ -141,13 +142,15 @@ class SAPFMethod:
 
 
 def _sample_free(gmm: GMM, n: int, grid: OccupancyGrid, rng: np.random.Generator) -> np.ndarray:
-    """Samples of ``gmm`` re-drawn (vectorised, bounded rounds) where they fall in obstacles."""
-    pts = gmm.sample(n, rng)
+    """Stratified samples of ``gmm`` (every component's share exact to rounding), each re-drawn
+    from its own component (vectorised, bounded rounds) where it falls in an obstacle."""
+    labels = gmm.stratified_labels(n)
+    pts = gmm.sample_components(labels, rng)
     for _ in range(100):
         bad = grid.is_occupied(pts)
         if not bad.any():
             break
-        pts[bad] = gmm.sample(int(bad.sum()), rng)
+        pts[bad] = gmm.sample_components(labels[bad], rng)
     return pts
 
 

@@ -157,6 +157,43 @@ class GMM:
         z = gen.standard_normal((int(n), self.dim))
         return self.means[labels] + np.einsum("nij,nj->ni", chol[labels], z)
 
+    def stratified_labels(self, n: int) -> np.ndarray:
+        """Component labels of ``n`` points holding every component's share exactly, to
+        rounding: ``floor(n w)`` each, the remainder to the largest fractional parts (ties to
+        the lower index).
+
+        Returns
+        -------
+        ndarray of int, shape (n,)
+            Sorted by component.
+        """
+        quota = int(n) * self.weights
+        counts = np.floor(quota).astype(int)
+        short = int(n) - int(counts.sum())
+        order = np.argsort(-(quota - counts), kind="stable")
+        counts[order[:short]] += 1
+        return np.repeat(np.arange(self.n_components), counts)
+
+    def sample_components(
+        self, labels: np.ndarray, rng: int | np.random.Generator | None = None
+    ) -> np.ndarray:
+        """One point from component ``labels[i]`` for every ``i``.
+
+        Parameters
+        ----------
+        labels : ndarray of int, shape (n,)
+        rng : int, Generator or None
+
+        Returns
+        -------
+        ndarray, shape (n, d)
+        """
+        gen = np.random.default_rng(rng)
+        labels = np.asarray(labels, dtype=np.intp)
+        chol = np.linalg.cholesky(self.covariances)
+        z = gen.standard_normal((labels.shape[0], self.dim))
+        return self.means[labels] + np.einsum("nij,nj->ni", chol[labels], z)
+
     def prune(self, threshold: float) -> GMM:
         """Drop components whose weight is below ``threshold`` and renormalise.
 

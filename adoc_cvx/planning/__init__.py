@@ -23,6 +23,7 @@ from .grid_paths import GridPathPlanner, grid_graph
 from .pacing import mass_quantile_length
 from .params import (
     FEEDBACK_RULES,
+    PATH_COSTS,
     GOAL_EDGE_RULES,
     PACE_RULES,
     SHORTEST_PATH_BACKENDS,
@@ -37,6 +38,7 @@ __all__ = [
     "BaselineParams",
     "SuccessParams",
     "FEEDBACK_RULES",
+    "PATH_COSTS",
     "ADOCPlanner",
     "ReplanRecord",
     "REPLAN_REASONS",

@@ -157,7 +157,9 @@ class ADOCPlanner:
         self.obstacle_mass_bound = params.obstacle_mass_bound
         tolerance, penalty = params.goal_tolerance, params.stay_penalty
         self.goal_tolerance = self.step_length if tolerance is None else tolerance
-        self.stay_penalty = self.step_length**2 if penalty is None else penalty
+        if penalty is None:  # the transport term of one step
+            penalty = float(roadmap.transport_term(np.array(self.step_length**2)))
+        self.stay_penalty = penalty
         self.replan_tolerance = params.replan_tolerance
         self.pace = params.pace
         self.pace_quantile = params.pace_quantile

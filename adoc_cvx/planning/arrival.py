@@ -44,9 +44,9 @@ class SuccessParams:
         Naming every rejected field.
     """
 
-    fraction: float = 0.95
+    fraction: float = 0.98
     mahalanobis2: float = 9.2103
-    weight_tolerance: float = 0.05
+    weight_tolerance: float = 0.02
 
     def __post_init__(self) -> None:
         check = Checks(self)

@@ -308,7 +308,12 @@ class _EdgeCosts:
         covariance_tolerance: float,
         support_sigmas: float,
         block_occupied_paths: bool,
+        path_cost: str = "w2_squared",
+        tie_break: float = 0.0,
+        obstacle_weight: float = 1.0,
     ) -> None:
+        self.path_cost, self.tie_break = path_cost, tie_break
+        self.obstacle_weight = obstacle_weight
         self.node_means, self.node_covariances = node_means, node_covariances
         self.node_is_goal = node_is_goal
         self.src, self.dst = src, dst
@@ -350,12 +355,22 @@ class _EdgeCosts:
         """Take ``grid``, equal in every cell to the current map: nothing to recompute."""
         self.fields.map = grid
 
+    def transport_term(self, w2_squared: np.ndarray) -> np.ndarray:
+        r"""The transport part of a cost: :math:`W_2^2` (the paper's (42)) or, under
+        ``path_cost="w2"``, the length :math:`W_2 + \epsilon W_2^2`."""
+        w2sq = np.asarray(w2_squared, dtype=float)
+        if self.path_cost == "w2":
+            return np.sqrt(w2sq) + self.tie_break * w2sq
+        return w2sq.copy()
+
     def assemble(self, edges: np.ndarray) -> np.ndarray:
         """Cost of the given edges from the cached masses (modified (42))."""
         obstacle = self.node_obstacle_mass[self.dst[edges]] + self.edge_obstacle[edges]
         if self.belief_fields is not None:
             obstacle = obstacle + self.belief_weight * self.belief_edge[edges]
-        cost = self.edge_w2_squared[edges] + np.where(self.charged[edges], obstacle, 0.0)
+        cost = self.transport_term(self.edge_w2_squared[edges]) + np.where(
+            self.charged[edges], self.obstacle_weight * obstacle, 0.0
+        )
         if self.block_occupied_paths:
             cost = np.where(self.edge_blocked[edges] & self.charged[edges], np.inf, cost)
         return cost
@@ -458,7 +473,7 @@ class _EdgeCosts:
         """Edge-rule costs of pairs (Gaussian p -> node targets[p])."""
         charged = ~self.node_is_goal[targets] | (self.goal_edge_rule == "interpolated")
         steps = np.where(charged, _steps(w2sq, self.step_length), 0)
-        cost = w2sq.copy()
+        cost = self.transport_term(w2sq)
         grid = self.map
         if grid is None or not charged.any():
             return cost
@@ -475,7 +490,7 @@ class _EdgeCosts:
             mass = mass + self.belief_weight * self.belief_fields.masses(means, interp_class)
             node_mass = node_mass + self.belief_weight * self.belief_node[targets]
         obstacle = np.bincount(owner, weights=mass, minlength=steps.shape[0])
-        cost = cost + np.where(charged, node_mass + obstacle, 0.0)
+        cost = cost + np.where(charged, self.obstacle_weight * (node_mass + obstacle), 0.0)
         if self.block_occupied_paths:
             counts = np.clip(steps - 1, 0, None)
             blocked = _blocked(

@@ -34,17 +34,20 @@ __all__ = [
     "SHORTEST_PATH_BACKENDS",
     "PACE_RULES",
     "FEEDBACK_RULES",
+    "PATH_COSTS",
 ]
 
 GoalEdgeRule = Literal["interpolated", "paper"]
 ShortestPathBackend = Literal["networkx", "scipy"]
 PaceRule = Literal["wg", "max_pair", "mass_quantile"]
 FeedbackRule = Literal["planned", "measured"]
+PathCost = Literal["w2_squared", "w2"]
 
 GOAL_EDGE_RULES: tuple[str, ...] = get_args(GoalEdgeRule)
 SHORTEST_PATH_BACKENDS: tuple[str, ...] = get_args(ShortestPathBackend)
 PACE_RULES: tuple[str, ...] = get_args(PaceRule)
 FEEDBACK_RULES: tuple[str, ...] = get_args(FeedbackRule)
+PATH_COSTS: tuple[str, ...] = get_args(PathCost)
 
 
 def _default_covariance() -> np.ndarray:
@@ -98,10 +101,20 @@ class PlannerParams(ValueEquality):
     feedback_tolerance : float
         Under ``feedback: measured`` a replan starts from the measured PDF only when its WG
         distance to the planned one exceeds this (km), >= 0 (0: at every replan).
+    path_cost : {"w2_squared", "w2"}
+        Transport term of every edge and move: the paper's :math:`W_2^2` (42), or the length
+        :math:`W_2 + \epsilon W_2^2` (``epsilon = tie_break``).
+    tie_break : float
+        :math:`\epsilon` (1/km) of ``path_cost: w2``, >= 0.
+    obstacle_weight : float or None
+        Factor on every obstacle term of the edge and move costs, >= 0; None: ``step_length``
+        under ``path_cost: w2`` (a step taken inside an obstacle costs one more step of
+        travel), 1 under ``w2_squared`` (the paper's (42)). See :attr:`obstacle_factor`.
     goal_tolerance : float or None
         (internal) WG distance at which a target counts as the goal; None: ``step_length``.
     stay_penalty : float or None
-        (internal) Extra cost of staying on a collocation node; None: ``step_length ** 2``.
+        (internal) Extra cost of staying on a collocation node; None: the transport term of a
+        move of ``step_length``.
     replan_tolerance : float
         (internal) Obstacle-mass increase of the segment that triggers a replan, >= 0.
     covariance_tolerance : float
@@ -139,6 +152,9 @@ class PlannerParams(ValueEquality):
     obstacle_mass_bound: float = 0.05
     restart_after_steps: int = 50
     feedback_tolerance: float = 0.5
+    path_cost: PathCost = "w2"
+    tie_break: float = 0.05
+    obstacle_weight: float | None = None
     goal_tolerance: float | None = option(None, internal=True)
     stay_penalty: float | None = option(None, internal=True)
     replan_tolerance: float = option(1e-3, internal=True)
@@ -161,6 +177,7 @@ class PlannerParams(ValueEquality):
         check.one_of("goal_edge_rule", GOAL_EDGE_RULES)
         check.one_of("shortest_path_backend", SHORTEST_PATH_BACKENDS)
         check.one_of("pace", PACE_RULES)
+        check.one_of("path_cost", PATH_COSTS)
         check.flag("replan_on_map_change", "block_occupied_paths")
         check.number("pace_quantile", rule="must lie in (0, 1]", test=lambda v: 0 < v <= 1)
         check.number("pace_max_speedup", rule="must be >= 1", test=lambda v: v >= 1)
@@ -169,13 +186,22 @@ class PlannerParams(ValueEquality):
             "replan_tolerance",
             "covariance_tolerance",
             "feedback_tolerance",
+            "tie_break",
         )
         check.number(*at_least_0, rule="must be >= 0", test=lambda v: v >= 0)
         check.integer("restart_after_steps", rule="must be >= 0", test=lambda v: v >= 0)
-        for name in ("goal_tolerance", "stay_penalty"):
+        for name in ("goal_tolerance", "stay_penalty", "obstacle_weight"):
             if getattr(self, name) is not None:
                 check.number(name, rule="must be >= 0 (or None)", test=lambda v: v >= 0)
         check.done()
+
+    @property
+    def obstacle_factor(self) -> float:
+        """The factor on the obstacle terms: ``obstacle_weight``, or its default by
+        ``path_cost`` (``step_length`` under ``"w2"``, 1 under ``"w2_squared"``)."""
+        if self.obstacle_weight is not None:
+            return float(self.obstacle_weight)
+        return self.step_length if self.path_cost == "w2" else 1.0
 
     def _check_covariance(self, check: Checks) -> None:
         name = "collocation_covariance"

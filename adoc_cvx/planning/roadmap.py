@@ -163,6 +163,9 @@ class Roadmap:
             covariance_tolerance=params.covariance_tolerance,
             support_sigmas=self.support_sigmas,
             block_occupied_paths=self.block_occupied_paths,
+            path_cost=params.path_cost,
+            tie_break=params.tie_break,
+            obstacle_weight=params.obstacle_factor,
         )
         self._set_graph()
         self._ctg_cache: dict[str, np.ndarray] = {}
@@ -266,6 +269,12 @@ class Roadmap:
     def obstacle_map(self) -> OccupancyGrid | None:
         """The map the current costs were computed from (None: obstacle-free)."""
         return self._costs.map
+
+    def transport_term(self, w2_squared: ArrayLike) -> np.ndarray:
+        r"""Transport part of the edge and move costs for the given :math:`W_2^2` values:
+        :math:`W_2^2` itself, or :math:`W_2 + \epsilon W_2^2` under ``path_cost: w2``
+        (docs/decisions.md, "planning": "edge costs by length")."""
+        return self._costs.transport_term(np.asarray(w2_squared, dtype=float))
 
     @property
     def node_w2_squared(self) -> np.ndarray:
@@ -534,7 +543,8 @@ class Roadmap:
         active = w2sq < threshold
         cost = np.full((n, n_nodes), np.inf)
         paper_goal = self.node_is_goal & (self.goal_edge_rule == "paper")
-        extra = np.where(paper_goal, self.node_obstacle_mass, 0.0)  # (37) on "paper" goal moves
+        # (37) on "paper" goal moves
+        extra = np.where(paper_goal, self.params.obstacle_factor * self.node_obstacle_mass, 0.0)
 
         fast = matched & (threshold <= self._threshold)
         if fast.any():

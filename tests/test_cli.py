@@ -63,6 +63,33 @@ def test_console_script_prints_the_version() -> None:
     assert done.returncode == 0 and done.stdout.strip() == f"adoc-cvx {__version__}"
 
 
+def test_python_dash_m_runs_the_cli_with_its_exit_codes(tmp_path: Path) -> None:
+    ok = subprocess.run(
+        [sys.executable, "-m", "adoc_cvx.cli", "--version"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert ok.returncode == 0 and ok.stdout.strip() == f"adoc-cvx {__version__}"
+    failed = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "adoc_cvx.cli",
+            "run",
+            "paper",
+            "--set",
+            "robots.count=-3",
+            "--out",
+            str(tmp_path),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert failed.returncode != 0 and "robots.count" in failed.stderr
+
+
 def test_version_and_help_in_process(capsys) -> None:
     code, out, _ = _main(capsys, "--version")
     assert code == 0 and out.strip() == f"adoc-cvx {__version__}"

@@ -9,8 +9,10 @@ import pytest
 from adoc_cvx.config import config_to_dict, load_config
 from adoc_cvx.methods import ADOCMethod
 from adoc_cvx.ot import GMM
+from adoc_cvx.planning import RouteGeodesics, measured_start
 from adoc_cvx.planning.estimation import refit_mixture
 from adoc_cvx.sim import simulate
+from adoc_cvx.world import OccupancyGrid
 
 
 def test_refit_matches_a_brute_force_hard_em_step() -> None:
@@ -69,23 +71,122 @@ def _slow_small(feedback: str, law: str = "transport") -> dict:
 @pytest.mark.parametrize(
     "law",
     [
-        "apf-assisted",
+        "transport",
         pytest.param(
-            "transport",
+            "apf-assisted",
             marks=pytest.mark.xfail(
                 strict=True,
-                reason="known gap: under the transport law planned feedback already tracks "
-                "the lagging swarm (179 steps) and measured feedback takes 231 (> 1.1 x)",
+                reason="known gap: the APF does not bring robots that lag on the plan's route "
+                "on, so keeping the plan there is slower (measured 364 vs planned 297 steps)",
             ),
         ),
     ],
 )
 def test_measured_feedback_converges_with_a_lagging_swarm(law: str) -> None:
-    """Robots at 3 km/h behind a plan paced for 5 km/h: measured feedback replans from where
-    they are and succeeds no later than 1.1 x the planned-feedback run (apf-assisted: measured
-    260 vs 297 steps), and it did replan from the measurement."""
+    """Robots at 3 km/h behind a plan paced for 5 km/h: measured feedback succeeds no later
+    than 1.1 x the planned-feedback run (transport: 183 and 183 steps); the robots lag on
+    the plan's route, so no replan moved the plan back to them (every detour within its
+    tolerance while the lag grew past 2 km)."""
     planned = simulate(_slow_small("planned", law), ADOCMethod)
-    measured = simulate(_slow_small("measured", law), ADOCMethod)
+    methods = []
+
+    def factory(config, rng=None):
+        methods.append(ADOCMethod(config, rng=rng))
+        return methods[-1]
+
+    measured = simulate(_slow_small("measured", law), factory)
     assert planned.success and measured.success
     assert measured.metrics["steps"] <= 1.1 * planned.metrics["steps"]
-    assert measured.replan_records != planned.replan_records
+    log = methods[0].feedback_log
+    assert len(log) >= 5
+    assert not any(start.moved.any() for start in log)
+    assert all(np.all(start.detour <= start.tolerance) for start in log)
+
+
+def _plan_at(means, covariance=0.1):
+    means = np.asarray(means, dtype=float)
+    return GMM(
+        np.full(len(means), 1 / len(means)),
+        means,
+        np.tile(np.eye(2) * covariance, (len(means), 1, 1)),
+    )
+
+
+def _wall_map(wall: bool) -> OccupancyGrid:
+    """10 x 6 km, 0.05 km cells; with ``wall``, a wall at x in [4.5, 5) from y = 1.5 to 6 (the
+    way round is through y < 1.5)."""
+    occupied = np.zeros((120, 200), dtype=bool)
+    if wall:
+        occupied[30:, 90:100] = True
+    return OccupancyGrid(occupied, resolution=0.05)
+
+
+@pytest.mark.parametrize("wall", [False, True])
+def test_lagging_robots_keep_the_plan_and_diverted_ones_replace_it(wall: bool) -> None:
+    """Goal at (9, 1). Component 0's robots lag 2 km behind it on the straight route: its
+    detour is ~0 and the plan is kept. Component 1's robots stand 2.8 km off, ahead and to
+    the side (no wall), or behind a wall the plan's mean is beyond (wall): the measured
+    component replaces the planned one, with the robots' mean and share."""
+    rng = np.random.default_rng(0)
+    goal = GMM([1.0], [[9.0, 1.0]], [np.eye(2) * 0.2])
+    plan = _plan_at([[6.0, 1.0], [6.0, 3.5]])
+    lagging = rng.normal([4.0, 1.0], 0.15, (60, 2))
+    if wall:
+        diverted = rng.normal([3.0, 3.5], 0.15, (40, 2))
+    else:
+        diverted = rng.normal([8.0, 5.5], 0.15, (40, 2))
+    positions = np.vstack([lagging, diverted])
+    obstacle_map = _wall_map(wall)
+    start = measured_start(
+        positions, plan, goal, obstacle_map, RouteGeodesics(), tolerance=0.5, prior_count=5.0
+    )
+    # independent geodesics: networkx on the same coarse grid
+    assert start.detour[0] < 0.3
+    assert start.moved.tolist() == [False, True]
+    assert start.replaced
+    kept = np.flatnonzero(np.all(np.isclose(start.pdf.means, plan.means[0]), axis=1))
+    assert kept.size == 1
+    moved = np.flatnonzero(np.isclose(start.pdf.means, diverted.mean(axis=0)).all(axis=1))
+    assert moved.size == 1
+    assert start.pdf.weights[moved[0]] == pytest.approx(0.4)
+    assert start.pdf.weights[kept[0]] == pytest.approx(0.6)
+    straight = np.hypot(*(diverted.mean(axis=0) - plan.means[1]))
+    if wall:  # round the wall's end at y = 1.5: 5.02 + 3.91 - 6.94 = 1.99 km in the plane
+        assert start.detour[1] > 1.6 and straight == pytest.approx(3.0, abs=0.1)
+    else:  # 2.83 + 3.91 - 4.61 = 2.12 km in the plane; 1.74 on the 8-connected grid
+        assert 1.5 < start.detour[1] < 2.6
+
+
+def test_robots_on_the_plan_give_the_plan_itself() -> None:
+    """Robots drawn from the planned PDF: nothing differs beyond sampling error, the start
+    is the planned PDF object itself."""
+    rng = np.random.default_rng(1)
+    goal = GMM([1.0], [[9.0, 1.0]], [np.eye(2) * 0.2])
+    plan = _plan_at([[6.0, 1.0], [6.0, 3.5]])
+    positions = plan.sample(400, rng)
+    start = measured_start(
+        positions, plan, goal, _wall_map(False), RouteGeodesics(), tolerance=0.5, prior_count=5.0
+    )
+    assert not start.replaced and start.pdf is plan
+
+
+def test_route_geodesics_match_networkx_on_the_coarse_grid() -> None:
+    import networkx as nx
+
+    from adoc_cvx.planning import grid_graph
+
+    geo = RouteGeodesics(resolution=0.25)
+    obstacle_map = _wall_map(True)
+    src = np.array([[3.0, 3.5], [6.0, 3.5]])
+    dst = np.array([[9.0, 1.0], [1.0, 1.0]])
+    dist = geo.distances(obstacle_map, src, dst)
+    blocked = np.zeros((24, 40), dtype=bool)
+    blocked[6:, 18:20] = True
+    graph = nx.from_scipy_sparse_array(grid_graph(blocked, 0.25))
+    cell = lambda p: int(p[1] / 0.25) * 40 + int(p[0] / 0.25)  # noqa: E731
+    for i, s in enumerate(src):
+        for j, d in enumerate(dst):
+            expected = nx.shortest_path_length(graph, cell(s), cell(d), weight="weight")
+            assert dist[i, j] == pytest.approx(expected)
+    # round the wall's end at y = 1.5: (3, 3.5) -> (4.75, 1.5) -> (9, 1) is 6.94 km, not 6.5
+    assert 6.9 < dist[0, 0] < 8.0

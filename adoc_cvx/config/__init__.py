@@ -143,8 +143,8 @@ Planner (:class:`~adoc_cvx.planning.PlannerParams`, :class:`~adoc_cvx.planning.B
 ``planner.restart_after_steps`` = ``50``
     Replan from the measured PDF this long after the plan reached :math:`\wp_f` (0: never).
 ``planner.feedback_tolerance`` = ``0.5``
-    Under ``feedback: measured``, replan from the measured PDF only past this WG distance
-    to the planned one (0: always).
+    Under ``feedback: measured``, re-plan a component from its robots only past this
+    detour (km) plus grid and sampling error.
 ``planner.spp_resolution`` = ``0.25``
     SPP's coarse grid cell.
 ``planner.assignment_exact_max`` = ``4000``

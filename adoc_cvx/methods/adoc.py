@@ -7,6 +7,7 @@ Decisions (docs/decisions.md, "methods (baselines)"):
 Decisions (docs/decisions.md, "planning"):
 
 * measured feedback on the roadmap components
+* measured feedback replans only the components the robots left the route of
 """
 
 from __future__ import annotations
@@ -17,8 +18,15 @@ import numpy as np
 
 from adoc_cvx.config import ScenarioConfig, swarm_estimator
 from adoc_cvx.mapping import MapUpdate
-from adoc_cvx.ot import GMM, wg_distance
-from adoc_cvx.planning import ADOCPlanner, Roadmap, collocation_components
+from adoc_cvx.ot import GMM
+from adoc_cvx.planning import (
+    ADOCPlanner,
+    FeedbackStart,
+    Roadmap,
+    RouteGeodesics,
+    collocation_components,
+    measured_start,
+)
 from adoc_cvx.planning.arrival import check_success
 from adoc_cvx.sim.protocol import MethodTarget
 from adoc_cvx.world import OccupancyGrid
@@ -52,6 +60,8 @@ class ADOCMethod:
         self.restarts = 0
         self._feedback_tolerance = params.feedback_tolerance
         self.feedback_replans = 0
+        self._geodesics = RouteGeodesics()
+        self.feedback_log: list[FeedbackStart] = []
 
     @property
     def replan_records(self) -> list[Any]:
@@ -64,6 +74,7 @@ class ADOCMethod:
 
     def reset(self, positions: np.ndarray, obstacle_map: OccupancyGrid) -> None:
         self.planner.reset(self._initial, obstacle_map)
+        self.feedback_log = []
 
     def target(
         self,
@@ -84,16 +95,26 @@ class ADOCMethod:
             self.restarts += 1
         measured = None
         if self._feedback == "measured" and self.planner.replan_due(obstacle_map, map_update):
-            estimate = self.measured_pdf(positions)
-            current = self.planner.current
-            lag = wg_distance(estimate, current, solver="emd").distance
-            if lag > self._feedback_tolerance:
-                measured = estimate
-                self.feedback_replans += 1
+            measured = self._feedback_start(positions, obstacle_map)
+            self.feedback_replans += measured is not None
         pdf = self.planner.next_target(obstacle_map, map_update, measured=measured)
         if not self.planner.finished:
             self._last_restart = step
         return MethodTarget(pdf=pdf, final=self.planner.finished)
+
+    def _feedback_start(self, positions: np.ndarray, obstacle_map: OccupancyGrid) -> GMM | None:
+        """The measured start of a replan or restart; None: start from the plan."""
+        start = measured_start(
+            positions,
+            self.planner.current,
+            self._goal,
+            obstacle_map,
+            self._geodesics,
+            tolerance=self._feedback_tolerance,
+            prior_count=PRIOR_COUNT,
+        )
+        self.feedback_log.append(start)
+        return start.pdf if start.replaced else None
 
     def _arrived(self, positions: np.ndarray) -> bool:
         return check_success(positions, self._goal, self._success).success

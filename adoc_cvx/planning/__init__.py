@@ -11,7 +11,8 @@ graph (45)), :mod:`~adoc_cvx.planning.interpolants` (52), :mod:`~adoc_cvx.planni
 :mod:`~adoc_cvx.planning.adoc_planner` (Algorithm 1) with :mod:`~adoc_cvx.planning.pruning`,
 :mod:`~adoc_cvx.planning.pacing`, :mod:`~adoc_cvx.planning.segments` and
 :mod:`~adoc_cvx.planning.records`; :mod:`~adoc_cvx.planning.grid_paths`,
-:mod:`~adoc_cvx.planning.arrival` and :mod:`~adoc_cvx.planning.estimation`.
+:mod:`~adoc_cvx.planning.arrival`, :mod:`~adoc_cvx.planning.estimation` and
+:mod:`~adoc_cvx.planning.feedback` (the start of a replan under measured feedback).
 """
 
 from .adoc_planner import ADOCPlanner
@@ -19,6 +20,7 @@ from .arrival import SuccessCheck, SuccessParams, check_success, success_rule
 from .collocation import collocation_components
 from .edge_costs import CostUpdate, TransportCosts, changed_bbox
 from .estimation import SwarmEstimator, estimate_component_weights
+from .feedback import FeedbackStart, RouteGeodesics, measured_start
 from .grid_paths import GridPathPlanner, grid_graph
 from .pacing import mass_quantile_length
 from .params import (
@@ -38,6 +40,9 @@ __all__ = [
     "SuccessParams",
     "FEEDBACK_RULES",
     "ADOCPlanner",
+    "FeedbackStart",
+    "RouteGeodesics",
+    "measured_start",
     "ReplanRecord",
     "REPLAN_REASONS",
     "PACE_RULES",

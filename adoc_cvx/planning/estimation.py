@@ -121,6 +121,33 @@ class SwarmEstimator:
 _REFIT_BATCH = 1_000_000  # robot x component entries per assignment batch (memory bound)
 
 
+def hard_em_owner(positions: np.ndarray, reference: GMM) -> np.ndarray:
+    r"""Each robot's most likely component of ``reference``, the argmax of
+    :math:`\log w_k - \tfrac12 \log\det\Sigma_k - \tfrac12 (x - \mu_k)^\top \Sigma_k^{-1}
+    (x - \mu_k)`, in batches (memory O(batch)).
+
+    Parameters
+    ----------
+    positions : ndarray, shape (N, 2)
+    reference : GMM
+
+    Returns
+    -------
+    ndarray of int, shape (N,)
+    """
+    n = positions.shape[0]
+    k = reference.n_components
+    log_w = np.log(np.maximum(reference.weights, 1e-300))
+    _, log_det = np.linalg.slogdet(reference.covariances)
+    owner = np.empty(n, dtype=np.intp)
+    batch = max(1, _REFIT_BATCH // max(k, 1))
+    for lo in range(0, n, batch):
+        chunk = positions[lo : lo + batch]
+        score = log_w - 0.5 * log_det - 0.5 * reference.mahalanobis_squared(chunk)
+        owner[lo : lo + batch] = np.argmax(score, axis=1)
+    return owner
+
+
 def refit_mixture(positions: np.ndarray, reference: GMM, *, prior_count: float) -> GMM:
     r"""The robots' distribution as the reference mixture re-estimated from their positions:
     one hard-EM step started at ``reference`` (the planned PDF the robots are tracking).
@@ -145,14 +172,7 @@ def refit_mixture(positions: np.ndarray, reference: GMM, *, prior_count: float) 
     """
     n = positions.shape[0]
     k = reference.n_components
-    log_w = np.log(np.maximum(reference.weights, 1e-300))
-    _, log_det = np.linalg.slogdet(reference.covariances)
-    owner = np.empty(n, dtype=np.intp)
-    batch = max(1, _REFIT_BATCH // max(k, 1))
-    for lo in range(0, n, batch):
-        chunk = positions[lo : lo + batch]
-        score = log_w - 0.5 * log_det - 0.5 * reference.mahalanobis_squared(chunk)
-        owner[lo : lo + batch] = np.argmax(score, axis=1)
+    owner = hard_em_owner(positions, reference)
     count = np.bincount(owner, minlength=k).astype(float)
     sums = np.stack([np.bincount(owner, weights=positions[:, d], minlength=k) for d in (0, 1)], 1)
     keep = count > 0

@@ -96,8 +96,9 @@ class PlannerParams(ValueEquality):
         Plan again from the measured PDF this many steps after the plan reached the goal
         without the robots meeting the success rule, >= 0 (0 disables it).
     feedback_tolerance : float
-        Under ``feedback: measured`` a replan starts from the measured PDF only when its WG
-        distance to the planned one exceeds this (km), >= 0 (0: at every replan).
+        Under ``feedback: measured`` a planned component is re-planned from its robots only
+        when following the plan costs them a detour longer than this (km) plus the grid's
+        and the sampling error (:mod:`adoc_cvx.planning.feedback`), >= 0.
     goal_tolerance : float or None
         (internal) WG distance at which a target counts as the goal; None: ``step_length``.
     stay_penalty : float or None

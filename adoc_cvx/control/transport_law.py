@@ -156,8 +156,15 @@ def quantile_points(n: int, probability: float) -> np.ndarray:
 
 class _GeodesicFields:
     """Shortest-path distances on a coarse 8-connected grid of the map (soft clearance as in
-    :class:`~adoc_cvx.planning.GridPathPlanner`), one Dijkstra per source cell, cached until
-    the coarse grid changes."""
+    :class:`~adoc_cvx.planning.GridPathPlanner`), one Dijkstra per source cell, kept until
+    the coarse grid changes.
+
+    The distance fields live as the rows of one table (``table``, shape (rows, cells)); a
+    source cell's row is computed once per coarse grid (:meth:`rows`) and every lookup is a
+    fancy index into the table, so a step copies no field. The graph is stored symmetric
+    and searched as directed, which gives the same distances as an undirected search of
+    the one-sided graph without transposing it at every call.
+    """
 
     def __init__(self, resolution: float, clearance: float, clearance_penalty: float = 4.0):
         self.resolution = resolution
@@ -166,8 +173,14 @@ class _GeodesicFields:
         self._map: OccupancyGrid | None = None
         self._blocked: np.ndarray | None = None
         self._graph = None
-        self._fields: dict[int, np.ndarray] = {}
+        self._row_of: dict[int, int] = {}
+        self._buffer = np.zeros((0, 0))  # capacity doubles, so adding rows is amortised O(1)
         self.n_dijkstra = 0
+
+    @property
+    def table(self) -> np.ndarray:
+        """The distance fields computed on the current coarse grid, shape (rows, cells)."""
+        return self._buffer[: len(self._row_of)]
 
     def update(self, obstacle_map: OccupancyGrid) -> None:
         if obstacle_map is self._map:
@@ -182,18 +195,21 @@ class _GeodesicFields:
             return padded.reshape(cy, factor, cx, factor).any(axis=(1, 3))
 
         blocked = coarsen(obstacle_map.occupied)
-        near = coarsen(obstacle_map.distance_field < self.clearance)
         self._map = obstacle_map
         self.res = factor * obstacle_map.resolution
         self.origin = obstacle_map.origin
         if self._blocked is not None and np.array_equal(blocked, self._blocked):
             return
+        # the soft clearance is read only when the coarse grid changes
+        near = coarsen(obstacle_map.distance_field < self.clearance)
         self._blocked = blocked
         self.shape = blocked.shape
         self._nearest = ndimage.distance_transform_edt(blocked, return_indices=True)[1]
         factor_field = 1.0 + self.clearance_penalty * near
-        self._graph = grid_graph(blocked, self.res, node_factor=factor_field)
-        self._fields.clear()
+        one_sided = grid_graph(blocked, self.res, node_factor=factor_field)
+        self._graph = (one_sided + one_sided.T).tocsr()
+        self._row_of.clear()
+        self._buffer = np.zeros((0, blocked.size))
 
     def cells(self, points: np.ndarray) -> np.ndarray:
         cy, cx = self.shape
@@ -211,15 +227,27 @@ class _GeodesicFields:
         out[blocked] = rows.ravel()[cells[blocked]] * self.shape[1] + cols.ravel()[cells[blocked]]
         return out
 
+    def rows(self, sources: np.ndarray) -> np.ndarray:
+        """The row of ``table`` holding each source cell's distance field (computing the
+        missing ones in one multi-source call), shape (len(sources),)."""
+        unique = np.unique(sources)
+        missing = [int(s) for s in unique if int(s) not in self._row_of]
+        if missing:
+            dist = csgraph.dijkstra(self._graph, directed=True, indices=missing)
+            self.n_dijkstra += len(missing)
+            start = len(self._row_of)
+            if start + len(missing) > self._buffer.shape[0]:
+                grown = np.empty((2 * (start + len(missing)), self._buffer.shape[1]))
+                grown[:start] = self._buffer[:start]
+                self._buffer = grown
+            self._buffer[start : start + len(missing)] = dist
+            self._row_of.update(zip(missing, range(start, start + len(missing)), strict=True))
+        lookup = np.array([self._row_of[int(s)] for s in unique], dtype=np.intp)
+        return lookup[np.searchsorted(unique, sources)]
+
     def fields(self, sources: np.ndarray) -> np.ndarray:
         """Distances from each source cell to every cell, shape (len(sources), cells)."""
-        missing = np.array([s for s in np.unique(sources) if int(s) not in self._fields])
-        if missing.size:
-            dist = csgraph.dijkstra(self._graph, directed=False, indices=missing)
-            self.n_dijkstra += missing.size
-            for s, row in zip(missing, dist, strict=True):
-                self._fields[int(s)] = row
-        return np.stack([self._fields[int(s)] for s in sources])
+        return self.table[self.rows(sources)]
 
     def line_of_sight(self, starts: np.ndarray, ends: np.ndarray, max_length: float):
         delta = ends - starts
@@ -291,7 +319,7 @@ class TransportController:
         self._fields = _GeodesicFields(self.tracking.path_grid, params.rho_obstacle)
         self._clearance_cache: tuple[OccupancyGrid, OccupancyGrid] | None = None
         self._z: np.ndarray | None = None
-        self._followed_means: np.ndarray | None = None
+        self._followed_means: np.ndarray | None = None  # the means of the last target PDF
         self._steps = 0
         self.assignment: np.ndarray | None = None
         self.n_switches = 0
@@ -301,28 +329,29 @@ class TransportController:
     def _kept_components(self, means: np.ndarray, n: int) -> np.ndarray:
         """For each robot, the current component continuing the one it followed (nearest mean
         within the distance components can move between two assignments), else -1."""
-        if self._followed_means is None or self._followed_means.shape[0] != n:
+        if self._followed_means is None or self.assignment is None or self.assignment.size != n:
             return np.full(n, -1, dtype=np.intp)
+        # robots that followed the same component share its continuation: (C_last, C) work
         d2 = ((self._followed_means[:, None, :] - means[None, :, :]) ** 2).sum(-1)
-        kept = np.argmin(d2, axis=1)
+        successor = np.argmin(d2, axis=1)
         reach = 3.0 * self.params.step_length * self.tracking.reassign_every
-        kept[d2[np.arange(n), kept] > reach**2] = -1
-        return kept
+        successor[d2[np.arange(successor.size), successor] > reach**2] = -1
+        return successor[self.assignment]
 
-    def _assign(self, p: np.ndarray, target: GMM, mean_cells: np.ndarray) -> np.ndarray:
-        """Exact transport of robot groups (same coarse cell, same kept component) to the
-        components; returns each robot's component."""
-        n, n_comp = p.shape[0], target.n_components
+    def _assign(self, cells: np.ndarray, target: GMM, mean_rows: np.ndarray) -> np.ndarray:
+        """Exact transport of robot groups (same coarse cell ``cells``, same kept component)
+        to the components (distance fields in rows ``mean_rows`` of the table); returns each
+        robot's component."""
+        n, n_comp = cells.shape[0], target.n_components
         kept = self._kept_components(target.means, n)
         due = self._steps % self.tracking.reassign_every == 0
         if not due and self.assignment is not None and np.all(kept >= 0):
             return kept
-        cells = self._fields.nearest_free(self._fields.cells(p))
         key = cells * (n_comp + 1) + (kept + 1)
         groups, group_of, counts = np.unique(key, return_inverse=True, return_counts=True)
         g_cells, g_kept = np.divmod(groups, n_comp + 1)
         g_kept -= 1
-        geodesic = self._fields.fields(mean_cells)[:, g_cells].T  # (G, C)
+        geodesic = self._fields.table[mean_rows[None, :], g_cells[:, None]]  # (G, C)
         # unreachable components: a finite, large cost, so the capacities stay feasible
         finite = np.isfinite(geodesic)
         big = 10.0 * (float(geodesic[finite].max()) if finite.any() else 1.0) + 1.0
@@ -390,13 +419,16 @@ class TransportController:
             empty = np.zeros((0, 2))
             return ControlStep(empty, np.zeros(0, bool), empty, 0, np.zeros(0, bool), 0.0, 0.0)
         self._fields.update(obstacle_map)
-        mean_cells = self._fields.nearest_free(self._fields.cells(target_pdf.means))
-        assignment = self._assign(p, target_pdf, mean_cells)
+        mean_rows = self._fields.rows(
+            self._fields.nearest_free(self._fields.cells(target_pdf.means))
+        )
+        cells = self._fields.nearest_free(self._fields.cells(p))
+        assignment = self._assign(cells, target_pdf, mean_rows)
         self.assignment = assignment
-        self._followed_means = target_pdf.means[assignment]
+        self._followed_means = target_pdf.means
         self._steps += 1
         goal = self.target_points(target_pdf, assignment, n, final=final_target)
-        direction, reach = self._directions(p, goal, target_pdf, mean_cells, assignment)
+        direction, reach = self._directions(p, goal, target_pdf, (mean_rows, cells), assignment)
         direction = self._separated(p, direction, reach > 0.5 * self.params.step_length)
         # the paper's constant speed, as for target points (decision 12): a full step unless
         # the robot is within half a step of its target point
@@ -437,15 +469,16 @@ class TransportController:
         unit = np.where(norm[:, None] > 0, steered / np.maximum(norm, 1e-300)[:, None], 0.0)
         return np.where(moving[:, None], unit, direction)
 
-    def _directions(self, p, goal, target, mean_cells, assignment):
+    def _directions(self, p, goal, target, located, assignment):
         """Unit directions and the distance a robot may cover toward its goal this step (its
-        straight-line distance to the goal when it goes straight, else unlimited)."""
+        straight-line distance to the goal when it goes straight, else unlimited);
+        ``located`` = (the components' table rows, the robots' free cells)."""
+        mean_rows, cells = located
         delta = goal - p
         length = np.linalg.norm(delta, axis=1)
         # go straight where the next stretch is clear and no wall forces a detour
-        fields = self._fields.fields(mean_cells)
-        cells = self._fields.nearest_free(self._fields.cells(p))
-        geodesic = fields[assignment, cells]
+        robot_rows = mean_rows[assignment]
+        geodesic = self._fields.table[robot_rows, cells]
         to_mean = np.linalg.norm(target.means[assignment] - p, axis=1)
         straight = self._fields.line_of_sight(p, goal, _LINE_OF_SIGHT_KM) & (
             geodesic <= _DETOUR_RATIO * to_mean + 2.0 * self._fields.res
@@ -454,7 +487,7 @@ class TransportController:
         reach = np.where(straight, length, math.inf)
         around = np.flatnonzero(~straight)
         if around.size:
-            ways, stuck = self._fields.waypoints(p[around], fields, assignment[around])
+            ways, stuck = self._fields.waypoints(p[around], self._fields.table, robot_rows[around])
             ways[stuck] = goal[around[stuck]]
             d = ways - p[around]
             norm = np.linalg.norm(d, axis=1)

@@ -9,18 +9,29 @@ configuration is timed over several consecutive steps in one process; medians ar
 
 The transport law (``control.law: transport``) is timed on a moving planned PDF of 30
 components (the means drift by D = 0.05 km per step, as a planned segment's do), so its
-caches of geodesic fields are exercised as in a run.
+caches of geodesic fields are exercised as in a run; its ``rho_robot`` (separation
+steering) is scaled with N as in the ``crowd`` scenarios, 0.1 sqrt(500 / N) km.
 
 Usage::
 
-    python benchmarks/control.py [--quick] [--law apf|transport|both] [--json PATH]
+    python benchmarks/control.py [--quick] [--law apf|transport|both] [--reference REV]
+        [--no-paper] [--json PATH]
+
+``--reference REV`` also times ``adoc_cvx/control/transport_law.py`` as it was at git
+revision REV on the same inputs, step by step in the same process (and checks that both
+give the same positions). The transport law is also timed on a real run: the inputs of every
+step of ``paper`` (seed 0) are recorded and replayed (``--no-paper`` skips it).
 """
 
 from __future__ import annotations
 
 import argparse
 import platform
+import subprocess
+import sys
 import time
+import types
+from pathlib import Path
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -28,6 +39,7 @@ from scipy.spatial import cKDTree
 from adoc_cvx.control import APFController, APFParams, TransportController
 from adoc_cvx.io import atomic_write_json
 from adoc_cvx.ot import GMM
+from adoc_cvx.scenarios import crowd_rho_robot
 from adoc_cvx.world import OccupancyGrid
 
 
@@ -84,30 +96,137 @@ def moving_plan(step: int) -> GMM:
     return GMM(weights / weights.sum(), means, np.repeat(0.5 * np.eye(2)[None], 30, 0))
 
 
-def time_transport_steps(n_robots: int, n_steps: int, seed: int = 0) -> dict:
+def reference_law(rev: str):
+    """``TransportController`` as ``adoc_cvx/control/transport_law.py`` was at git revision
+    ``rev`` (loaded from ``git show``; its imports resolve against the current package)."""
+    root = Path(__file__).resolve().parents[1]
+    source = subprocess.run(
+        ["git", "-C", str(root), "show", f"{rev}:adoc_cvx/control/transport_law.py"],
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout
+    module = types.ModuleType(f"_transport_law_at_{rev}")
+    module.__file__ = f"{rev}:adoc_cvx/control/transport_law.py"
+    sys.modules[module.__name__] = module  # dataclasses look their module up
+    exec(compile(source, module.__file__, "exec"), module.__dict__)  # noqa: S102
+    return module.TransportController
+
+
+def time_transport_steps(
+    n_robots: int, n_steps: int, seed: int = 0, reference: str | None = None
+) -> dict:
+    """The transport law on ``moving_plan`` (and, with ``reference``, the law at that git
+    revision on the same inputs, step by step in the same process, alternating which runs
+    first); ``rho_robot`` scaled with N as in the ``crowd`` scenarios."""
     grid = paper_like_map()
     rng = np.random.default_rng(seed)
     positions = rng.uniform((0, 0), (20, 16), size=(2 * n_robots, 2))
     positions = positions[~grid.is_occupied(positions)][:n_robots]
-    controller = TransportController(APFParams())
-    controller.step(positions, grid, target_pdf=moving_plan(0))  # warm-up (first fields)
-    times, switches = [], []
+    params = APFParams(rho_robot=crowd_rho_robot(n_robots))
+    laws = {"new": TransportController(params)}
+    if reference is not None:
+        laws["reference"] = reference_law(reference)(params)
+    for law in laws.values():  # warm-up (first fields)
+        law.step(positions, grid, target_pdf=moving_plan(0))
+    times: dict[str, list[float]] = {name: [] for name in laws}
+    switches, identical = [], True
     for k in range(1, n_steps + 1):
         target = moving_plan(k)
-        t0 = time.perf_counter()
-        out = controller.step(positions, grid, target_pdf=target)
-        times.append(time.perf_counter() - t0)
-        switches.append(controller.n_switches)
-        positions = out.new_positions
-    return {
+        outs = {}
+        for name in list(laws)[:: 1 if k % 2 else -1]:
+            t0 = time.perf_counter()
+            outs[name] = laws[name].step(positions, grid, target_pdf=target)
+            times[name].append(time.perf_counter() - t0)
+        switches.append(laws["new"].n_switches)
+        if "reference" in outs:
+            identical &= bool(
+                np.array_equal(outs["new"].new_positions, outs["reference"].new_positions)
+            )
+        positions = outs["new"].new_positions
+    row = {
         "law": "transport",
         "n_robots": int(positions.shape[0]),
         "steps": n_steps,
-        "median_step_s": float(np.median(times)),
-        "min_step_s": float(np.min(times)),
+        "rho_robot": params.rho_robot,
+        "median_step_s": float(np.median(times["new"])),
+        "min_step_s": float(np.min(times["new"])),
         "median_switches": float(np.median(switches)),
-        "dijkstra_runs": controller._fields.n_dijkstra,
+        "dijkstra_runs": laws["new"]._fields.n_dijkstra,
     }
+    if reference is not None:
+        row["reference"] = reference
+        row["reference_median_step_s"] = float(np.median(times["reference"]))
+        row["same_positions_as_reference"] = identical
+    return row
+
+
+def time_paper_run(reference: str | None = None) -> dict:
+    """The transport law's per-step time on the inputs of a real run: ``paper`` (seed 0,
+    N = 500) is simulated once, recording what the controller is given at every step, and
+    the steps are replayed through the law (and the reference) in this process."""
+    from adoc_cvx.api import run_config
+    from adoc_cvx.config import config_to_dict, load_config
+
+    recorded = []
+    original = TransportController.step
+
+    def recording(self, positions, obstacle_map, **kw):
+        recorded.append((np.array(positions), obstacle_map, kw))
+        return original(self, positions, obstacle_map, **kw)
+
+    data = config_to_dict(load_config("paper"))
+    data["output"]["figures"] = False
+    TransportController.step = recording
+    try:
+        t0 = time.perf_counter()
+        run_config(load_config(data))
+        wall = time.perf_counter() - t0
+    finally:
+        TransportController.step = original
+    cfg = load_config(data)
+    params = APFParams(speed=cfg.robots.speed, dt=cfg.time.dt, rho_robot=cfg.control.rho_robot)
+    laws = {"new": TransportController(params)}
+    if reference is not None:
+        laws["reference"] = reference_law(reference)(params)
+    times: dict[str, list[float]] = {name: [] for name in laws}
+    identical = True
+    for k, (positions, obstacle_map, kw) in enumerate(recorded):
+        outs = {}
+        for name in list(laws)[:: 1 if k % 2 else -1]:
+            t0 = time.perf_counter()
+            outs[name] = laws[name].step(positions, obstacle_map, **kw)
+            times[name].append(time.perf_counter() - t0)
+        if "reference" in outs:
+            identical &= bool(
+                np.array_equal(outs["new"].new_positions, outs["reference"].new_positions)
+            )
+    row = {
+        "scenario": "paper",
+        "n_robots": int(recorded[0][0].shape[0]),
+        "steps": len(recorded),
+        "run_wall_s": wall,
+        "median_step_s": float(np.median(times["new"])),
+        "mean_step_s": float(np.mean(times["new"])),
+        "dijkstra_runs": laws["new"]._fields.n_dijkstra,
+    }
+    if reference is not None:
+        row["reference"] = reference
+        row["reference_median_step_s"] = float(np.median(times["reference"]))
+        row["reference_mean_step_s"] = float(np.mean(times["reference"]))
+        row["same_positions_as_reference"] = identical
+    return row
+
+
+def print_transport(rows: list[dict]) -> None:
+    print(f"{'N':>8} {'median step (s)':>16} {'per robot (us)':>15} {'reference (s)':>14}")
+    for row in rows:
+        ref = row.get("reference_median_step_s", float("nan"))
+        print(
+            f"{row['n_robots']:>8} {row['median_step_s']:>16.4f} "
+            f"{1e6 * row['median_step_s'] / row['n_robots']:>15.2f} {ref:>14.4f}"
+            + ("" if "reference" not in row else f"  same: {row['same_positions_as_reference']}")
+        )
 
 
 def main() -> None:
@@ -115,24 +234,32 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="fewer robots and steps")
     parser.add_argument("--json", metavar="PATH", help="write the results as JSON")
     parser.add_argument("--law", choices=["apf", "transport", "both"], default="both")
+    parser.add_argument(
+        "--reference",
+        metavar="REV",
+        help="also time the transport law at this git revision, side by side",
+    )
+    parser.add_argument(
+        "--no-paper", action="store_true", help="skip the replay of the paper run's steps"
+    )
     args = parser.parse_args()
     sizes = [500, 10_000, 100_000]
     n_steps = 3 if args.quick else 10
     if args.quick:
         sizes = [500, 10_000]
-    transport = []
+    transport, paper = [], None
     if args.law in ("transport", "both"):
-        transport = [time_transport_steps(n, n_steps) for n in sizes]
-        print(f"{'N':>8} {'median step (s)':>16} {'per robot (us)':>15} {'switches':>9}")
-        for row in transport:
-            print(
-                f"{row['n_robots']:>8} {row['median_step_s']:>16.4f} "
-                f"{1e6 * row['median_step_s'] / row['n_robots']:>15.2f} "
-                f"{row['median_switches']:>9.1f}"
-            )
+        transport = [time_transport_steps(n, n_steps, reference=args.reference) for n in sizes]
+        print_transport(transport)
+        if not args.no_paper:
+            paper = time_paper_run(args.reference)
+            print("paper run, replayed:", paper)
     if args.law == "transport":
         if args.json:
-            atomic_write_json(args.json, {"machine": platform.platform(), "transport": transport})
+            atomic_write_json(
+                args.json,
+                {"machine": platform.platform(), "transport": transport, "paper_run": paper},
+            )
         return
     rows = [time_steps(n, n_steps) for n in sizes]
     base = rows[0]
@@ -156,7 +283,13 @@ def main() -> None:
         print(f"marginal cost {1e6 * ratio:.2f} us per robot per step")
     if args.json:
         atomic_write_json(
-            args.json, {"machine": platform.platform(), "results": rows, "transport": transport}
+            args.json,
+            {
+                "machine": platform.platform(),
+                "results": rows,
+                "transport": transport,
+                "paper_run": paper,
+            },
         )
 
 

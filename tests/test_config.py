@@ -197,7 +197,7 @@ def test_defaults_are_the_papers_values() -> None:
     assert (pl.feedback, pl.goal_edge_rule, pl.shortest_path_backend) == (
         "planned",
         "interpolated",
-        "networkx",
+        "scipy",
     )
     assert pl.replan_on_map_change is True and dict(pl.solver_options) == {}
     apf, tracking = APFParams(), TrackingParams()

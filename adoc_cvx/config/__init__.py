@@ -128,7 +128,7 @@ Planner (:class:`~adoc_cvx.planning.PlannerParams`, :class:`~adoc_cvx.planning.B
     Obstacle cost of edges into :math:`G_f`: ``interpolated`` or ``paper``.
 ``planner.replan_on_map_change`` = ``true``
     Replan when a map change raises the cost of the segment followed.
-``planner.shortest_path_backend`` = ``networkx``
+``planner.shortest_path_backend`` = ``scipy``
     Cost to go (30): ``networkx`` or ``scipy``.
 ``planner.pace`` = ``mass_quantile``
     Rule for :math:`T_k`: ``wg``, ``max_pair`` or ``mass_quantile``.

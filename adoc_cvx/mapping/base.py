@@ -48,6 +48,7 @@ from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike
+from scipy import ndimage
 
 from adoc_cvx.world import OccupancyGrid, sensed_mask
 
@@ -73,6 +74,13 @@ class MapUpdate:
         (:meth:`_BaseMapper.belief_only_mask`); None when the mapper does not tell.
     prior_confidence : float
         The mapper's confidence in its prior, in (0, 1].
+    sensed_occupied : OccupancyGrid or None
+        The cells of m occupied and sensed at least once (the obstacles known from a sensor,
+        not inferred or believed); None when the mapper does not tell.
+    doubted : OccupancyGrid or None
+        The belief-only cells of the prior obstacles (8-connected components of the prior's
+        occupied cells) of which some cell was sensed free (:meth:`_BaseMapper.doubted_mask`);
+        None when the mapper does not tell.
 
     Equality compares ``changed``, ``bbox`` and ``n_changed_cells`` only.
     """
@@ -82,6 +90,8 @@ class MapUpdate:
     n_changed_cells: int
     belief_only: OccupancyGrid | None = field(default=None, compare=False)
     prior_confidence: float = field(default=1.0, compare=False)
+    sensed_occupied: OccupancyGrid | None = field(default=None, compare=False)
+    doubted: OccupancyGrid | None = field(default=None, compare=False)
 
 
 class Mapper(Protocol):
@@ -140,6 +150,10 @@ class _BaseMapper:
         self._observed = np.zeros(truth.shape, dtype=bool)
         self._map = prior.occupied.copy()
         self._map_grid: OccupancyGrid | None = prior
+        self._updates = 0  # sensing updates so far
+        self._seen_at = np.full(truth.shape, -1, dtype=np.int64)  # update of the last sensing
+        self._freed_at = np.full(truth.shape, -1, dtype=np.int64)  # when found free (doubt)
+        self._known_occupied = prior.occupied.copy()  # prior or ever sensed occupied
         self.prior_confidence = 1.0  # set by the subclasses from their parameters
 
     # -- public API ----------------------------------------------------------------------
@@ -169,6 +183,11 @@ class _BaseMapper:
             self._labels[relabel] = self.truth.occupied[relabel]
             self._stale &= ~relabel
             new |= relabel
+        self._updates += 1
+        self._seen_at[sensed] = self._updates
+        found_free = new & ~self._labels & self._known_occupied
+        self._freed_at[found_free] = self._updates
+        self._known_occupied |= new & self._labels
         window = self._incorporate(sensed, new)
         if window is None:
             return self._result(False, None, 0)
@@ -193,8 +212,11 @@ class _BaseMapper:
     def _result(
         self, changed: bool, bbox: tuple[float, float, float, float] | None, n_changed: int
     ) -> MapUpdate:
-        belief = OccupancyGrid(self.belief_only_mask(), self.truth.resolution, self.truth.origin)
-        return MapUpdate(changed, bbox, n_changed, belief, self.prior_confidence)
+        res, origin = self.truth.resolution, self.truth.origin
+        belief = OccupancyGrid(self.belief_only_mask(), res, origin)
+        sensed = OccupancyGrid(self._map & self._observed, res, origin)
+        doubted = OccupancyGrid(self.doubted_mask(), res, origin)
+        return MapUpdate(changed, bbox, n_changed, belief, self.prior_confidence, sensed, doubted)
 
     def set_truth(self, truth: OccupancyGrid) -> None:
         """The world changed: sense ``truth`` (same geometry) from now on.
@@ -239,6 +261,24 @@ class _BaseMapper:
         sensed, shape (ny, nx). Sensing a cell removes it from this mask whatever it finds
         (free: m clears it; occupied: it becomes a sensed obstacle)."""
         return self._map & self.prior.occupied & ~self._observed
+
+    def doubted_mask(self) -> np.ndarray:
+        """Occupied cells of m that sensing has put in doubt, shape (ny, nx).
+
+        A cell known occupied (by the prior or by an earlier sensing) and then sensed free
+        contradicts its obstacle: the prior was wrong there, or the world changed. Every
+        occupied cell of m in the same 8-connected component of the known-occupied cells
+        that was not sensed since that contradiction is doubted (docs/decisions.md,
+        "planning", "replan when a map change lowers the cost to go").
+        """
+        freed = self._freed_at >= 0
+        if not freed.any():
+            return np.zeros(self.prior.shape, dtype=bool)
+        parts, n_parts = ndimage.label(self._known_occupied, structure=np.ones((3, 3), dtype=bool))
+        latest = np.full(n_parts + 1, -1, dtype=np.int64)
+        np.maximum.at(latest, parts[freed], self._freed_at[freed])
+        latest[0] = -1
+        return self._map & (self._seen_at < latest[parts])
 
     def occupancy_probability(self) -> np.ndarray:  # pragma: no cover - overridden
         raise NotImplementedError

@@ -93,7 +93,9 @@ class ADOCMethod:
         pdf = self.planner.next_target(obstacle_map, map_update, measured=measured)
         if not self.planner.finished:
             self._last_restart = step
-        return MethodTarget(pdf=pdf, final=self.planner.finished)
+        route = self.planner.route_map
+        route = None if route is obstacle_map else route
+        return MethodTarget(pdf=pdf, final=self.planner.finished, route_map=route)
 
     def _arrived(self, positions: np.ndarray) -> bool:
         return check_success(positions, self._goal, self._success).success

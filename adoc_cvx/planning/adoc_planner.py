@@ -48,6 +48,7 @@ Decisions (docs/decisions.md, "planning"):
 * replan when a map change raises the cost
 * unreachable goals raise
 * prior obstacles are beliefs; explore before "unreachable"
+* "unreachable" is decided on the cells of the sensed obstacles
 * finishing and the absorbing state
 * checked part of Corollary 2.1
 """
@@ -63,19 +64,14 @@ from adoc_cvx.exceptions import SolverError, UnreachableGoalError
 from adoc_cvx.mapping import MapUpdate
 from adoc_cvx.ot import EMD, GMM, StepLPResult, solve_transport_lp, wg_distance
 from adoc_cvx.planning.cost_to_go import check_reachable, goal_list
-from adoc_cvx.planning.edge_costs import TransportCosts, _same_geometry
-from adoc_cvx.planning.exploration import enclosed_error, sensed_map
+from adoc_cvx.planning.edge_costs import TransportCosts
 from adoc_cvx.planning.pacing import coupling_distance, segment_length, segment_steps
 from adoc_cvx.planning.params import PlannerParams
 from adoc_cvx.planning.pruning import plan_stalls, prune_coupling
 from adoc_cvx.planning.records import ReplanRecord, flag_obstacle_mass, lp_cost_terms
+from adoc_cvx.planning.replanning import _Replanning
 from adoc_cvx.planning.roadmap import Roadmap
-from adoc_cvx.planning.segments import (
-    _Segment,
-    interpolate_pairs,
-    merged_target,
-    remaining_cost_raised,
-)
+from adoc_cvx.planning.segments import _Segment, goal_pairs, interpolate_pairs, merged_target
 from adoc_cvx.world import OccupancyGrid
 
 __all__ = ["ADOCPlanner"]
@@ -83,7 +79,7 @@ __all__ = ["ADOCPlanner"]
 logger = logging.getLogger("adoc_cvx.planning")
 
 
-class ADOCPlanner:
+class ADOCPlanner(_Replanning):
     r"""ADOC's macroscopic planner (Algorithm 1, lines 3--14) over a :class:`Roadmap`.
 
     Parameters
@@ -173,6 +169,12 @@ class ADOCPlanner:
         self._check: tuple[OccupancyGrid, int, bool] | None = None
         self._exploring = False  # the segment was planned on the exploration costs
         self._sensed: tuple[OccupancyGrid, OccupancyGrid, OccupancyGrid] | None = None
+        self._goal_pairs: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._lowered: tuple[OccupancyGrid, bool] | None = None
+        self._belief_term: tuple[OccupancyGrid, float] | None = None
+        #: the map the last segment is followed on (:math:`m_k` without the belief-only or
+        #: doubted cells, module notes of :mod:`adoc_cvx.planning.exploration`)
+        self.route_map: OccupancyGrid | None = None
 
     # ------------------------------------------------------------------ public API
 
@@ -201,6 +203,9 @@ class ADOCPlanner:
         self.step = 0
         self._bound_warned = False
         self._exploring = False
+        self._goal_pairs = self._lowered = self._belief_term = None
+        self.roadmap.set_belief(None)
+        self.roadmap.set_hard_walls(True)
 
     def restart(self, start: GMM) -> None:
         """Plan again from ``start`` (e.g. the measured robot PDF) at the next
@@ -240,7 +245,7 @@ class ADOCPlanner:
 
         Lets a caller build a measured PDF only when it will be used.
         """
-        return self._replan_reason(self._plan_map(obstacle_map, map_update)) is not None
+        return self._replan_reason(self._plan_map(obstacle_map, map_update), map_update) is not None
 
     def next_target(
         self,
@@ -278,10 +283,11 @@ class ADOCPlanner:
         if measured is not None and not isinstance(measured, GMM):
             raise TypeError(f"measured must be a GMM or None, got {type(measured).__name__}")
         if not self.finished:
-            reason = self._replan_reason(self._plan_map(obstacle_map, map_update))
+            reason = self._replan_reason(self._plan_map(obstacle_map, map_update), map_update)
             if reason is not None:
                 start = measured if measured is not None else self._current
                 self._replan(start, obstacle_map, reason, map_update)
+        self.route_map = self._plan_map(obstacle_map, map_update)
         self.step += 1
         self._check = None
         if self.finished:
@@ -301,74 +307,6 @@ class ADOCPlanner:
         return pdf
 
     # ------------------------------------------------------------------ replanning
-
-    def _plan_map(self, obstacle_map: OccupancyGrid, map_update: MapUpdate | None) -> OccupancyGrid:
-        """The map the segment is followed on: :math:`m_k`, or the sensed map if exploring."""
-        belief = None if map_update is None else map_update.belief_only
-        if not self._exploring or belief is None:
-            return obstacle_map
-        cached = self._sensed
-        if cached is None or cached[0] is not obstacle_map or cached[1] is not belief:
-            cached = (obstacle_map, belief, sensed_map(obstacle_map, belief))
-            self._sensed = cached
-        return cached[2]
-
-    def _replan_reason(self, obstacle_map: OccupancyGrid) -> str | None:
-        if self._initial is None:
-            raise RuntimeError("call reset(initial, obstacle_map) first")
-        if not isinstance(obstacle_map, OccupancyGrid):
-            raise TypeError(
-                f"obstacle_map must be an OccupancyGrid, got {type(obstacle_map).__name__}"
-            )
-        if self.finished:
-            return None
-        if self._segment is None:
-            return "restart" if getattr(self, "_restarted", False) else "initial"
-        if self._offset >= self._segment.n_steps:
-            return "scheduled"
-        if self.replan_on_map_change and self._segment_cost_raised(obstacle_map):
-            return "map_change"
-        return None
-
-    def _segment_cost_raised(self, obstacle_map: OccupancyGrid) -> bool:
-        """Does ``obstacle_map`` raise the obstacle cost of the rest of the segment?"""
-        seg = self._segment
-        if obstacle_map is seg.obstacle_map:
-            return False
-        if self._check is not None and self._check[0] is obstacle_map:
-            return self._check[2]
-        if not _same_geometry(seg.obstacle_map, obstacle_map):
-            raised = True  # another grid: the old masses say nothing
-        else:
-            raised = remaining_cost_raised(
-                seg, self._offset, obstacle_map, self.roadmap, self.replan_tolerance
-            )
-        self._check = (obstacle_map, self.step, raised)
-        return raised
-
-    def _replan(
-        self, start: GMM, obstacle_map: OccupancyGrid, reason: str, update: MapUpdate | None
-    ) -> None:
-        """Plan on :math:`m_k`; if a goal is cut off there and ``update`` names belief-only
-        cells, plan on the exploration costs; raise only if the sensed map encloses it."""
-        belief = None if update is None else update.belief_only
-        self.roadmap.set_belief(None)
-        try:
-            self._plan(start, obstacle_map, reason, exploring=False)
-            self._exploring = False
-            return
-        except UnreachableGoalError as exc:
-            if belief is None:
-                raise
-            if not belief.occupied.any():
-                raise enclosed_error(exc, self.goal, explored=False) from exc
-        self.roadmap.set_belief(belief, update.prior_confidence)
-        try:
-            self._plan(start, sensed_map(obstacle_map, belief), reason, exploring=True)
-        except UnreachableGoalError as exc:
-            self.roadmap.set_belief(None)
-            raise enclosed_error(exc, self.goal, explored=True) from exc
-        self._exploring = True
 
     def _plan(
         self, start: GMM, obstacle_map: OccupancyGrid, reason: str, *, exploring: bool
@@ -397,6 +335,8 @@ class ADOCPlanner:
         )
         self._segment = segment
         self._offset = 0
+        self._goal_pairs = goal_pairs(result.plan_to_goal, cols, ctg)
+        self._lowered = None
         stage_cost, value_bound = lp_cost_terms(result, stage, ctg)
         t_end = time.perf_counter()
         record = ReplanRecord(

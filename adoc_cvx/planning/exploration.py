@@ -16,16 +16,22 @@ every edge and stage cost gains the belief term
 wall is passable at a price that grows with the confidence in it and with how much of it a
 move crosses; the swarm goes to look, and sensing turns it free or into a sensed (hard)
 obstacle. The goal is reported unreachable only when the sensed obstacles and the region's
-boundary enclose it (:func:`enclosed_error`).
+boundary enclose it at cell level (:func:`enclosed_goals`, a flood fill of the cells that are
+not sensed obstacles; :func:`enclosed_error`). When the roadmap cuts a goal off but the
+cells do not, the gap is finer than the roadmap: the planner *probes*, planning on the sensed
+map with the hard-wall rule off (a move through a sensed wall costs its obstacle masses), so
+the swarm goes to look at the gap until sensing opens it or closes the enclosure.
 
 Decisions (docs/decisions.md, "planning"):
 
 * prior obstacles are beliefs; explore before "unreachable"
+* "unreachable" is decided on the cells of the sensed obstacles
 """
 
 from __future__ import annotations
 
 import numpy as np
+from scipy import ndimage
 
 from adoc_cvx.exceptions import UnreachableGoalError
 from adoc_cvx.ot import GMM
@@ -33,7 +39,7 @@ from adoc_cvx.planning.cost_to_go import goal_list
 from adoc_cvx.planning.edge_costs import _ClassFields, _EdgeCosts
 from adoc_cvx.world import OccupancyGrid
 
-__all__ = ["sensed_map", "belief_masses", "enclosed_error"]
+__all__ = ["sensed_map", "belief_masses", "enclosed_goals", "enclosed_error"]
 
 
 def sensed_map(obstacle_map: OccupancyGrid, belief_only: OccupancyGrid) -> OccupancyGrid:
@@ -97,25 +103,75 @@ def belief_masses(
     return node_mass, node_mass[costs.dst] + sums, fields
 
 
-def enclosed_error(exc: UnreachableGoalError, goal: GMM, explored: bool) -> UnreachableGoalError:
+def enclosed_goals(sensed_occupied: OccupancyGrid, start: GMM, goal: GMM) -> tuple[int, ...]:
+    r"""Goal components that the sensed obstacles and the region's boundary enclose.
+
+    The free cells of ``sensed_occupied`` (everything but the sensed obstacles: unsensed and
+    belief-only cells count as passable) are split into 8-connected components
+    (``scipy.ndimage.label``); a goal component is enclosed when the cell of its mean lies in
+    no component holding the cell of the mean of a weighted component of ``start``. A mean in
+    a sensed obstacle (or outside the grid) stands for the nearest free cell.
+
+    Parameters
+    ----------
+    sensed_occupied : OccupancyGrid
+        The obstacles known from a sensor.
+    start, goal : GMM
+        :math:`\varphi_k` and :math:`\varphi_f`.
+
+    Returns
+    -------
+    tuple of int
+        Indices of the enclosed goal components with positive weight, in order.
+    """
+    free = ~sensed_occupied.occupied
+    if not free.any():
+        return tuple(int(i) for i in np.flatnonzero(goal.weights > 0))
+    labels, _ = ndimage.label(free, structure=np.ones((3, 3), dtype=bool))
+    starts = _labels_at(labels, sensed_occupied, start.means[start.weights > 0])
+    goals = _labels_at(labels, sensed_occupied, goal.means)
+    enclosed = ~np.isin(goals, starts) & (goal.weights > 0)
+    return tuple(int(i) for i in np.flatnonzero(enclosed))
+
+
+def _labels_at(labels: np.ndarray, grid: OccupancyGrid, points: np.ndarray) -> np.ndarray:
+    """The component label of the cell of each point; the nearest free cell's if the point's
+    cell is occupied or outside the grid."""
+    ny, nx = grid.shape
+    col = np.floor((points[:, 0] - grid.origin[0]) / grid.resolution).astype(np.intp)
+    row = np.floor((points[:, 1] - grid.origin[1]) / grid.resolution).astype(np.intp)
+    row, col = np.clip(row, 0, ny - 1), np.clip(col, 0, nx - 1)
+    found = labels[row, col]
+    if np.all(found > 0):
+        return found
+    _, (near_row, near_col) = ndimage.distance_transform_edt(labels == 0, return_indices=True)
+    return labels[near_row[row, col], near_col[row, col]]
+
+
+def enclosed_error(
+    exc: UnreachableGoalError, goal: GMM, explored: bool, indices: tuple[int, ...] = ()
+) -> UnreachableGoalError:
     """The error of a goal cut off on the sensed map, naming how that was established.
 
     Parameters
     ----------
     exc : UnreachableGoalError
-        The error raised on the sensed map (its ``goal_indices`` name the components).
+        The error raised on the roadmap.
     goal : GMM
     explored : bool
         Whether belief-only cells existed and were counted as passable.
+    indices : tuple of int
+        The enclosed goal components (:func:`enclosed_goals`); default: the error's.
     """
-    indices = tuple(exc.goal_indices) or tuple(range(goal.n_components))
+    indices = indices or tuple(exc.goal_indices) or tuple(range(goal.n_components))
     how = (
         "with obstacles known only from the prior counted as passable"
         if explored
         else "no obstacle of the map is known only from the prior"
     )
     return UnreachableGoalError(
-        f"goal component(s) {goal_list(goal, indices)} enclosed by sensed obstacles: no path "
-        f"on the sensed map from any robot's component ({how}); {exc}",
+        f"goal component(s) {goal_list(goal, indices)} enclosed by sensed obstacles: the "
+        "sensed obstacles and the region's boundary separate their cells from every "
+        f"robot's component (8-connected flood fill; {how}); {exc}",
         goal_indices=indices,
     )

@@ -104,6 +104,9 @@ class PlannerParams(ValueEquality):
         (internal) Extra cost of staying on a collocation node; None: ``step_length ** 2``.
     replan_tolerance : float
         (internal) Obstacle-mass increase of the segment that triggers a replan, >= 0.
+    replan_gain : float
+        (internal) Relative drop of the segment's predicted cost to go, under a map that
+        frees cells, that triggers a ``"map_cheaper"`` replan, >= 0.
     covariance_tolerance : float
         (internal) Largest W2 (km) between an interpolant's covariance and the one used for
         its obstacle mass, >= 0.
@@ -131,7 +134,7 @@ class PlannerParams(ValueEquality):
     feedback: FeedbackRule = "planned"
     goal_edge_rule: GoalEdgeRule = "interpolated"
     replan_on_map_change: bool = True
-    shortest_path_backend: ShortestPathBackend = "networkx"
+    shortest_path_backend: ShortestPathBackend = "scipy"
     pace: PaceRule = "mass_quantile"
     pace_quantile: float = 0.5
     pace_max_speedup: float = 1.5
@@ -142,6 +145,7 @@ class PlannerParams(ValueEquality):
     goal_tolerance: float | None = option(None, internal=True)
     stay_penalty: float | None = option(None, internal=True)
     replan_tolerance: float = option(1e-3, internal=True)
+    replan_gain: float = option(0.05, internal=True)
     covariance_tolerance: float = option(0.025, internal=True)
     support_sigmas: float = option(5.0, internal=True)
     block_occupied_paths: bool = option(True, internal=True)
@@ -167,6 +171,7 @@ class PlannerParams(ValueEquality):
         at_least_0 = (
             "obstacle_mass_bound",
             "replan_tolerance",
+            "replan_gain",
             "covariance_tolerance",
             "feedback_tolerance",
         )

@@ -11,7 +11,7 @@ from adoc_cvx.ot import StepLPResult
 
 __all__ = ["ReplanRecord", "REPLAN_REASONS", "lp_cost_terms"]
 
-REPLAN_REASONS = ("initial", "scheduled", "map_change")
+REPLAN_REASONS = ("initial", "scheduled", "map_change", "map_cheaper", "restart")
 
 
 @dataclass(frozen=True)
@@ -22,7 +22,7 @@ class ReplanRecord:
     ----------
     step : int
         k at which the plan was made.
-    reason : {"initial", "scheduled", "map_change"}
+    reason : {"initial", "scheduled", "map_change", "map_cheaper", "restart"}
     n_active_nodes : int
         :math:`|\mathcal{I}_k|` of (51).
     n_components : int

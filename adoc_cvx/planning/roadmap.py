@@ -364,6 +364,22 @@ class Roadmap:
                 costs, belief_only
             )
             costs.belief_weight = float(weight)
+        return self._reassemble()
+
+    def set_hard_walls(self, hard: bool) -> int:
+        """Turn the hard-wall rule (``block_occupied_paths``) on or off for the edge and
+        stage costs until called again; returns the edges whose cost changed. Off, a move
+        through a known obstacle costs its obstacle masses (the probe of
+        :mod:`adoc_cvx.planning.exploration`)."""
+        hard = bool(hard) and self.block_occupied_paths
+        if self._costs.block_occupied_paths == hard:
+            return 0
+        self._costs.block_occupied_paths = hard
+        return self._reassemble()
+
+    def _reassemble(self) -> int:
+        """Re-assemble every edge cost from the cached masses; returns the edges changed."""
+        costs = self._costs
         edges = np.arange(self.n_edges)
         new = costs.assemble(edges)
         differs = new != costs.costs

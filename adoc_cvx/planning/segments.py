@@ -7,11 +7,16 @@ the obstacle mass of every planned Gaussian under the map of the plan. A map cha
 the cost of the segment" when the summed obstacle mass of the remaining planned PDFs under
 the new map exceeds that under the map of the plan by more than ``replan_tolerance``, or (with
 ``block_occupied_paths``) a remaining planned mean now lies in an occupied cell
-(:func:`remaining_cost_raised`).
+(:func:`remaining_cost_raised`). A map change that frees cells "lowers the cost of the
+segment" when the cost to go (30) of the segment's target nodes to the goal components,
+under the LP's own coupling :math:`\tilde\pi_k` and the roadmap's costs on the new map,
+drops by more than ``replan_gain`` times the predicted :math:`\tilde{\mathcal{V}}_k`
+(:func:`cost_to_go_drop`).
 
 Decisions (docs/decisions.md, "planning"):
 
 * replan when a map change raises the cost
+* replan when a map change lowers the cost to go
 """
 
 from __future__ import annotations
@@ -26,7 +31,13 @@ from adoc_cvx.planning.interpolants import _within
 from adoc_cvx.planning.roadmap import Roadmap
 from adoc_cvx.world import OccupancyGrid
 
-__all__ = ["interpolate_pairs", "merged_target", "remaining_cost_raised"]
+__all__ = [
+    "interpolate_pairs",
+    "merged_target",
+    "remaining_cost_raised",
+    "goal_pairs",
+    "cost_to_go_drop",
+]
 
 
 @dataclass
@@ -118,6 +129,65 @@ def remaining_cost_raised(
     new = roadmap.obstacle_masses(means[near], covs[near], obstacle_map)
     increase = float(np.dot(weights[near], new - old[near]))
     return increase > replan_tolerance
+
+
+def goal_pairs(
+    plan_to_goal: np.ndarray, cols: np.ndarray, ctg: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    r"""The LP's coupling :math:`\tilde\pi_k` of target nodes to goal components, as pairs.
+
+    Parameters
+    ----------
+    plan_to_goal : ndarray, shape (J, L)
+        :math:`\tilde\pi_k` of :class:`~adoc_cvx.ot.StepLPResult`.
+    cols : ndarray of int, shape (J,)
+        The roadmap node of each row.
+    ctg : ndarray, shape (J, L)
+        The cost to go (30) the LP was solved with.
+
+    Returns
+    -------
+    nodes, goals : ndarray of int, shape (P,)
+        Node and goal-component index of every pair with positive weight.
+    weights, cost_to_go : ndarray, shape (P,)
+        :math:`\tilde\pi_k` and :math:`\tilde{\mathcal{L}}^{j, \jmath}` of each pair; their dot
+        product is :math:`\tilde{\mathcal{V}}_k` (31).
+    """
+    rows, goals = np.nonzero(plan_to_goal > 0)
+    return cols[rows], goals, plan_to_goal[rows, goals], ctg[rows, goals]
+
+
+def cost_to_go_drop(
+    roadmap: Roadmap,
+    pairs: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    obstacle_map: OccupancyGrid,
+) -> tuple[float, float]:
+    r"""How much the segment's predicted cost to go drops on ``obstacle_map``.
+
+    The roadmap's edge costs are brought up to ``obstacle_map`` (incrementally, as a replan
+    would) and the cost to go of the same pairs is read from the new shortest paths. Keeping
+    the coupling makes the drop a lower bound on what a replan could save on the cost to go
+    (the LP may also re-couple).
+
+    Parameters
+    ----------
+    roadmap : Roadmap
+    pairs : tuple
+        :func:`goal_pairs` of the segment.
+    obstacle_map : OccupancyGrid
+
+    Returns
+    -------
+    drop, predicted : float
+        :math:`\sum \tilde\pi (\tilde{\mathcal{L}}_{old} - \tilde{\mathcal{L}}_{new})` and
+        :math:`\tilde{\mathcal{V}}_k` (31), both in the units of the edge costs.
+    """
+    nodes, goals, weights, old = pairs
+    roadmap.update_costs(obstacle_map)
+    table = roadmap.cost_to_go()
+    new = table[nodes, goals]
+    predicted = float(weights @ old)
+    return predicted - float(weights @ new), predicted
 
 
 def merged_target(nodes: np.ndarray, weights: np.ndarray, roadmap: Roadmap) -> GMM:

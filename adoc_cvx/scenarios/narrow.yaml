@@ -56,7 +56,7 @@ planner:
   feedback: planned
   goal_edge_rule: interpolated
   replan_on_map_change: true
-  shortest_path_backend: networkx
+  shortest_path_backend: scipy
   pace: mass_quantile
   pace_quantile: 0.5
   pace_max_speedup: 1.5

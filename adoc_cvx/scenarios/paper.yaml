@@ -85,7 +85,7 @@ planner:
   feedback: planned       # interpolate from the planned (planned) or estimated (measured) PDF
   goal_edge_rule: interpolated   # edge costs into G_f (after 52): interpolated | paper
   replan_on_map_change: true
-  shortest_path_backend: networkx
+  shortest_path_backend: scipy
   # T_k (52): half the moving mass moves at most D per step, no component more than 1.5 D
   # (the paper's WG rule is pace: wg; see docs/decisions.md)
   pace: mass_quantile

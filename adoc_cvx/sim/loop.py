@@ -410,7 +410,7 @@ def _step(
         if moving.shape[0]:
             step = setup.controller.step(
                 moving,
-                swarm.obstacle_map,
+                swarm.obstacle_map if target.route_map is None else target.route_map,
                 target_pdf=target.pdf,
                 target_points=_free_points(target.points, free),
                 final_target=target.final,

@@ -26,6 +26,9 @@ class MethodTarget:
     #: the PDF is the final goal (the plan has reached phi_f): the controller's far-field rule
     #: then counts a component as filled only by the robots inside its 99 % ellipse
     final: bool = False
+    #: the map the controller routes the robots on (None: the learned map m_k); the safety
+    #: layer always keeps them off the obstacles of m_k
+    route_map: OccupancyGrid | None = None
 
 
 class SwarmMethod(Protocol):

@@ -16,7 +16,8 @@ cells). Timed, medians over repeats in one process:
 * ``event_replan_<solver>``: an obstacle event (``obstacles.events``) closes the lower gap of
   the first wall (a 1 x 2.5 km door) under the segment being followed: the first replan that
   sees it (``map_change`` if it raises the segment's cost, else the scheduled one), with its
-  parts.
+  parts, on the default shortest-path backend (``scipy``; ``..._networkx`` keys: the
+  networkx backend). Target: <= 100 ms with both solvers.
 
 ``--profile`` prints a pyinstrument profile of the replans (needs pyinstrument).
 """
@@ -24,6 +25,7 @@ cells). Timed, medians over repeats in one process:
 from __future__ import annotations
 
 import argparse
+import itertools
 import statistics
 import time
 from collections.abc import Callable
@@ -60,7 +62,8 @@ def _event_replans(
 ) -> None:
     """The first replan after a door closes the first wall's lower gap (y = 2.5-5 km)."""
     door = rasterize([*cfg.obstacles.prior, *_door(cfg)], cfg.region, cfg.mapping.resolution)
-    for solver in ("emd", "CLARABEL"):
+    for backend, solver in itertools.product(("scipy", "networkx"), ("emd", "CLARABEL")):
+        roadmap.shortest_path_backend = backend
         planner = ADOCPlanner(roadmap, cfg.goal, replace(cfg.planner.adoc, solver=solver))
         records = []
         for _ in range(repeats + 1):  # the first one warms up
@@ -72,10 +75,11 @@ def _event_replans(
                 planner.next_target(door, None)
             records.append(planner.records[-1])
         records = records[1:]
-        key = f"event_replan_{solver}"
+        key = f"event_replan_{solver}" + ("" if backend == "scipy" else f"_{backend}")
         results[f"{key}_reason"] = records[-1].reason
         for part in ("time_total_s", "time_edge_costs_s", "time_shortest_paths_s", "time_lp_s"):
             results[f"{key}_{part}"] = statistics.median(getattr(r, part) for r in records)
+    roadmap.shortest_path_backend = cfg.planner.adoc.shortest_path_backend
 
 
 def _door(cfg):
@@ -171,7 +175,6 @@ def main(argv: list[str] | None = None) -> int:
             ):
                 results[f"{key}_{part}"] = statistics.median(getattr(r, part) for r in records)
             results[f"{key}_objective"] = records[-1].objective
-    roadmap.shortest_path_backend = "networkx"
     _event_replans(cfg, roadmap, start, prior, repeats, results)
 
     width = max(len(k) for k in results)

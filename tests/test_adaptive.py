@@ -113,12 +113,20 @@ def test_an_obstacle_found_partly_free_is_doubted_where_not_seen_since(kind: str
     m = mapper.obstacle_map().occupied
     wall = prior.occupied.copy()
     wall[:, 60:] = False
-    np.testing.assert_array_equal(doubted, m & wall & ~seen)  # the wall's unseen rest
-    assert doubted[45, 40] and not doubted[25, 67]  # not the block: never contradicted
-    # cells sensed after the contradiction are no longer doubted (sensed occupied: real)
-    update = mapper.update(np.array([[3.5, 4.5]]))
-    assert not (update.doubted.occupied & mapper.sensed_mask()).any()
-    assert update.doubted.occupied.sum() < doubted.sum()
+    # brute force: the wall's cells of m not seen since (or seen free), within the sensor
+    # radius of a wall cell sensed free
+    freed = np.argwhere(wall & seen & ~truth.occupied)
+    cells = np.argwhere(np.ones(m.shape, dtype=bool))
+    gap = np.sqrt(((cells[:, None, :] - freed[None, :, :]) ** 2).sum(-1)).min(axis=1) * RES
+    near = (gap <= 0.6).reshape(m.shape)
+    expected = m & wall & (~seen | ~truth.occupied) & near
+    np.testing.assert_array_equal(doubted, expected)
+    assert doubted[18, 39] and not doubted[45, 40]  # near the contradiction only
+    assert not doubted[25, 67]  # the block was never contradicted
+    # a doubted cell sensed again is known again: free (m clears it) or occupied (real)
+    update = mapper.update(np.array([[3.6, 2.2]]))
+    assert not update.doubted.occupied[18, 39] and mapper.sensed_mask()[18, 39]
+    assert not (update.doubted.occupied & mapper.sensed_mask() & truth.occupied).any()
 
 
 def test_a_cheaper_map_triggers_a_replan_and_a_small_change_does_not() -> None:

@@ -177,10 +177,10 @@ SMALL_WALL = [(3.75, 0.0, 4.25, 1.5), (3.75, 4.5, 4.25, 6.0)]
             "transport",
             marks=pytest.mark.xfail(
                 strict=True,
-                reason="known gap: the planner decides 'enclosed' on its roadmap; under the "
-                "transport law the robots stop short of the ring's far side and the run ends "
-                "unreachable (the right component) before a cell-level flood fill of the "
-                "sensed obstacles closes the ring",
+                reason="known gap: 'unreachable' is now decided by a flood fill of the sensed "
+                "obstacles, but under the transport law the robots never sense the ring's last "
+                "0.3 km of wall (their coarse route grid has no way into the ring; they wait "
+                "1.1 km from the hole), so the ring never closes and the run ends at max_steps",
             ),
         ),
     ],

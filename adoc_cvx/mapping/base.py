@@ -154,6 +154,7 @@ class _BaseMapper:
         self._seen_at = np.full(truth.shape, -1, dtype=np.int64)  # update of the last sensing
         self._freed_at = np.full(truth.shape, -1, dtype=np.int64)  # when found free (doubt)
         self._known_occupied = prior.occupied.copy()  # prior or ever sensed occupied
+        self._near_freed = np.zeros(truth.shape, dtype=bool)
         self.prior_confidence = 1.0  # set by the subclasses from their parameters
 
     # -- public API ----------------------------------------------------------------------
@@ -187,6 +188,9 @@ class _BaseMapper:
         self._seen_at[sensed] = self._updates
         found_free = new & ~self._labels & self._known_occupied
         self._freed_at[found_free] = self._updates
+        if found_free.any():  # cells within the sensor radius of a contradiction
+            distance = ndimage.distance_transform_edt(self._freed_at < 0)
+            self._near_freed = distance * self.truth.resolution <= self.sensor_radius
         self._known_occupied |= new & self._labels
         window = self._incorporate(sensed, new)
         if window is None:
@@ -267,18 +271,25 @@ class _BaseMapper:
 
         A cell known occupied (by the prior or by an earlier sensing) and then sensed free
         contradicts its obstacle: the prior was wrong there, or the world changed. Every
-        occupied cell of m in the same 8-connected component of the known-occupied cells
-        that was not sensed since that contradiction is doubted (docs/decisions.md,
+        occupied cell of m in the same 8-connected component of the known-occupied and
+        occupied cells that was not sensed since that contradiction, or was last sensed free,
+        and lies within the sensor radius of a contradicted cell (what a robot sent there
+        would see) is doubted (docs/decisions.md,
         "planning", "replan when a map change lowers the cost to go").
         """
         freed = self._freed_at >= 0
         if not freed.any():
             return np.zeros(self.prior.shape, dtype=bool)
-        parts, n_parts = ndimage.label(self._known_occupied, structure=np.ones((3, 3), dtype=bool))
+        parts, n_parts = ndimage.label(
+            self._known_occupied | self._map, structure=np.ones((3, 3), dtype=bool)
+        )
         latest = np.full(n_parts + 1, -1, dtype=np.int64)
         np.maximum.at(latest, parts[freed], self._freed_at[freed])
         latest[0] = -1
-        return self._map & (self._seen_at < latest[parts])
+        since = latest[parts]
+        last_seen_free = self._observed & ~self._labels  # m disagrees with the sensor
+        stale = (since >= 0) & ((self._seen_at < since) | last_seen_free)
+        return self._map & stale & self._near_freed
 
     def occupancy_probability(self) -> np.ndarray:  # pragma: no cover - overridden
         raise NotImplementedError

@@ -37,6 +37,10 @@ Decisions (docs/decisions.md, "mapping"):
 * local Newton, not SGD
 * labels are the true occupancy
 * MapUpdate reports changes of m
+
+Decisions (docs/decisions.md, "planning"):
+
+* replan when a map change lowers the cost to go
 """
 
 from __future__ import annotations

@@ -17,6 +17,7 @@ Decisions (docs/decisions.md, "planning"):
 
 * unreachable goals raise
 * self-edges
+* scipy shortest paths by default
 """
 
 from __future__ import annotations

@@ -99,8 +99,9 @@ class PlannerParams(ValueEquality):
         Plan again from the measured PDF this many steps after the plan reached the goal
         without the robots meeting the success rule, >= 0 (0 disables it).
     feedback_tolerance : float
-        Under ``feedback: measured`` a replan starts from the measured PDF only when its WG
-        distance to the planned one exceeds this (km), >= 0 (0: at every replan).
+        Under ``feedback: measured`` a planned component is re-planned from its robots only
+        when following the plan costs them a detour longer than this (km) plus the grid's
+        and the sampling error (:mod:`adoc_cvx.planning.feedback`), >= 0.
     path_cost : {"w2_squared", "w2"}
         Transport term of every edge and move: the paper's :math:`W_2^2` (42), or the length
         :math:`W_2 + \epsilon W_2^2` (``epsilon = tie_break``).
@@ -117,6 +118,9 @@ class PlannerParams(ValueEquality):
         move of ``step_length``.
     replan_tolerance : float
         (internal) Obstacle-mass increase of the segment that triggers a replan, >= 0.
+    replan_gain : float
+        (internal) Relative drop of the segment's predicted cost to go, under a map that
+        frees cells, that triggers a ``"map_cheaper"`` replan, >= 0.
     covariance_tolerance : float
         (internal) Largest W2 (km) between an interpolant's covariance and the one used for
         its obstacle mass, >= 0.
@@ -144,7 +148,7 @@ class PlannerParams(ValueEquality):
     feedback: FeedbackRule = "planned"
     goal_edge_rule: GoalEdgeRule = "interpolated"
     replan_on_map_change: bool = True
-    shortest_path_backend: ShortestPathBackend = "networkx"
+    shortest_path_backend: ShortestPathBackend = "scipy"
     pace: PaceRule = "mass_quantile"
     pace_quantile: float = 0.5
     pace_max_speedup: float = 1.5
@@ -158,6 +162,7 @@ class PlannerParams(ValueEquality):
     goal_tolerance: float | None = option(None, internal=True)
     stay_penalty: float | None = option(None, internal=True)
     replan_tolerance: float = option(1e-3, internal=True)
+    replan_gain: float = option(0.05, internal=True)
     covariance_tolerance: float = option(0.025, internal=True)
     support_sigmas: float = option(5.0, internal=True)
     block_occupied_paths: bool = option(True, internal=True)
@@ -184,6 +189,7 @@ class PlannerParams(ValueEquality):
         at_least_0 = (
             "obstacle_mass_bound",
             "replan_tolerance",
+            "replan_gain",
             "covariance_tolerance",
             "feedback_tolerance",
             "tie_break",

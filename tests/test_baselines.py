@@ -19,6 +19,7 @@ from adoc_cvx.api import compare, simulate
 from adoc_cvx.config import load_config
 from adoc_cvx.io import REQUIRED_METRICS
 from adoc_cvx.methods import SAPFMethod, SPPMethod
+from adoc_cvx.ot import GMM
 from adoc_cvx.planning import check_success
 from adoc_cvx.sim import sample_initial_positions
 from adoc_cvx.world import rasterize
@@ -136,7 +137,8 @@ def test_sapf_assignment_is_an_optimal_permutation_shared_with_spp(free_config) 
     starts = sample_initial_positions(free_config.initial, n, grid, np.random.default_rng(1))
     sapf = SAPFMethod(free_config, rng=np.random.default_rng(11))
     sapf.reset(starts, grid)
-    samples = free_config.goal.sample(n, np.random.default_rng(11))  # no obstacle to redraw
+    goal = free_config.goal  # stratified: every component's share exact; no obstacle to redraw
+    samples = goal.sample_components(goal.stratified_labels(n), np.random.default_rng(11))
     # a permutation of the sampled goal positions
     order = np.lexsort(sapf.goal_points.T)
     np.testing.assert_array_equal(sapf.goal_points[order], samples[np.lexsort(samples.T)])
@@ -200,3 +202,24 @@ def test_pdf_apf_target_is_the_final_goal(free_config) -> None:
 
     target = PDFAPFMethod(free_config).target(0, None, None, None)
     assert target.final and target.pdf is free_config.goal and target.points is None
+
+
+def test_baseline_goal_samples_hold_every_weight_exactly_after_redraws() -> None:
+    from adoc_cvx.methods.baselines import _sample_free
+    from adoc_cvx.world import Rect, Region
+
+    region = Region(30.0, 10.0)
+    goal = GMM(
+        [0.3, 0.45, 0.25],
+        [[5.0, 5.0], [15.0, 5.0], [25.0, 5.0]],
+        np.tile(0.5 * np.eye(2), (3, 1, 1)),
+    )
+    # a wall through the middle of the second component forces re-draws there
+    grid = rasterize([Rect(14.5, 0.0, 15.5, 10.0)], region, 0.1)
+    for n in (7, 100, 501):
+        pts = _sample_free(goal, n, grid, np.random.default_rng(n))
+        assert not grid.is_occupied(pts).any()
+        nearest = np.argmin(np.abs(pts[:, None, 0] - goal.means[None, :, 0]), axis=1)
+        counts = np.bincount(nearest, minlength=3)
+        np.testing.assert_array_equal(counts, np.bincount(goal.stratified_labels(n), minlength=3))
+        assert np.all(np.abs(counts / n - goal.weights) <= 1.0 / n)

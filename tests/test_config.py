@@ -207,10 +207,12 @@ def test_defaults_are_the_papers_values() -> None:
     assert cfg.control.law == "transport"
     assert (cfg.control.gamma, cfg.control.rho_obstacle, cfg.control.rho_robot) == (1.0, 0.3, 0.1)
     assert (cfg.success.fraction, cfg.success.mahalanobis2, cfg.success.weight_tolerance) == (
-        0.95,
+        0.98,
         9.2103,
-        0.05,
+        0.02,
     )
+    assert (pl.path_cost, pl.tie_break, pl.obstacle_weight) == ("w2", 0.05, None)
+    assert pl.adoc.obstacle_factor == pl.step_length  # a step in an obstacle: one more step
     assert (cfg.output.figures, cfg.output.animation) == (True, False)
 
 

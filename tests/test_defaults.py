@@ -252,7 +252,7 @@ def test_every_default_agrees_in_code_yaml_readme_and_docstring() -> None:
         ("README.md", "| `planner.d_th` | edge threshold d_th (45)–(47) | `4` |", "`5` |"),
         ("README.md", "| `mapping.options.hit_logit` |", "| `mapping.options.hit_logitt` |"),
         ("docstring", "``control.w1`` = ``30``", "``control.w1`` = ``31``"),
-        ("docstring", "``success.fraction`` = ``0.95``\n", ""),
+        ("docstring", "``success.fraction`` = ``0.98``\n", ""),
     ],
 )
 def test_a_default_changed_in_one_place_is_caught(where: str, old: str, new: str) -> None:

@@ -125,6 +125,18 @@ def test_samples_from_the_goal_succeed() -> None:
         assert success and arrived == check.arrived_fraction
 
 
+def test_shares_within_0_02_need_stratified_samples_at_n_500() -> None:
+    # i.i.d. component labels put a share sqrt(w (1 - w) / N) ~ 0.02 off its weight, so the
+    # default 0.02 tolerance fails them often; the baselines' stratified goal samples hold
+    # every share to rounding and pass (docs/decisions.md, "success needs 98 % arrived ...")
+    goal = three_component_goal()
+    iid = [success_rule(goal.sample(500, seed), goal).success for seed in range(40)]
+    labels = goal.stratified_labels(500)
+    strat = [success_rule(goal.sample_components(labels, s), goal).success for s in range(40)]
+    assert np.mean(iid) < 0.7
+    assert np.mean(strat) >= 0.95
+
+
 def test_the_95_percent_ellipse_makes_exact_goal_samples_borderline() -> None:
     goal = three_component_goal()
     fractions = [

@@ -145,6 +145,12 @@ Planner (:class:`~adoc_cvx.planning.PlannerParams`, :class:`~adoc_cvx.planning.B
 ``planner.feedback_tolerance`` = ``0.5``
     Under ``feedback: measured``, re-plan a component from its robots only past this
     detour (km) plus grid and sampling error.
+``planner.path_cost`` = ``w2``
+    Transport term of edge and move costs: ``w2`` (length) or ``w2_squared`` (the paper).
+``planner.tie_break`` = ``0.05``
+    :math:`\epsilon` (1/km) of the length cost :math:`W_2 + \epsilon W_2^2`.
+``planner.obstacle_weight`` = ``null``
+    Factor on the obstacle terms (null: D under ``w2``, 1 under ``w2_squared``).
 ``planner.spp_resolution`` = ``0.25``
     SPP's coarse grid cell.
 ``planner.assignment_exact_max`` = ``4000``
@@ -198,11 +204,11 @@ Control (:class:`~adoc_cvx.control.APFParams`; ``robots.speed`` and ``time.dt`` 
 
 Success and output
 
-``success.fraction`` = ``0.95``
+``success.fraction`` = ``0.98``
     Arrival rule (all methods): the fraction of robots arrived.
 ``success.mahalanobis2`` = ``9.2103``
     Squared Mahalanobis radius of a goal component (99 %).
-``success.weight_tolerance`` = ``0.05``
+``success.weight_tolerance`` = ``0.02``
     Allowed error of each goal component's share.
 ``output.dir`` = ``runs/<name>``
     Where a run is written.

@@ -3,6 +3,7 @@
 Decisions (docs/decisions.md, "sim and metrics"):
 
 * success rule uses the 99 percent ellipse
+* success needs 98 % arrived and every share within 0.02
 """
 
 from __future__ import annotations
@@ -23,11 +24,8 @@ class SuccessParams:
     some goal component and each component's share of the robots is within
     ``weight_tolerance`` of its weight.
 
-    The default ellipse is the 99 % one (9.2103, the 0.99 quantile of :math:`\\chi^2_2`), not
-    the 95 % one (5.991): with 5.991 and ``fraction = 0.95`` a swarm sampled exactly from the
-    goal succeeds only about half the time (its inside fraction averages 0.95), and a settled
-    swarm is slightly wider than the goal because of the robot-robot repulsion. See
-    ``docs/decisions.md``.
+    Defaults: 98 % of the robots inside the 99 % ellipses (9.2103, the 0.99 quantile of
+    :math:`\\chi^2_2`), shares within 0.02 (``docs/decisions.md``, "sim and metrics").
 
     Parameters
     ----------

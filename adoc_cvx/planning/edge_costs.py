@@ -34,6 +34,8 @@ Decisions (docs/decisions.md, "planning"):
 * known walls are hard
 * costs before any map
 * stage costs follow the edge-cost rule
+* edge costs by length
+* obstacle terms weighted by the step length
 * incremental roadmap updates
 """
 

@@ -98,7 +98,7 @@ control:
   rho_obstacle: 0.3       # varrho: obstacle region of influence, km
   rho_robot: 0.1          # varphi: robot-robot region of influence (54), km
 
-# success: the default rule (95 % of the robots within the 99 % ellipse, chi^2_2 = 9.2103,
-# of a goal component, each component's share within 0.05 of its weight; docs/decisions.md).
+# success: the default rule (98 % of the robots within the 99 % ellipse, chi^2_2 = 9.2103,
+# of a goal component, each component's share within 0.02 of its weight; docs/decisions.md).
 
 output: {dir: runs/paper, figures: true, animation: false}

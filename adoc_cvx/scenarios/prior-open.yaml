@@ -72,6 +72,9 @@ planner:
   obstacle_mass_bound: 0.05
   restart_after_steps: 50
   feedback_tolerance: 0.5
+  path_cost: w2
+  tie_break: 0.05
+  obstacle_weight: null
   spp_resolution: 0.25
   assignment_exact_max: 4000
 control: {law: transport, reassign_every: 1, switching_cost: 0.5, path_grid: 0.25,
@@ -79,5 +82,5 @@ control: {law: transport, reassign_every: 1, switching_cost: 0.5, path_grid: 0.2
   w1: 30.0, w2: 1.0, kde_bandwidth: 0.25, density_resolution: 0.1, target_capture_radius: 0.1,
   max_backtracks: 20, rho_floor: 0.001, far_field_fraction: 0.05, far_field_bandwidth: 1.0,
   surplus_tolerance: 0.01, far_field_grid: 0.25, clearance_cells: 1}
-success: {fraction: 0.95, mahalanobis2: 9.2103, weight_tolerance: 0.05}
+success: {fraction: 0.98, mahalanobis2: 9.2103, weight_tolerance: 0.02}
 output: {dir: runs/prior-open, figures: true, animation: false}

@@ -34,7 +34,7 @@ def _node(rm: Roadmap, x: float, y: float) -> int:
 
 def test_squared_w2_cost_to_go_is_the_l1_distance_on_the_lattice():
     # sum of squared hops is minimised by unit hops: any monotone staircase, L1 = 16 km^2
-    rm = _roadmap()
+    rm = _roadmap(path_cost="w2_squared")
     start = _node(rm, 1.5, 1.5)
     assert rm.cost_to_go()[start, 0] == pytest.approx(16.0, abs=1e-9)
     # the diagonal path costs the same as the staircase: ties the LP may split mass over

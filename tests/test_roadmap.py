@@ -31,7 +31,8 @@ def _goal() -> GMM:
 
 def _roadmap(**kwargs) -> Roadmap:
     means, covs = collocation_components(REGION.width, REGION.height)
-    options = {"d_th": D_TH, "step_length": STEP}
+    # the paper's edge costs (42)/(52); the length rule has tests/test_path_cost.py
+    options = {"d_th": D_TH, "step_length": STEP, "path_cost": "w2_squared"}
     options.update(kwargs)
     return Roadmap(means, covs, _goal(), PlannerParams(**options))
 
@@ -113,9 +114,11 @@ def test_obstacle_free_costs_are_squared_w2():
     np.testing.assert_allclose(rm.edge_costs, rm.edge_w2_squared, atol=1e-12)
 
 
-def test_edge_costs_match_a_direct_evaluation_of_eq_52():
+@pytest.mark.parametrize("path_cost", ["w2_squared", "w2"])
+def test_edge_costs_match_a_direct_evaluation_of_eq_52(path_cost):
     grid = _map(Rect(3.8, 0.0, 4.2, 3.0), Rect(5.5, 4.0, 6.0, 6.0))
-    rm = _roadmap(block_occupied_paths=False)
+    rm = _roadmap(block_occupied_paths=False, path_cost=path_cost)
+    factor = rm.params.obstacle_factor  # 1 (paper) or D (length rule)
     rm.update_costs(grid)
     rng = np.random.default_rng(3)
     src_all, dst_all = rm.edges.T
@@ -131,7 +134,8 @@ def test_edge_costs_match_a_direct_evaluation_of_eq_52():
             rm.node_covariances[[j]],
         )[0, 0]
         steps = math.ceil(math.sqrt(w2) / STEP - 1e-9)
-        expected = w2 + obstacle_mass(grid, rm.node_means[[j]], rm.node_covariances[j])[0]
+        transport = w2 if path_cost == "w2_squared" else math.sqrt(w2) + rm.params.tie_break * w2
+        masses = obstacle_mass(grid, rm.node_means[[j]], rm.node_covariances[j])[0]
         if steps > 1:
             mu, cov = interpolate(
                 rm.node_means[[i]],
@@ -140,11 +144,12 @@ def test_edge_costs_match_a_direct_evaluation_of_eq_52():
                 rm.node_covariances[[j]],
                 np.arange(1, steps) / steps,
             )
-            expected += obstacle_mass(grid, mu[:, 0], cov[:, 0]).sum()
+            masses += obstacle_mass(grid, mu[:, 0], cov[:, 0]).sum()
+        expected = transport + factor * masses
         # collocation edges share one exact covariance; goal edges are snapped (tolerance)
-        tol = MASS_ROUNDOFF * (steps + 1) if e in coll else 0.02 * max(steps, 1)
-        assert rm.edge_costs[e] == pytest.approx(expected, abs=tol)
-        assert rm.edge_costs[e] > w2 - 1e-12
+        tol = factor * (MASS_ROUNDOFF * (steps + 1) if e in coll else 0.02 * max(steps, 1))
+        assert rm.edge_costs[e] == pytest.approx(expected, abs=tol + 1e-12)
+        assert rm.edge_costs[e] > transport - 1e-12
 
 
 def test_covariance_snapping_is_within_tolerance():

@@ -405,7 +405,7 @@ def test_the_builtin_suite_is_a_valid_sweep() -> None:
 
     spec = load_sweep("suite")
     cells = expand_cells(spec)
-    assert len(cells) == (12 + 2 + 2 + 1 + 1 + 1) * 4 * 3
+    assert len(cells) == (12 + 5) * 4 * 5  # 12 built-ins, 5 family draws; 4 methods; seeds 0-4
     assert "paper" in {c.scenario for c in cells} and "suite" not in builtin_scenarios()
 
 

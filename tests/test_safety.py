@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 from adoc_cvx.api import simulate
 from adoc_cvx.config import load_config
 from adoc_cvx.control import SafetyParams, conflicting_pairs, enforce_safety
+from adoc_cvx.control.safety import SEPARATION_MARGIN, _candidate_pairs
 from adoc_cvx.exceptions import ConfigError
 from adoc_cvx.ot import GMM
 from adoc_cvx.sim import sample_initial_positions
@@ -79,6 +80,97 @@ def test_no_pair_ever_comes_closer_than_two_radii(seed, n, box, radius, step, ki
     # only shortened: the same direction, a fraction in [0, 1] of the proposed step
     assert np.all((out.fractions >= 0) & (out.fractions <= 1))
     np.testing.assert_allclose(out.new_positions, p + out.fractions[:, None] * (q - p))
+
+
+def conflicts_brute_force(p: np.ndarray, steps: np.ndarray, limit: float) -> np.ndarray:
+    """N x N: pairs whose closest approach while moving by ``steps`` is below
+    ``min(limit, start distance)`` (the layer's conflict, computed over all pairs)."""
+    start = closest_approach_brute_force(p, p)
+    return closest_approach_brute_force(p, p + steps) < np.minimum(limit, start)
+
+
+def reference_fractions(p: np.ndarray, q: np.ndarray, params: SafetyParams) -> np.ndarray:
+    """The layer's rounds on an obstacle-free map, every pair re-evaluated from scratch every
+    round (N x N): what the incremental version must reproduce."""
+    d = q - p
+    limit = params.separation * (1 + SEPARATION_MARGIN)
+    off = p[None, :, :] - p[:, None, :]  # off[i, j] = x_j - x_i
+    alpha = np.ones(p.shape[0])
+
+    def involved() -> np.ndarray:
+        steps = alpha[:, None] * d
+        bad = conflicts_brute_force(p, steps, limit)
+        fault = bad & ((off * steps[:, None, :]).sum(axis=2) > 0)  # i moves toward j
+        return fault.any(axis=1)
+
+    for _ in range(params.max_halvings):
+        hit = involved()
+        if not hit.any():
+            break
+        alpha[hit] *= 0.5
+    while (hit := involved()).any():
+        alpha[hit] = 0.0
+    return alpha
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    n=st.integers(2, 50),
+    box=st.floats(0.05, 0.4),
+    radius=st.floats(0.002, 0.02),
+    step=st.floats(0.001, 0.1),
+)
+def test_incremental_rounds_match_a_full_re_evaluation(seed, n, box, radius, step) -> None:
+    rng = np.random.default_rng(seed)
+    p = separated_swarm(rng, n, box, radius)
+    q = p + rng.normal(0, step, p.shape)
+    params = SafetyParams(radius=radius)
+    out = enforce_safety(p, q, FREE, params)
+    expected = reference_fractions(p, q, params)
+    np.testing.assert_array_equal(out.fractions, expected)
+    assert_safe(p, out.new_positions, radius)
+
+
+@settings(max_examples=80, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    n=st.integers(2, 60),
+    box=st.floats(0.02, 0.5),
+    radius=st.floats(0.001, 0.03),
+    step=st.floats(0.001, 0.3),
+    kind=st.sampled_from(["random", "parallel", "still", "one_point"]),
+)
+def test_candidate_pairs_never_drop_a_conflict_at_any_fractions(
+    seed, n, box, radius, step, kind
+) -> None:
+    rng = np.random.default_rng(seed)
+    p = separated_swarm(rng, n, box, radius)
+    if kind == "random":
+        d = rng.normal(0, step, p.shape)
+    elif kind == "parallel":  # a flow, slightly perturbed: long steps, small relative motion
+        d = np.array([step, 0.3 * step]) + rng.normal(0, 0.05 * step, p.shape)
+    elif kind == "still":  # some robots do not move
+        d = rng.normal(0, step, p.shape) * (rng.random((p.shape[0], 1)) < 0.5)
+    else:
+        d = p.mean(axis=0) - p
+    limit = 2 * radius * (1 + SEPARATION_MARGIN)
+    pairs = _candidate_pairs(p, d, limit)
+    candidate = np.zeros((p.shape[0], p.shape[0]), dtype=bool)
+    candidate[pairs.i, pairs.j] = candidate[pairs.j, pairs.i] = True
+    for _ in range(12):  # random fractions, with zeros, halvings and ones among them
+        alpha = rng.choice([0.0, 0.125, 0.25, 0.5, 1.0, rng.random()], p.shape[0])
+        bad = conflicts_brute_force(p, alpha[:, None] * d, limit)
+        assert not (bad & ~candidate).any()
+    # and the set is tight: each candidate comes within its limit for some fractions (the
+    # relative positions offset + a d_j - b d_i on a fine grid of a, b in [0, 1])
+    grid = np.linspace(0.0, 1.0, 201)
+    off = p[pairs.j] - p[pairs.i]
+    rel = off[:, None, None, :] + grid[None, :, None, None] * d[pairs.j][:, None, None, :]
+    rel = rel - grid[None, None, :, None] * d[pairs.i][:, None, None, :]
+    nearest = np.linalg.norm(rel, axis=3).min(axis=(1, 2))
+    cell = np.linalg.norm(d[pairs.i], axis=1) + np.linalg.norm(d[pairs.j], axis=1)
+    assert np.all(nearest <= np.sqrt(pairs.limit_sq) + cell / 200 + 1e-12)
 
 
 def test_two_robots_swapping_do_not_pass_through_each_other() -> None:

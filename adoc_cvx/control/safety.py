@@ -42,10 +42,19 @@ pass of step 2 that finds anything sets at least one more :math:`\alpha` to 0, t
 of moving robots strictly decreases, and step 2 ends after at most (number of moving robots
 + 1) passes, with nothing left to find.
 
-Cost: one :class:`scipy.spatial.cKDTree` of the step midpoints per call, queried for the
-pairs whose swept segments may come within :math:`s` (radius :math:`s + \max_i |d_i|`);
-every round then evaluates those pairs and the still-blocked steps, vectorised. Nothing is
-N x N as long as steps are short (the simulator's are at most :math:`v\Delta t`).
+Cost: the pairs that can conflict at all are found once per call, for *any* fractions:
+with fractions :math:`\alpha_i, \alpha_j` the relative position at time ``t`` is
+:math:`x_j - x_i + a d_j - b d_i` with :math:`a = t\alpha_j, b = t\alpha_i \in [0, 1]`, so
+a pair can only conflict if that parallelogram comes within :math:`\min(s, |x_j - x_i|)`
+of the origin (every point of it is reached by some fractions, so no smaller set is
+valid for all rounds). The pairs are drawn from one :class:`scipy.spatial.cKDTree` of the
+step midpoints (radius :math:`s + \max_i |d_i|`), cut by the parallelogram's two
+edge-normal strips, then by its exact distance. A round then re-evaluates only the pairs
+with a robot whose :math:`\alpha` changed (a pair's conflict depends on its own two steps
+only), and re-tests only the still-blocked steps. Nothing is N x N: at a fixed density
+(robots per km²) the work per robot is constant; a denser crowd with the same
+:math:`v\Delta t` has proportionally more robots within one step of each other, and so
+proportionally more pairs per robot (``benchmarks/safety.py``).
 
 Symbols
 -------
@@ -139,31 +148,103 @@ class SafeStep:
 
 
 class _Pairs(NamedTuple):
-    """Candidate pairs (i < j) whose full steps may come within the separation."""
+    """Candidate pairs (i < j) that conflict for some step fractions (:func:`_candidate_pairs`)."""
 
     i: np.ndarray
     j: np.ndarray
     offset: np.ndarray  # x_j - x_i at the start, (P, 2)
     limit_sq: np.ndarray  # min(s, |x_j - x_i|)^2, (P,)
 
+    def take(self, index: np.ndarray) -> _Pairs:
+        """The pairs at ``index``."""
+        offset = np.take(self.offset, index, axis=0)
+        return _Pairs(self.i[index], self.j[index], offset, self.limit_sq[index])
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise 2-D cross product ``a_x b_y - a_y b_x``, shape (P,)."""
+    return a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+
+
+def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise dot product, shape (P,)."""
+    return a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1]
+
+
+def _origin_to_edge_sq(start: np.ndarray, edge: np.ndarray) -> np.ndarray:
+    """Squared distance from the origin to the segments ``start + tau * edge``, tau in [0, 1]."""
+    edge_sq = _dot(edge, edge)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tau = np.where(edge_sq > 0, np.clip(-_dot(start, edge) / edge_sq, 0.0, 1.0), 0.0)
+    closest = start + tau[:, None] * edge
+    return _dot(closest, closest)
+
+
+def _parallelogram_gap_sq(offset: np.ndarray, step_i: np.ndarray, step_j: np.ndarray) -> np.ndarray:
+    """Squared distance from the origin to the parallelogram ``offset + a step_j - b step_i``,
+    ``a, b`` in [0, 1]: the smallest relative position the pair can take at any fractions."""
+    neg_i = -step_i
+    gap_sq = np.minimum.reduce(
+        [
+            _origin_to_edge_sq(offset, step_j),
+            _origin_to_edge_sq(offset + neg_i, step_j),
+            _origin_to_edge_sq(offset, neg_i),
+            _origin_to_edge_sq(offset + step_j, neg_i),
+        ]
+    )
+    det = _cross(step_j, neg_i)  # offset + a step_j + b neg_i = 0, by Cramer's rule
+    with np.errstate(divide="ignore", invalid="ignore"):
+        a = _cross(neg_i, offset) / det
+        b = _cross(offset, step_j) / det
+    inside = (det != 0) & (a >= 0) & (a <= 1) & (b >= 0) & (b <= 1)
+    return np.where(inside, 0.0, gap_sq)
+
+
+def _strip_admits(
+    offset: np.ndarray, step_i: np.ndarray, normal_j: np.ndarray, reach: float
+) -> np.ndarray:
+    """Whether the parallelogram ``offset + a step_j - b step_i`` (a, b in [0, 1]) comes within
+    ``reach`` of the origin along ``normal_j``, the unit normal of ``step_j`` (0 for a robot
+    that does not move): a necessary condition for it to come within ``reach`` at all."""
+    near = _dot(offset, normal_j)
+    far = near - _dot(step_i, normal_j)
+    return (np.minimum(near, far) < reach) & (np.maximum(near, far) > -reach)
+
 
 def _candidate_pairs(p: np.ndarray, d: np.ndarray, separation: float) -> _Pairs:
-    """Pairs whose swept segments (at fraction 1) may come within ``separation``: a shorter
-    step sweeps a subset of the full one, so no other pair can conflict at any fraction."""
+    """Every pair that can conflict for SOME fractions: with fractions alpha_i, alpha_j the
+    relative position at time t is ``offset + a d_j - b d_i`` with ``a = t alpha_j`` and
+    ``b = t alpha_i`` in [0, 1], so a conflict needs the parallelogram of those points to
+    come within ``min(s, |offset|)`` of the origin (and any point of it is reached by some
+    fractions). Found among the pairs whose step midpoints are within ``s + max |d|`` (a
+    k-d tree), cut by the parallelogram's two edge-normal strips (cheap), then kept by the
+    exact distance; every test has the slack ``1e-9 (s + 2 max |d|)`` (it may only keep
+    too many)."""
     empty = np.zeros(0, dtype=np.intp)
-    half = 0.5 * np.linalg.norm(d, axis=1)
     if separation <= 0 or p.shape[0] < 2:
         return _Pairs(empty, empty, np.zeros((0, 2)), np.zeros(0))
-    mid = p + 0.5 * d
-    reach = separation + 2.0 * float(half.max())
-    pairs = cKDTree(mid).query_pairs(reach, output_type="ndarray")
+    length = np.sqrt(_dot(d, d))
+    longest = float(length.max())
+    with np.errstate(divide="ignore", invalid="ignore"):
+        normal = np.where(length[:, None] > 0, d[:, ::-1] * [-1.0, 1.0] / length[:, None], 0.0)
+    slack = SEPARATION_MARGIN * (separation + 2.0 * longest)
+    reach = separation + slack
+    tree = cKDTree(p + 0.5 * d, balanced_tree=False)
+    pairs = tree.query_pairs(separation + longest, output_type="ndarray")
     i, j = (pairs[:, 0], pairs[:, 1]) if pairs.size else (empty, empty)
-    gap = np.linalg.norm(mid[j] - mid[i], axis=1)
-    keep = gap < separation + half[i] + half[j]
-    i, j = i[keep], j[keep]
-    offset = p[j] - p[i]
-    limit_sq = np.minimum(separation**2, np.einsum("pk,pk->p", offset, offset))
-    return _Pairs(i, j, offset, limit_sq)
+    offset = np.take(p, j, axis=0) - np.take(p, i, axis=0)
+    keep = np.flatnonzero(
+        _strip_admits(offset, np.take(d, i, axis=0), np.take(normal, j, axis=0), reach)
+    )
+    i, j, offset = i[keep], j[keep], np.take(offset, keep, axis=0)
+    keep = np.flatnonzero(
+        _strip_admits(-offset, np.take(d, j, axis=0), np.take(normal, i, axis=0), reach)
+    )
+    i, j, offset = i[keep], j[keep], np.take(offset, keep, axis=0)
+    limit_sq = np.minimum(separation**2, _dot(offset, offset))
+    gap = np.sqrt(_parallelogram_gap_sq(offset, np.take(d, i, axis=0), np.take(d, j, axis=0)))
+    keep = np.flatnonzero(gap < np.sqrt(limit_sq) + slack)
+    return _Pairs(i[keep], j[keep], np.take(offset, keep, axis=0), limit_sq[keep])
 
 
 def _conflicts(pairs: _Pairs, steps: np.ndarray) -> np.ndarray:
@@ -171,25 +252,42 @@ def _conflicts(pairs: _Pairs, steps: np.ndarray) -> np.ndarray:
     closest approach of two straight, simultaneous, constant-speed motions)."""
     if pairs.i.size == 0:
         return np.zeros(0, dtype=bool)
-    rel = steps[pairs.j] - steps[pairs.i]
-    rel_sq = np.einsum("pk,pk->p", rel, rel)
-    along = np.einsum("pk,pk->p", pairs.offset, rel)
+    rel = np.take(steps, pairs.j, axis=0) - np.take(steps, pairs.i, axis=0)
+    rel_sq = _dot(rel, rel)
+    along = _dot(pairs.offset, rel)
     with np.errstate(divide="ignore", invalid="ignore"):
         t = np.where(rel_sq > 0, np.clip(-along / rel_sq, 0.0, 1.0), 0.0)
     closest = pairs.offset + t[:, None] * rel
-    return np.einsum("pk,pk->p", closest, closest) < pairs.limit_sq
+    return _dot(closest, closest) < pairs.limit_sq
 
 
-def _involved(pairs: _Pairs, steps: np.ndarray, blocked: np.ndarray) -> np.ndarray:
-    """Robots with a blocked step or at fault in a conflicting pair: moving toward the other
-    robot (``step_i . (x_j - x_i) > 0``). A conflict needs ``(step_j - step_i) . (x_j - x_i)
-    < 0``, so at least one robot of the pair is at fault, and it moves."""
-    bad = _conflicts(pairs, steps)
-    involved = blocked.copy()
-    i, j, off = pairs.i[bad], pairs.j[bad], pairs.offset[bad]
-    involved[i[np.einsum("pk,pk->p", steps[i], off) > 0]] = True
-    involved[j[np.einsum("pk,pk->p", steps[j], off) < 0]] = True
-    return involved
+class _Rounds:
+    """The conflict state of the candidate pairs under the current fractions, kept up to date
+    incrementally: a pair's conflict depends only on its two robots' steps, so after the
+    fractions of some robots change only the pairs touching them are evaluated again."""
+
+    def __init__(self, pairs: _Pairs, d: np.ndarray, alpha: np.ndarray) -> None:
+        self.pairs, self.d, self.alpha = pairs, d, alpha
+        self.bad = _conflicts(pairs, alpha[:, None] * d)
+
+    def update(self, changed: np.ndarray) -> None:
+        """Re-evaluate the pairs with a robot in the boolean mask ``changed``."""
+        touched = np.flatnonzero(changed[self.pairs.i] | changed[self.pairs.j])
+        if touched.size:
+            steps = self.alpha[:, None] * self.d
+            self.bad[touched] = _conflicts(self.pairs.take(touched), steps)
+
+    def involved(self, blocked: np.ndarray) -> np.ndarray:
+        """Robots with a blocked step or at fault in a conflicting pair: moving toward the
+        other robot (``step_i . (x_j - x_i) > 0``). A conflict needs ``(step_j - step_i) .
+        (x_j - x_i) < 0``, so at least one robot of the pair is at fault, and it moves."""
+        involved = blocked.copy()
+        bad = self.pairs.take(np.flatnonzero(self.bad))
+        step_i = self.alpha[bad.i, None] * self.d[bad.i]
+        step_j = self.alpha[bad.j, None] * self.d[bad.j]
+        involved[bad.i[_dot(step_i, bad.offset) > 0]] = True
+        involved[bad.j[_dot(step_j, bad.offset) < 0]] = True
+        return involved
 
 
 def enforce_safety(
@@ -225,24 +323,27 @@ def enforce_safety(
     moving = np.any(d != 0, axis=1)
     alpha = np.ones(n)
     pairs = _candidate_pairs(p, d, params.separation * (1.0 + SEPARATION_MARGIN))
+    state = _Rounds(pairs, d, alpha)
     blocked = obstacle_map.segments_touch_occupied(p, d) if n else np.zeros(0, bool)
     rounds = 0
     for _ in range(params.max_halvings):
-        involved = _involved(pairs, alpha[:, None] * d, blocked)
+        involved = state.involved(blocked)
         if not involved.any():
             break
         rounds += 1
         alpha[involved] *= 0.5
+        state.update(involved)
         recheck = np.flatnonzero(blocked)  # shortened steps inside a free one stay free
         blocked[recheck] = obstacle_map.segments_touch_occupied(
             p[recheck], alpha[recheck, None] * d[recheck]
         )
     for _ in range(int(moving.sum()) + 1):  # each pass stops at least one more robot
-        involved = _involved(pairs, alpha[:, None] * d, blocked)
+        involved = state.involved(blocked)
         if not involved.any():
             break
         rounds += 1
         alpha[involved] = 0.0
+        state.update(involved)
         blocked[involved] = False  # a robot that does not move touches nothing
     else:  # pragma: no cover - excluded by the proof in the module notes
         raise RuntimeError("the safety layer did not converge")

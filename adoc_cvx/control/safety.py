@@ -201,13 +201,17 @@ def _parallelogram_gap_sq(offset: np.ndarray, step_i: np.ndarray, step_j: np.nda
 
 
 def _strip_admits(
-    offset: np.ndarray, step_i: np.ndarray, normal_j: np.ndarray, reach: float
+    ends_i: np.ndarray, normals_j: np.ndarray, index_i: np.ndarray, index_j: np.ndarray, reach
 ) -> np.ndarray:
-    """Whether the parallelogram ``offset + a step_j - b step_i`` (a, b in [0, 1]) comes within
-    ``reach`` of the origin along ``normal_j``, the unit normal of ``step_j`` (0 for a robot
-    that does not move): a necessary condition for it to come within ``reach`` at all."""
-    near = _dot(offset, normal_j)
-    far = near - _dot(step_i, normal_j)
+    """Whether the pairs' parallelograms ``x_j - x_i + a d_j - b d_i`` (a, b in [0, 1]) come
+    within ``reach`` of the origin along ``n_j``, the unit normal of ``d_j`` (0 for a robot
+    that does not move): a necessary condition for coming within ``reach`` at all. The
+    projections run from ``c_j - x_i . n_j`` to ``c_j - (x_i + d_i) . n_j``, ``c_j = x_j .
+    n_j``; ``ends_i`` rows are ``(x_i, x_i + d_i)``, ``normals_j`` rows ``(n_j, c_j)``."""
+    ends = np.take(ends_i, index_i, axis=0)
+    normal = np.take(normals_j, index_j, axis=0)
+    near = normal[:, 2] - _dot(ends[:, :2], normal)
+    far = normal[:, 2] - _dot(ends[:, 2:], normal)
     return (np.minimum(near, far) < reach) & (np.maximum(near, far) > -reach)
 
 
@@ -227,22 +231,23 @@ def _candidate_pairs(p: np.ndarray, d: np.ndarray, separation: float) -> _Pairs:
     longest = float(length.max())
     with np.errstate(divide="ignore", invalid="ignore"):
         normal = np.where(length[:, None] > 0, d[:, ::-1] * [-1.0, 1.0] / length[:, None], 0.0)
-    slack = SEPARATION_MARGIN * (separation + 2.0 * longest)
+    ends = np.hstack([p, p + d])
+    normals = np.column_stack([normal, _dot(p, normal)])
+    slack = SEPARATION_MARGIN * (separation + 2.0 * longest + float(np.abs(ends).max()))
     reach = separation + slack
     tree = cKDTree(p + 0.5 * d, balanced_tree=False)
     pairs = tree.query_pairs(separation + longest, output_type="ndarray")
     i, j = (pairs[:, 0], pairs[:, 1]) if pairs.size else (empty, empty)
-    offset = np.take(p, j, axis=0) - np.take(p, i, axis=0)
-    keep = np.flatnonzero(
-        _strip_admits(offset, np.take(d, i, axis=0), np.take(normal, j, axis=0), reach)
-    )
-    i, j, offset = i[keep], j[keep], np.take(offset, keep, axis=0)
-    keep = np.flatnonzero(
-        _strip_admits(-offset, np.take(d, j, axis=0), np.take(normal, i, axis=0), reach)
-    )
-    i, j, offset = i[keep], j[keep], np.take(offset, keep, axis=0)
+    keep = np.flatnonzero(_strip_admits(ends, normals, i, j, reach))
+    i, j = i[keep], j[keep]
+    keep = np.flatnonzero(_strip_admits(ends, normals, j, i, reach))
+    i, j = i[keep], j[keep]
+    start_end_i, start_end_j = np.take(ends, i, axis=0), np.take(ends, j, axis=0)
+    offset = start_end_j[:, :2] - start_end_i[:, :2]
+    step_i = start_end_i[:, 2:] - start_end_i[:, :2]
+    step_j = start_end_j[:, 2:] - start_end_j[:, :2]
     limit_sq = np.minimum(separation**2, _dot(offset, offset))
-    gap = np.sqrt(_parallelogram_gap_sq(offset, np.take(d, i, axis=0), np.take(d, j, axis=0)))
+    gap = np.sqrt(_parallelogram_gap_sq(offset, step_i, step_j))
     keep = np.flatnonzero(gap < np.sqrt(limit_sq) + slack)
     return _Pairs(i[keep], j[keep], np.take(offset, keep, axis=0), limit_sq[keep])
 

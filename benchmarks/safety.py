@@ -3,10 +3,15 @@ robots it slows, and what bodies cost the paper run.
 
     python benchmarks/safety.py --quick --json results/bench_safety.json
 
-Per-step cost: short ADOC runs on the paper scenario at N = 500, 10,000 and 100,000 (``--quick``:
-500, 2,000, 8,000) with the body radius and the APF's phi scaled like ``benchmarks/run.py``
-(r = 0.01 sqrt(500 / N), phi = 0.1 sqrt(500 / N) km); every call of the layer inside the
-simulator loop is timed (median over the run's steps, one process). Paper run: N = 500, seeds
+Per-step cost on realistic inputs: a short ADOC run of the ``crowd`` family (seed 1, the
+built-in ``crowd``'s) at N = 500, 10,000 and 100,000 (``--quick``: 500, 2,000, 8,000), whose
+layer inputs (positions separated by >= 2r as the simulator keeps them, the APF's proposals,
+the known map) are recorded; the family scales the body radius and phi as sqrt(500 / N) in a
+fixed region, so the density grows with N. Each recorded step is then timed ``--repeats``
+times in this one process: the median over steps of the per-step median, per robot, the
+fraction of robots slowed, the candidate pairs per robot and the rounds. Fixed density: the
+largest-but-one N's recorded steps side by side with 10 copies of them placed next to each
+other (the map tiled alike), N and 10 N robots at the same density. Paper run: N = 500, seeds
 0-2 (``--quick``: seed 0, 300 steps), with bodies (r = 0.01 km) and without (r = 0: only the
 obstacle part of the layer acts), side by side.
 """
@@ -23,7 +28,11 @@ import numpy as np
 import adoc_cvx.sim.loop as sim_loop
 from adoc_cvx.api import run
 from adoc_cvx.config import config_to_dict, load_config
+from adoc_cvx.control import enforce_safety
+from adoc_cvx.control.safety import SEPARATION_MARGIN, _candidate_pairs  # diagnostics only
 from adoc_cvx.io import atomic_write_json
+from adoc_cvx.scenarios import generate
+from adoc_cvx.world import OccupancyGrid
 
 PAPER_RADIUS_KM = 0.01
 PAPER_PHI_KM = 0.1
@@ -43,20 +52,16 @@ def sized(robots: int, *, radius: float | None = None, max_steps: int | None = N
     return load_config(data)
 
 
-class _TimedLayer:
-    """Wraps the loop's ``enforce_safety`` to time every call (one process, no threads)."""
+class _RecordedLayer:
+    """Wraps the loop's ``enforce_safety`` to record every call's inputs."""
 
     def __init__(self) -> None:
         self.inner = sim_loop.enforce_safety
-        self.times: list[float] = []
-        self.slowed: list[float] = []
+        self.calls: list[tuple] = []
 
-    def __call__(self, *args, **kwargs):
-        t0 = time.perf_counter()
-        out = self.inner(*args, **kwargs)
-        self.times.append(time.perf_counter() - t0)
-        self.slowed.append(out.slowed_fraction)
-        return out
+    def __call__(self, positions, proposed, obstacle_map, params):
+        self.calls.append((np.array(positions), np.array(proposed), obstacle_map, params))
+        return self.inner(positions, proposed, obstacle_map, params)
 
     def __enter__(self):
         sim_loop.enforce_safety = self
@@ -66,22 +71,91 @@ class _TimedLayer:
         sim_loop.enforce_safety = self.inner
 
 
-def per_step(robots: int, steps: int) -> dict:
-    cfg = sized(robots, max_steps=steps)
-    with _TimedLayer() as layer:
-        result = run(cfg, solver="emd")
-    times = np.asarray(layer.times)
+def crowd_calls(robots: int, steps: int) -> tuple[list[tuple], float]:
+    """The layer's inputs over ``steps`` steps of ADOC on ``crowd`` (seed 1) with ``robots``
+    robots, and the region width (km)."""
+    data = config_to_dict(generate("crowd", 1, robots=robots))
+    data["time"]["max_steps"] = steps
+    data["output"]["figures"] = False
+    cfg = load_config(data)
+    with _RecordedLayer() as layer:
+        run(cfg, solver="emd")
+    return layer.calls, cfg.region.width
+
+
+def time_calls(calls: list[tuple], repeats: int) -> dict:
+    """Median (over steps) of the per-step median time of ``enforce_safety``, and what it did."""
+    per_step, slowed, rounds, pairs = [], [], [], []
+    for positions, proposed, obstacle_map, params in calls:
+        times = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            out = enforce_safety(positions, proposed, obstacle_map, params)
+            times.append(time.perf_counter() - t0)
+        per_step.append(float(np.median(times)))
+        slowed.append(out.slowed_fraction)
+        rounds.append(out.rounds)
+        separation = params.separation * (1.0 + SEPARATION_MARGIN)
+        pairs.append(_candidate_pairs(positions, proposed - positions, separation).i.size)
+    robots = calls[0][0].shape[0]
+    median = float(np.median(per_step))
     return {
         "robots": robots,
-        "radius_km": cfg.robots.radius,
-        "rho_robot_km": cfg.control.rho_robot,
-        "steps": int(times.size),
-        "median_layer_ms": 1e3 * float(np.median(times)),
-        "median_layer_us_per_robot": 1e6 * float(np.median(times)) / robots,
-        "mean_slowed_fraction": float(np.mean(layer.slowed)),
-        "separation_violations": result.metrics["separation_violations"],
-        "swept_collisions": result.metrics["swept_collisions"],
+        "radius_km": calls[0][3].radius,
+        "steps": len(calls),
+        "repeats": repeats,
+        "median_layer_ms": 1e3 * median,
+        "median_layer_us_per_robot": 1e6 * median / robots,
+        "mean_slowed_fraction": float(np.mean(slowed)),
+        "mean_rounds": float(np.mean(rounds)),
+        "mean_candidate_pairs_per_robot": float(np.mean(pairs)) / robots,
     }
+
+
+def tiled(calls: list[tuple], copies: int, width: float) -> list[tuple]:
+    """``copies`` copies of each recorded step side by side, ``width`` km apart, on the map
+    tiled alike: the same density, ``copies`` times the robots."""
+    out = []
+    for positions, proposed, grid, params in calls:
+        shift = (np.arange(copies) * width)[:, None, None] * np.array([1.0, 0.0])
+        big = OccupancyGrid(np.tile(grid.occupied, (1, copies)), grid.resolution, grid.origin)
+        out.append(
+            (
+                (positions[None] + shift).reshape(-1, 2),
+                (proposed[None] + shift).reshape(-1, 2),
+                big,
+                params,
+            )
+        )
+    return out
+
+
+def per_step(sizes: list[tuple[int, int]], repeats: int) -> tuple[list[dict], dict]:
+    """The per-step rows for each (robots, steps), and the fixed-density comparison."""
+    rows, recorded = [], {}
+    for robots, steps in sizes:
+        calls, width = crowd_calls(robots, steps)
+        recorded[robots] = (calls, width)
+        rows.append(time_calls(calls, repeats))
+        row = rows[-1]
+        print(
+            f"crowd N={robots:>7} r={1e3 * row['radius_km']:.2f} m: layer "
+            f"{row['median_layer_ms']:.2f} ms/step ({row['median_layer_us_per_robot']:.2f} "
+            f"us/robot), slowed {row['mean_slowed_fraction']:.3f}, "
+            f"{row['mean_candidate_pairs_per_robot']:.2f} pairs/robot, "
+            f"{row['mean_rounds']:.1f} rounds"
+        )
+    base = sizes[-2][0]
+    calls, width = recorded[base]
+    fixed = {"base_robots": base, "copies": 10, "rows": []}
+    for copies in (1, 10):
+        row = time_calls(tiled(calls, copies, width), repeats)
+        fixed["rows"].append(row | {"copies": copies})
+        print(
+            f"fixed density, {copies:>2} x N={base}: {row['median_layer_ms']:.2f} ms/step "
+            f"({row['median_layer_us_per_robot']:.2f} us/robot)"
+        )
+    return rows, fixed
 
 
 def paper_runs(seeds: list[int], max_steps: int | None) -> list[dict]:
@@ -121,27 +195,16 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--json", metavar="PATH")
+    parser.add_argument("--repeats", type=int, default=5, help="timings of each step")
     parser.add_argument("--skip-paper", action="store_true", help="only the per-step cost")
     args = parser.parse_args(argv)
     sizes = (
         [(500, 40), (2000, 20), (8000, 10)]
         if args.quick
-        else [
-            (500, 100),
-            (10_000, 30),
-            (100_000, 8),
-        ]
+        else [(500, 100), (10_000, 30), (100_000, 8)]
     )
-    out: dict = {"quick": args.quick, "per_step": []}
-    for robots, steps in sizes:
-        probe = per_step(robots, steps)
-        out["per_step"].append(probe)
-        print(
-            f"N={robots:>7} r={1e3 * probe['radius_km']:.2f} m: layer "
-            f"{probe['median_layer_ms']:.3f} ms/step "
-            f"({probe['median_layer_us_per_robot']:.2f} us/robot), "
-            f"slowed {probe['mean_slowed_fraction']:.3f}"
-        )
+    out: dict = {"quick": args.quick}
+    out["per_step"], out["fixed_density"] = per_step(sizes, args.repeats)
     if not args.skip_paper:
         seeds, max_steps = ([0], 300) if args.quick else ([0, 1, 2], None)
         out["paper_n500"] = paper_runs(seeds, max_steps)

@@ -5,6 +5,8 @@ of the layer's k-d tree and candidate cells."""
 
 from __future__ import annotations
 
+from unittest import mock
+
 import numpy as np
 import pytest
 from _scenarios import diag_cov, free_scenario
@@ -14,6 +16,7 @@ from hypothesis import strategies as st
 from adoc_cvx.api import simulate
 from adoc_cvx.config import load_config
 from adoc_cvx.control import SafetyParams, conflicting_pairs, enforce_safety
+from adoc_cvx.control import safety as safety_module
 from adoc_cvx.control.safety import SEPARATION_MARGIN, _candidate_pairs
 from adoc_cvx.exceptions import ConfigError
 from adoc_cvx.ot import GMM
@@ -120,13 +123,16 @@ def reference_fractions(p: np.ndarray, q: np.ndarray, params: SafetyParams) -> n
     box=st.floats(0.05, 0.4),
     radius=st.floats(0.002, 0.02),
     step=st.floats(0.001, 0.1),
+    filtered=st.booleans(),
 )
-def test_incremental_rounds_match_a_full_re_evaluation(seed, n, box, radius, step) -> None:
+def test_incremental_rounds_match_a_full_re_evaluation(seed, n, box, radius, step, filtered):
     rng = np.random.default_rng(seed)
     p = separated_swarm(rng, n, box, radius)
     q = p + rng.normal(0, step, p.shape)
     params = SafetyParams(radius=radius)
-    out = enforce_safety(p, q, FREE, params)
+    # filtered: the raw tree pairs cut to the exact candidates even for a few robots
+    with mock.patch.object(safety_module, "FILTER_MIN_PAIRS", 0 if filtered else 10**9):
+        out = enforce_safety(p, q, FREE, params)
     expected = reference_fractions(p, q, params)
     np.testing.assert_array_equal(out.fractions, expected)
     assert_safe(p, out.new_positions, radius)
@@ -155,13 +161,16 @@ def test_candidate_pairs_never_drop_a_conflict_at_any_fractions(
     else:
         d = p.mean(axis=0) - p
     limit = 2 * radius * (1 + SEPARATION_MARGIN)
-    pairs = _candidate_pairs(p, d, limit)
-    candidate = np.zeros((p.shape[0], p.shape[0]), dtype=bool)
-    candidate[pairs.i, pairs.j] = candidate[pairs.j, pairs.i] = True
-    for _ in range(12):  # random fractions, with zeros, halvings and ones among them
-        alpha = rng.choice([0.0, 0.125, 0.25, 0.5, 1.0, rng.random()], p.shape[0])
-        bad = conflicts_brute_force(p, alpha[:, None] * d, limit)
-        assert not (bad & ~candidate).any()
+    raw = _candidate_pairs(p, d, limit, filter_min_pairs=10**9)  # all the k-d tree's pairs
+    pairs = _candidate_pairs(p, d, limit, filter_min_pairs=0)  # cut to the exact ones
+    assert pairs.i.size <= raw.i.size
+    for found in (raw, pairs):
+        candidate = np.zeros((p.shape[0], p.shape[0]), dtype=bool)
+        candidate[found.i, found.j] = candidate[found.j, found.i] = True
+        for _ in range(12):  # random fractions, with zeros, halvings and ones among them
+            alpha = rng.choice([0.0, 0.125, 0.25, 0.5, 1.0, rng.random()], p.shape[0])
+            bad = conflicts_brute_force(p, alpha[:, None] * d, limit)
+            assert not (bad & ~candidate).any()
     # and the set is tight: each candidate comes within its limit for some fractions (the
     # relative positions offset + a d_j - b d_i on a fine grid of a, b in [0, 1])
     grid = np.linspace(0.0, 1.0, 201)

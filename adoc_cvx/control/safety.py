@@ -85,6 +85,12 @@ __all__ = ["SafetyParams", "SafeStep", "enforce_safety", "conflicting_pairs"]
 #: Relative margin on 2r for accepted steps (see the module notes).
 SEPARATION_MARGIN = 1e-9
 
+#: Raw k-d tree pairs above which they are cut down to the exact candidates; below it they are
+#: all kept (a superset: the same fractions, a few more pairs evaluated per round), as the
+#: cuts' fixed cost of some 60 numpy calls would outweigh what they save (N = 500: ~0.3 pairs
+#: per robot).
+FILTER_MIN_PAIRS = 2048
+
 
 @dataclass(frozen=True)
 class SafetyParams:
@@ -174,9 +180,8 @@ def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 def _origin_to_edge_sq(start: np.ndarray, edge: np.ndarray) -> np.ndarray:
     """Squared distance from the origin to the segments ``start + tau * edge``, tau in [0, 1]."""
     edge_sq = _dot(edge, edge)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        tau = np.where(edge_sq > 0, np.clip(-_dot(start, edge) / edge_sq, 0.0, 1.0), 0.0)
-    closest = start + tau[:, None] * edge
+    tau = np.divide(-_dot(start, edge), edge_sq, out=np.zeros_like(edge_sq), where=edge_sq > 0)
+    closest = start + np.clip(tau, 0.0, 1.0)[:, None] * edge
     return _dot(closest, closest)
 
 
@@ -184,19 +189,15 @@ def _parallelogram_gap_sq(offset: np.ndarray, step_i: np.ndarray, step_j: np.nda
     """Squared distance from the origin to the parallelogram ``offset + a step_j - b step_i``,
     ``a, b`` in [0, 1]: the smallest relative position the pair can take at any fractions."""
     neg_i = -step_i
-    gap_sq = np.minimum.reduce(
-        [
-            _origin_to_edge_sq(offset, step_j),
-            _origin_to_edge_sq(offset + neg_i, step_j),
-            _origin_to_edge_sq(offset, neg_i),
-            _origin_to_edge_sq(offset + step_j, neg_i),
-        ]
+    gap_sq = np.minimum(
+        np.minimum(_origin_to_edge_sq(offset, step_j), _origin_to_edge_sq(offset + neg_i, step_j)),
+        np.minimum(_origin_to_edge_sq(offset, neg_i), _origin_to_edge_sq(offset + step_j, neg_i)),
     )
     det = _cross(step_j, neg_i)  # offset + a step_j + b neg_i = 0, by Cramer's rule
-    with np.errstate(divide="ignore", invalid="ignore"):
-        a = _cross(neg_i, offset) / det
-        b = _cross(offset, step_j) / det
-    inside = (det != 0) & (a >= 0) & (a <= 1) & (b >= 0) & (b <= 1)
+    regular = det != 0
+    a = np.divide(_cross(neg_i, offset), det, out=np.full_like(det, -1.0), where=regular)
+    b = np.divide(_cross(offset, step_j), det, out=np.full_like(det, -1.0), where=regular)
+    inside = (a >= 0) & (a <= 1) & (b >= 0) & (b <= 1)
     return np.where(inside, 0.0, gap_sq)
 
 
@@ -215,29 +216,35 @@ def _strip_admits(
     return (np.minimum(near, far) < reach) & (np.maximum(near, far) > -reach)
 
 
-def _candidate_pairs(p: np.ndarray, d: np.ndarray, separation: float) -> _Pairs:
+def _candidate_pairs(
+    p: np.ndarray, d: np.ndarray, separation: float, filter_min_pairs: int | None = None
+) -> _Pairs:
     """Every pair that can conflict for SOME fractions: with fractions alpha_i, alpha_j the
     relative position at time t is ``offset + a d_j - b d_i`` with ``a = t alpha_j`` and
     ``b = t alpha_i`` in [0, 1], so a conflict needs the parallelogram of those points to
     come within ``min(s, |offset|)`` of the origin (and any point of it is reached by some
     fractions). Found among the pairs whose step midpoints are within ``s + max |d|`` (a
     k-d tree), cut by the parallelogram's two edge-normal strips (cheap), then kept by the
-    exact distance; every test has the slack ``1e-9 (s + 2 max |d|)`` (it may only keep
-    too many)."""
+    exact distance; every test has the slack ``1e-9 (s + 2 max |d| + max |x|)`` (it may only
+    keep too many). Up to ``filter_min_pairs`` (default :data:`FILTER_MIN_PAIRS`) raw pairs
+    are all kept instead."""
     empty = np.zeros(0, dtype=np.intp)
     if separation <= 0 or p.shape[0] < 2:
         return _Pairs(empty, empty, np.zeros((0, 2)), np.zeros(0))
     length = np.sqrt(_dot(d, d))
     longest = float(length.max())
-    with np.errstate(divide="ignore", invalid="ignore"):
-        normal = np.where(length[:, None] > 0, d[:, ::-1] * [-1.0, 1.0] / length[:, None], 0.0)
-    ends = np.hstack([p, p + d])
-    normals = np.column_stack([normal, _dot(p, normal)])
+    ends = np.concatenate((p, p + d), axis=1)
     slack = SEPARATION_MARGIN * (separation + 2.0 * longest + float(np.abs(ends).max()))
     reach = separation + slack
     tree = cKDTree(p + 0.5 * d, balanced_tree=False)
     pairs = tree.query_pairs(separation + longest, output_type="ndarray")
     i, j = (pairs[:, 0], pairs[:, 1]) if pairs.size else (empty, empty)
+    offset = np.take(p, j, axis=0) - np.take(p, i, axis=0)
+    if i.size <= (FILTER_MIN_PAIRS if filter_min_pairs is None else filter_min_pairs):
+        return _Pairs(i, j, offset, np.minimum(separation**2, _dot(offset, offset)))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        normal = np.where(length[:, None] > 0, d[:, ::-1] * [-1.0, 1.0] / length[:, None], 0.0)
+    normals = np.column_stack([normal, _dot(p, normal)])
     keep = np.flatnonzero(_strip_admits(ends, normals, i, j, reach))
     i, j = i[keep], j[keep]
     keep = np.flatnonzero(_strip_admits(ends, normals, j, i, reach))

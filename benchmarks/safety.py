@@ -83,33 +83,38 @@ def crowd_calls(robots: int, steps: int) -> tuple[list[tuple], float]:
     return layer.calls, cfg.region.width
 
 
-def time_calls(calls: list[tuple], repeats: int) -> dict:
-    """Median (over steps) of the per-step median time of ``enforce_safety``, and what it did."""
-    per_step, slowed, rounds, pairs = [], [], [], []
-    for positions, proposed, obstacle_map, params in calls:
-        times = []
-        for _ in range(repeats):
-            t0 = time.perf_counter()
-            out = enforce_safety(positions, proposed, obstacle_map, params)
-            times.append(time.perf_counter() - t0)
-        per_step.append(float(np.median(times)))
-        slowed.append(out.slowed_fraction)
-        rounds.append(out.rounds)
-        separation = params.separation * (1.0 + SEPARATION_MARGIN)
-        pairs.append(_candidate_pairs(positions, proposed - positions, separation).i.size)
-    robots = calls[0][0].shape[0]
-    median = float(np.median(per_step))
-    return {
-        "robots": robots,
-        "radius_km": calls[0][3].radius,
-        "steps": len(calls),
-        "repeats": repeats,
-        "median_layer_ms": 1e3 * median,
-        "median_layer_us_per_robot": 1e6 * median / robots,
-        "mean_slowed_fraction": float(np.mean(slowed)),
-        "mean_rounds": float(np.mean(rounds)),
-        "mean_candidate_pairs_per_robot": float(np.mean(pairs)) / robots,
-    }
+def time_calls(sets: dict[str, list[tuple]], repeats: int) -> dict[str, dict]:
+    """For each set of recorded steps: the median (over steps) of the per-step median time of
+    ``enforce_safety``, and what it did. The sets are timed in turn, repeat after repeat, so
+    that the load of a shared machine falls on all of them alike."""
+    times: dict[str, list[list[float]]] = {k: [[] for _ in calls] for k, calls in sets.items()}
+    for _ in range(repeats):
+        for name, calls in sets.items():
+            for step, (positions, proposed, obstacle_map, params) in enumerate(calls):
+                t0 = time.perf_counter()
+                enforce_safety(positions, proposed, obstacle_map, params)
+                times[name][step].append(time.perf_counter() - t0)
+    rows = {}
+    for name, calls in sets.items():
+        outs = [enforce_safety(*call) for call in calls]
+        pairs = [
+            _candidate_pairs(p, q - p, prm.separation * (1.0 + SEPARATION_MARGIN)).i.size
+            for p, q, _, prm in calls
+        ]
+        robots = calls[0][0].shape[0]
+        median = float(np.median([np.median(t) for t in times[name]]))
+        rows[name] = {
+            "robots": robots,
+            "radius_km": calls[0][3].radius,
+            "steps": len(calls),
+            "repeats": repeats,
+            "median_layer_ms": 1e3 * median,
+            "median_layer_us_per_robot": 1e6 * median / robots,
+            "mean_slowed_fraction": float(np.mean([o.slowed_fraction for o in outs])),
+            "mean_rounds": float(np.mean([o.rounds for o in outs])),
+            "mean_candidate_pairs_per_robot": float(np.mean(pairs)) / robots,
+        }
+    return rows
 
 
 def tiled(calls: list[tuple], copies: int, width: float) -> list[tuple]:
@@ -132,14 +137,11 @@ def tiled(calls: list[tuple], copies: int, width: float) -> list[tuple]:
 
 def per_step(sizes: list[tuple[int, int]], repeats: int) -> tuple[list[dict], dict]:
     """The per-step rows for each (robots, steps), and the fixed-density comparison."""
-    rows, recorded = [], {}
-    for robots, steps in sizes:
-        calls, width = crowd_calls(robots, steps)
-        recorded[robots] = (calls, width)
-        rows.append(time_calls(calls, repeats))
-        row = rows[-1]
+    recorded = {robots: crowd_calls(robots, steps) for robots, steps in sizes}
+    rows = list(time_calls({str(n): calls for n, (calls, _) in recorded.items()}, repeats).values())
+    for row in rows:
         print(
-            f"crowd N={robots:>7} r={1e3 * row['radius_km']:.2f} m: layer "
+            f"crowd N={row['robots']:>7} r={1e3 * row['radius_km']:.2f} m: layer "
             f"{row['median_layer_ms']:.2f} ms/step ({row['median_layer_us_per_robot']:.2f} "
             f"us/robot), slowed {row['mean_slowed_fraction']:.3f}, "
             f"{row['mean_candidate_pairs_per_robot']:.2f} pairs/robot, "
@@ -147,13 +149,14 @@ def per_step(sizes: list[tuple[int, int]], repeats: int) -> tuple[list[dict], di
         )
     base = sizes[-2][0]
     calls, width = recorded[base]
-    fixed = {"base_robots": base, "copies": 10, "rows": []}
-    for copies in (1, 10):
-        row = time_calls(tiled(calls, copies, width), repeats)
-        fixed["rows"].append(row | {"copies": copies})
+    copies = {"1": tiled(calls, 1, width), "10": tiled(calls, 10, width)}
+    fixed = {"base_robots": base, "rows": []}
+    for n_copies, row in time_calls(copies, repeats).items():
+        fixed["rows"].append(row | {"copies": int(n_copies)})
         print(
-            f"fixed density, {copies:>2} x N={base}: {row['median_layer_ms']:.2f} ms/step "
-            f"({row['median_layer_us_per_robot']:.2f} us/robot)"
+            f"fixed density, {n_copies:>2} x N={base}: {row['median_layer_ms']:.2f} ms/step "
+            f"({row['median_layer_us_per_robot']:.2f} us/robot), "
+            f"{row['mean_candidate_pairs_per_robot']:.2f} pairs/robot"
         )
     return rows, fixed
 

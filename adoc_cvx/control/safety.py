@@ -40,7 +40,9 @@ and it moves (:math:`\alpha > 0`); a blocked step moves too. A stopped robot *ca
 be hit by one that moves (that robot is then at fault, and found like any other); so each
 pass of step 2 that finds anything sets at least one more :math:`\alpha` to 0, the number
 of moving robots strictly decreases, and step 2 ends after at most (number of moving robots
-+ 1) passes, with nothing left to find.
++ 1) passes, with nothing left to find. The rounds look at the candidate pairs only, which
+loses nothing: every pair that conflicts at *some* fractions is a candidate (next
+paragraph), and the fractions a round sees are some fractions.
 
 Cost: the pairs that can conflict at all are found once per call, for *any* fractions:
 with fractions :math:`\alpha_i, \alpha_j` the relative position at time ``t`` is
@@ -49,12 +51,13 @@ a pair can only conflict if that parallelogram comes within :math:`\min(s, |x_j 
 of the origin (every point of it is reached by some fractions, so no smaller set is
 valid for all rounds). The pairs are drawn from one :class:`scipy.spatial.cKDTree` of the
 step midpoints (radius :math:`s + \max_i |d_i|`), cut by the parallelogram's two
-edge-normal strips, then by its exact distance. A round then re-evaluates only the pairs
-with a robot whose :math:`\alpha` changed (a pair's conflict depends on its own two steps
-only), and re-tests only the still-blocked steps. Nothing is N x N: at a fixed density
-(robots per km²) the work per robot is constant; a denser crowd with the same
-:math:`v\Delta t` has proportionally more robots within one step of each other, and so
-proportionally more pairs per robot (``benchmarks/safety.py``).
+edge-normal strips, then by its exact distance (up to ``FILTER_MIN_PAIRS`` tree pairs are
+kept as they are: a superset, cheaper than cutting when there are few). A round then
+re-evaluates only the pairs with a robot whose :math:`\alpha` changed (a pair's conflict
+depends on its own two steps only), and re-tests only the still-blocked steps. Nothing is
+N x N: at a fixed density (robots per km²) the work per robot is constant; a denser crowd
+with the same :math:`v\Delta t` has proportionally more robots within one step of each
+other, and so proportionally more pairs per robot (``benchmarks/safety.py``).
 
 Symbols
 -------

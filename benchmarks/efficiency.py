@@ -202,7 +202,9 @@ def main(argv: list[str] | None = None) -> int:
     markdown += _table1(tables["suite"], tables.get("adoc-apf"), args.table1_scenario)
     text = "\n".join(markdown) + "\n"
     print(text)
-    cell_time = {name: float(t["wall_time_s"].astype("float64").sum()) for name, t in tables.items()}
+    cell_time = {
+        name: float(t["wall_time_s"].astype("float64").sum()) for name, t in tables.items()
+    }
     summary = {
         "suite": spec,
         "wall_time_s": walls,

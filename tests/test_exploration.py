@@ -3,6 +3,8 @@ exploration through belief-only walls, and "unreachable" right both ways."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from scipy import ndimage
@@ -135,11 +137,11 @@ def test_exploration_costs_equal_sensed_costs_plus_weighted_belief_masses() -> N
     roadmap.set_belief(belief_grid, 0.4)
     explored = roadmap.edge_costs.copy()
     # exactly linear: the term is 0.4 x the obstacle costs of a roadmap on the belief cells
-    free = PlannerParams(d_th=2.5, solver="emd", block_occupied_paths=False)
+    free = dataclasses.replace(roadmap.params, block_occupied_paths=False)
     means, covs = collocation_components(W, H, spacing=1.0, covariance=0.3 * np.eye(2))
     on_belief = Roadmap(means, covs, goal, free)
     on_belief.update_costs(belief_grid)
-    term = on_belief.edge_costs - on_belief.edge_w2_squared
+    term = on_belief.edge_costs - on_belief.transport_term(on_belief.edge_w2_squared)
     finite = np.isfinite(plain)
     np.testing.assert_allclose((explored - plain)[finite], 0.4 * term[finite], atol=1e-9)
     roadmap.set_belief(None)
@@ -173,16 +175,7 @@ SMALL_WALL = [(3.75, 0.0, 4.25, 1.5), (3.75, 4.5, 4.25, 6.0)]
     "law",
     [
         "apf-assisted",
-        pytest.param(
-            "transport",
-            marks=pytest.mark.xfail(
-                strict=True,
-                reason="known gap: 'unreachable' is now decided by a flood fill of the sensed "
-                "obstacles, but under the transport law the robots never sense the ring's last "
-                "0.3 km of wall (their coarse route grid has no way into the ring; they wait "
-                "1.1 km from the hole), so the ring never closes and the run ends at max_steps",
-            ),
-        ),
+        "transport",
     ],
 )
 def test_goal_enclosed_in_truth_ends_unreachable_soon_after_the_ring_is_sensed(law) -> None:
@@ -215,8 +208,9 @@ def test_goal_enclosed_in_truth_ends_unreachable_soon_after_the_ring_is_sensed(l
 
 
 def test_wrong_prior_wall_never_ends_unreachable() -> None:
-    # truth: the only gap is at y 3.5-5; the prior shows it closed and a gap at y 1-2.5
-    truth = [(3.75, 0.0, 4.25, 3.5), (3.75, 5.0, 4.25, 6.0)]
+    # truth: the only gap is at y 4.5-5.5, beyond the sensor's 1 km from the gap the prior
+    # shows at y 1-2.5 (closed in truth), so the swarm is cut off there and must explore
+    truth = [(3.75, 0.0, 4.25, 4.5), (3.75, 5.5, 4.25, 6.0)]
     prior = [(3.75, 0.0, 4.25, 1.0), (3.75, 2.5, 4.25, 6.0)]
     result = run(load_config(_small(truth, prior, 600)), method="adoc")
     assert result.status == "success", result.message

@@ -72,14 +72,7 @@ def _slow_small(feedback: str, law: str = "transport") -> dict:
     "law",
     [
         "transport",
-        pytest.param(
-            "apf-assisted",
-            marks=pytest.mark.xfail(
-                strict=True,
-                reason="known gap: the APF does not bring robots that lag on the plan's route "
-                "on, so keeping the plan there is slower (measured 364 vs planned 297 steps)",
-            ),
-        ),
+        "apf-assisted",
     ],
 )
 def test_measured_feedback_converges_with_a_lagging_swarm(law: str) -> None:

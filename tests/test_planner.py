@@ -92,9 +92,12 @@ def test_obstacle_free_run_reaches_the_goal_and_stays_in_the_region():
 # ----------------------------------------------------------------------------- walls
 
 
-def test_planned_mass_passes_through_the_gap():
+@pytest.mark.parametrize(("path_cost", "mass_bound"), [("w2_squared", 0.05), ("w2", 0.1)])
+def test_planned_mass_passes_through_the_gap(path_cost, mass_bound):
+    # the paper's costs keep the planned PDFs within the 0.05 obstacle bound; the length rule
+    # (obstacle terms weighted by D) buys distance with up to 0.1 of mass on the walls
     grid = _grid(*WALLS)
-    planner = _planner()
+    planner = _planner(_roadmap(path_cost=path_cost), path_cost=path_cost)
     pdfs = _run(planner, grid)
     assert planner.finished
     crossed = False
@@ -104,10 +107,11 @@ def test_planned_mass_passes_through_the_gap():
         assert np.all((y[in_band] >= GAP[0]) & (y[in_band] <= GAP[1]))
         crossed |= bool(in_band.any())
         assert not grid.is_occupied(pdf.means).any()
-        assert _pdf_obstacle_mass(pdf, grid) <= planner.obstacle_mass_bound
+        assert _pdf_obstacle_mass(pdf, grid) <= mass_bound
     assert crossed
-    assert not any(r.obstacle_bound_exceeded for r in planner.records)
-    assert max(r.max_obstacle_mass for r in planner.records) <= planner.obstacle_mass_bound
+    assert max(r.max_obstacle_mass for r in planner.records) <= mass_bound
+    if mass_bound <= planner.obstacle_mass_bound:
+        assert not any(r.obstacle_bound_exceeded for r in planner.records)
 
 
 def test_paper_goal_rule_reproduces_the_jump_across_the_wall():
@@ -414,4 +418,6 @@ def test_pace_bounds_how_fast_each_planned_component_moves(pace):
             assert a.weights[slow].sum() >= 0.5 * a.weights[moving].sum() - 1e-9
         checked += 1
     assert checked > 20
-    assert max(speeds_seen) >= STEP * 0.98  # segments are paced by their pairs, not slower
+    # segments are paced by their pairs, not slower: T_k = ceil(L / D) for hops L >= 1 km
+    # loses at most one step, so the fastest pair moves at least D * L / (L + D)
+    assert max(speeds_seen) >= STEP * 1.0 / (1.0 + STEP)

@@ -121,6 +121,40 @@ class SwarmEstimator:
 _REFIT_BATCH = 1_000_000  # robot x component entries per assignment batch (memory bound)
 
 
+def owner_moments(
+    positions: np.ndarray, owner: np.ndarray, k: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Count, sample mean and scatter of the robots of each of ``k`` components.
+
+    Parameters
+    ----------
+    positions : ndarray, shape (N, 2)
+    owner : ndarray of int, shape (N,)
+        Component of each robot, in ``[0, k)``.
+    k : int
+
+    Returns
+    -------
+    count : ndarray, shape (k,)
+    means : ndarray, shape (k, 2)
+        Sample means (0 where a component has no robot).
+    scatter : ndarray, shape (k, 2, 2)
+        Sums of outer products of the robots' offsets from their component's sample mean.
+    """
+    count = np.bincount(owner, minlength=k).astype(float)
+    sums = np.stack([np.bincount(owner, weights=positions[:, d], minlength=k) for d in (0, 1)], 1)
+    means = np.zeros((k, 2))
+    has = count > 0
+    means[has] = sums[has] / count[has, None]
+    centred = positions - means[owner]
+    scatter = np.empty((k, 2, 2))
+    for a in (0, 1):
+        for b in (0, 1):
+            prod = centred[:, a] * centred[:, b]
+            scatter[:, a, b] = np.bincount(owner, weights=prod, minlength=k)
+    return count, means, scatter
+
+
 def hard_em_owner(positions: np.ndarray, reference: GMM) -> np.ndarray:
     r"""Each robot's most likely component of ``reference``, the argmax of
     :math:`\log w_k - \tfrac12 \log\det\Sigma_k - \tfrac12 (x - \mu_k)^\top \Sigma_k^{-1}
@@ -173,16 +207,9 @@ def refit_mixture(positions: np.ndarray, reference: GMM, *, prior_count: float) 
     n = positions.shape[0]
     k = reference.n_components
     owner = hard_em_owner(positions, reference)
-    count = np.bincount(owner, minlength=k).astype(float)
-    sums = np.stack([np.bincount(owner, weights=positions[:, d], minlength=k) for d in (0, 1)], 1)
+    count, sample_means, scatter = owner_moments(positions, owner, k)
     keep = count > 0
-    means = sums[keep] / count[keep, None]
-    centred = positions - means[np.cumsum(keep)[owner] - 1]
-    scatter = np.empty((k, 2, 2))
-    for a in (0, 1):
-        for b in (0, 1):
-            prod = centred[:, a] * centred[:, b]
-            scatter[:, a, b] = np.bincount(owner, weights=prod, minlength=k)
+    means = sample_means[keep]
     covs = (scatter[keep] + prior_count * reference.covariances[keep]) / (
         count[keep, None, None] + prior_count
     )

@@ -38,8 +38,8 @@ import numpy as np
 from scipy.sparse import csgraph
 
 from adoc_cvx.ot import GMM
-from adoc_cvx.planning.estimation import hard_em_owner
-from adoc_cvx.planning.grid_paths import grid_graph
+from adoc_cvx.planning.estimation import hard_em_owner, owner_moments
+from adoc_cvx.planning.grid_paths import coarse_occupancy, grid_graph
 from adoc_cvx.world import OccupancyGrid
 
 __all__ = ["FeedbackStart", "RouteGeodesics", "measured_start"]
@@ -67,16 +67,9 @@ class RouteGeodesics:
     def _update(self, obstacle_map: OccupancyGrid) -> None:
         if obstacle_map is self._map:
             return
-        factor = max(1, int(round(self.resolution / obstacle_map.resolution)))
-        occ = obstacle_map.occupied
-        ny, nx = occ.shape
-        cy, cx = -(-ny // factor), -(-nx // factor)
-        padded = np.zeros((cy * factor, cx * factor), dtype=bool)
-        padded[:ny, :nx] = occ
-        self._blocked = padded.reshape(cy, factor, cx, factor).any(axis=(1, 3))
-        self._res = factor * obstacle_map.resolution
+        self._blocked, self._res = coarse_occupancy(obstacle_map, self.resolution)
         self._origin = obstacle_map.origin
-        self._shape = (cy, cx)
+        self._shape = self._blocked.shape
         self._map = obstacle_map
 
     @property
@@ -182,17 +175,10 @@ def measured_start(
     n = positions.shape[0]
     k = plan.n_components
     owner = hard_em_owner(positions, plan)
-    count = np.bincount(owner, minlength=k).astype(float)
-    sums = np.stack([np.bincount(owner, weights=positions[:, d], minlength=k) for d in (0, 1)], 1)
+    count, sample_means, scatter = owner_moments(positions, owner, k)
     chosen = count > 0
     means = plan.means.copy()
-    means[chosen] = sums[chosen] / count[chosen, None]
-    centred = positions - means[owner]
-    scatter = np.empty((k, 2, 2))
-    for a in (0, 1):
-        for b in (0, 1):
-            prod = centred[:, a] * centred[:, b]
-            scatter[:, a, b] = np.bincount(owner, weights=prod, minlength=k)
+    means[chosen] = sample_means[chosen]
     covs = (scatter + prior_count * plan.covariances) / (count[:, None, None] + prior_count)
 
     points = np.vstack([means, plan.means])

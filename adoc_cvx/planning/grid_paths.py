@@ -28,6 +28,26 @@ _NEIGHBOUR_OFFSETS = np.array(
 )
 
 
+def coarse_occupancy(obstacle_map: OccupancyGrid, resolution: float) -> tuple[np.ndarray, float]:
+    """The map on cells of about ``resolution`` km (a whole number of map cells): a coarse
+    cell is blocked when any map cell inside it is occupied.
+
+    Returns
+    -------
+    blocked : ndarray of bool, shape (cy, cx)
+    cell : float
+        The coarse cell side (km).
+    """
+    factor = max(1, int(round(resolution / obstacle_map.resolution)))
+    occ = obstacle_map.occupied
+    ny, nx = occ.shape
+    cy, cx = -(-ny // factor), -(-nx // factor)
+    padded = np.zeros((cy * factor, cx * factor), dtype=bool)
+    padded[:ny, :nx] = occ
+    blocked = padded.reshape(cy, factor, cx, factor).any(axis=(1, 3))
+    return blocked, factor * obstacle_map.resolution
+
+
 class GridPathPlanner:
     """Shortest paths to many goal points on an 8-connected coarse grid of a map.
 
@@ -68,15 +88,9 @@ class GridPathPlanner:
 
     def coarse_blocked(self, obstacle_map: OccupancyGrid) -> np.ndarray:
         """Blocked coarse cells, shape (cy, cx): any occupied map cell inside blocks a cell."""
-        factor = max(1, int(round(self.resolution / obstacle_map.resolution)))
-        occ = obstacle_map.occupied
-        ny, nx = occ.shape
-        cy, cx = -(-ny // factor), -(-nx // factor)
-        padded = np.zeros((cy * factor, cx * factor), dtype=bool)
-        padded[:ny, :nx] = occ
-        self._res = factor * obstacle_map.resolution
+        blocked, self._res = coarse_occupancy(obstacle_map, self.resolution)
         self._origin = obstacle_map.origin
-        return padded.reshape(cy, factor, cx, factor).any(axis=(1, 3))
+        return blocked
 
     def _coarse_near(self, obstacle_map: OccupancyGrid, shape: tuple[int, int]) -> np.ndarray:
         """Coarse cells holding a map cell closer than ``clearance`` to an obstacle."""

@@ -137,12 +137,17 @@ def test_lagging_robots_keep_the_plan_and_diverted_ones_replace_it(wall: bool) -
     assert start.detour[0] < 0.3
     assert start.moved.tolist() == [False, True]
     assert start.replaced
+    # component 0 keeps its planned weight; component 1's robots (share 0.4) move to their
+    # mean and the rest of its weight (0.5 - 0.4) stays where it was planned
+    assert start.share == pytest.approx([0.6, 0.4])
+    assert start.pdf.n_components == 3
     kept = np.flatnonzero(np.all(np.isclose(start.pdf.means, plan.means[0]), axis=1))
-    assert kept.size == 1
+    assert kept.size == 1 and start.pdf.weights[kept[0]] == pytest.approx(0.5)
+    rest = np.flatnonzero(np.all(np.isclose(start.pdf.means, plan.means[1]), axis=1))
+    assert rest.size == 1 and start.pdf.weights[rest[0]] == pytest.approx(0.1)
     moved = np.flatnonzero(np.isclose(start.pdf.means, diverted.mean(axis=0)).all(axis=1))
     assert moved.size == 1
     assert start.pdf.weights[moved[0]] == pytest.approx(0.4)
-    assert start.pdf.weights[kept[0]] == pytest.approx(0.6)
     straight = np.hypot(*(diverted.mean(axis=0) - plan.means[1]))
     if wall:  # round the wall's end at y = 1.5: 5.02 + 3.91 - 6.94 = 1.99 km in the plane
         assert start.detour[1] > 1.6 and straight == pytest.approx(3.0, abs=0.1)
@@ -160,6 +165,33 @@ def test_robots_on_the_plan_give_the_plan_itself() -> None:
     start = measured_start(
         positions, plan, goal, _wall_map(False), RouteGeodesics(), tolerance=0.5, prior_count=5.0
     )
+    assert not start.replaced and start.pdf is plan
+
+
+def test_coincident_or_lagging_components_keep_their_planned_weights() -> None:
+    """A split the LP just made (two components at one mean, weights 0.3 and 0.2) and a
+    swarm lagging 0.7 km behind its leading component: the hard-EM shares are far from the
+    weights (all of the split's robots go to its heavier half, the laggards to the component
+    behind), but no robot left the route, so the start is the planned PDF itself."""
+    rng = np.random.default_rng(2)
+    goal = GMM([1.0], [[9.0, 1.0]], [np.eye(2) * 0.2])
+    plan = GMM(
+        [0.3, 0.2, 0.25, 0.25],
+        [[6.0, 1.0], [6.0, 1.0], [4.0, 3.0], [5.0, 3.0]],
+        np.tile(np.eye(2) * 0.1, (4, 1, 1)),
+    )
+    positions = np.vstack(
+        [
+            rng.normal([6.0, 1.0], 0.3, (250, 2)),
+            rng.normal([4.0, 3.0], 0.3, (125, 2)),
+            rng.normal([4.3, 3.0], 0.3, (125, 2)),  # lagging 0.7 km behind (5, 3)
+        ]
+    )
+    start = measured_start(
+        positions, plan, goal, _wall_map(False), RouteGeodesics(), tolerance=0.5, prior_count=5.0
+    )
+    assert start.share[1] < 0.05 and start.share[0] > 0.45  # the split is not identifiable
+    assert start.share[3] < 0.2  # the laggards look like the component behind
     assert not start.replaced and start.pdf is plan
 
 

@@ -13,17 +13,21 @@ is the extra length of going through :math:`\mu_c` on the way to the goal. Robot
 behind the plan on its route have :math:`\delta_c \approx 0` (the tracking law brings them
 on; re-planning from behind them would only move the plan backward), robots ahead of it have
 :math:`\delta_c = 2 g`, and robots pushed off the route (a wall found, a jam) have a
-positive :math:`\delta_c`. The measured component replaces the planned one when
+positive :math:`\delta_c`. The robots of c are re-planned from where they are when
 :math:`\delta_c` exceeds the tolerance
 
 .. math::  \tau_c = \tau + 0.1\, g(\bar x_c, \mu_c) + 2\,r + 3 \sqrt{\lambda_{\max}(S_c) / n_c}
 
 (``feedback_tolerance`` τ, the 8-connected grid's excess length, two coarse cells r, three
-standard errors of the robots' mean). A weight is replaced by the robots' share when the two
-differ by more than three binomial standard errors :math:`3\sqrt{w_c(1 - w_c)/N}`; the
-components kept share the rest of the mass in the planned proportions. When
-nothing is replaced the replan starts from the planned PDF itself. (ADOC's restart, once
-the plan has reached :math:`\varphi_f`, still starts from the refit PDF.)
+standard errors of the robots' mean). Only those robots move: a new component at their
+mean and scatter carries their share :math:`s_c`, and the planned component keeps the rest
+of its weight, :math:`\max(w_c - s_c, 0)`, where it was planned; every other component keeps
+its planned weight (the start is renormalised when some :math:`s_c > w_c`). The shares of the
+hard-EM split are never used on their own: under the tracking law the robots of a component
+lag toward the component behind it and share the robots of coincident components (a split
+the LP just made) unevenly, so the shares are biased where nothing is wrong (module notes of
+the decision). When nothing moves the replan starts from the planned PDF itself. (ADOC's
+restart, once the plan has reached :math:`\varphi_f`, still starts from the refit PDF.)
 
 Decisions (docs/decisions.md, "planning"):
 
@@ -46,7 +50,7 @@ __all__ = ["FeedbackStart", "RouteGeodesics", "measured_start"]
 
 #: the 8-connected grid's paths exceed the straight line by up to 8.2 %
 _GRID_EXCESS = 0.1
-#: standard errors of a mean or a share that count as sampling noise
+#: standard errors of a mean that count as sampling noise
 _STANDARD_ERRORS = 3.0
 
 
@@ -117,18 +121,19 @@ class FeedbackStart:
     Attributes
     ----------
     pdf : GMM
-        The planned PDF with the replaced components and weights; the planned PDF itself
-        when ``replaced`` is False.
+        The planned components (those re-planned with the rest of their weight, where it
+        is positive) followed by one measured component per re-planned one; the planned PDF
+        itself when ``replaced`` is False.
     replaced : bool
-        Some component or weight was taken from the measurement.
+        Some component was re-planned from its robots.
     detour : ndarray, shape (K,)
         :math:`\\delta_c` (km) of every planned component (0 for components no robot chose).
     tolerance : ndarray, shape (K,)
         :math:`\\tau_c` (km).
     moved : ndarray of bool, shape (K,)
-        Components re-planned from their robots.
-    reweighted : ndarray of bool, shape (K,)
-        Components whose weight is the robots' share.
+        Components whose robots were re-planned from where they are.
+    share : ndarray, shape (K,)
+        :math:`s_c`, the robots' share of every planned component (hard-EM split).
     """
 
     pdf: GMM
@@ -136,7 +141,7 @@ class FeedbackStart:
     detour: np.ndarray
     tolerance: np.ndarray
     moved: np.ndarray
-    reweighted: np.ndarray
+    share: np.ndarray
 
 
 # long: one pass of the rule of the module notes, kept in one place to read against them
@@ -197,20 +202,15 @@ def measured_start(
     )
     moved = chosen & (detour > tol)
     share = count / n
+    if not moved.any():
+        return FeedbackStart(plan, False, detour, tol, moved, share)
     w = plan.weights
-    reweighted = np.abs(share - w) > _STANDARD_ERRORS * np.sqrt(w * (1.0 - w) / n)
-    replaced = bool(moved.any() or reweighted.any())
-    if not replaced:
-        return FeedbackStart(plan, False, detour, tol, moved, reweighted)
-    taken = reweighted | moved
-    kept_weight = w[~taken].sum()
-    scale = (1.0 - share[taken].sum()) / kept_weight if kept_weight > 0 else 0.0
-    weights = np.where(taken, share, w * scale)  # the kept components share the rest
-    keep = weights > 0
+    rest = np.where(moved, np.maximum(w - share, 0.0), w)
+    keep = rest > 0
     start = GMM(
-        weights[keep],
-        np.where(moved[:, None], means, plan.means)[keep],
-        np.where(moved[:, None, None], covs, plan.covariances)[keep],
+        np.concatenate([rest[keep], share[moved]]),
+        np.vstack([plan.means[keep], means[moved]]),
+        np.concatenate([plan.covariances[keep], covs[moved]]),
         normalize=True,
     )
-    return FeedbackStart(start, True, detour, tol, moved, reweighted)
+    return FeedbackStart(start, True, detour, tol, moved, share)

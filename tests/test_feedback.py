@@ -215,3 +215,33 @@ def test_route_geodesics_match_networkx_on_the_coarse_grid() -> None:
             assert dist[i, j] == pytest.approx(expected)
     # round the wall's end at y = 1.5: (3, 3.5) -> (4.75, 1.5) -> (9, 1) is 6.94 km, not 6.5
     assert 6.9 < dist[0, 0] < 8.0
+
+
+def test_restart_start_falls_back_to_the_roadmap_estimate_when_the_refit_cannot_move() -> None:
+    """A swarm spread over the region around a one-component plan refits to a component wider
+    than d_th from every node (the LP could not move it); the restart then starts from the
+    robots on the roadmap components, every one of which is a node."""
+    config = load_config("paper")  # 20 x 16 km, d_th = 4 km
+    method = ADOCMethod(config, rng=np.random.default_rng(0))
+    grid = OccupancyGrid(np.zeros((160, 200), dtype=bool), 0.1)
+    rng = np.random.default_rng(1)
+    compact = rng.normal([3.0, 3.0], 0.3, size=(200, 2))
+    method.reset(compact, grid)
+    roadmap, d_th = method.planner.roadmap, method.planner.d_th
+
+    def nearest_w2sq(pdf: GMM) -> np.ndarray:
+        from adoc_cvx.ot import w2_squared
+
+        w2sq = w2_squared(pdf.means, pdf.covariances, roadmap.node_means, roadmap.node_covariances)
+        return w2sq.min(axis=1)
+
+    # robots near the plan: the refit itself, movable
+    near = method.measured_pdf(compact)
+    assert np.all(nearest_w2sq(near) < d_th**2)
+    # robots all over the region: the refit would be stuck; the estimate is on the nodes
+    spread = np.column_stack([rng.uniform(0.1, 19.9, 400), rng.uniform(0.1, 15.9, 400)])
+    refit = method._estimator.refit(spread, method.planner.current, prior_count=20.0)
+    start = method.measured_pdf(spread)
+    assert not np.all(nearest_w2sq(refit) < d_th**2)  # the refit could not move
+    assert np.allclose(nearest_w2sq(start), 0.0, atol=1e-9)  # every component is a node
+    np.testing.assert_allclose(start.weights.sum(), 1.0)

@@ -18,7 +18,7 @@ import numpy as np
 
 from adoc_cvx.config import ScenarioConfig, swarm_estimator
 from adoc_cvx.mapping import MapUpdate
-from adoc_cvx.ot import GMM
+from adoc_cvx.ot import GMM, w2_squared
 from adoc_cvx.planning import (
     ADOCPlanner,
     FeedbackStart,
@@ -69,8 +69,18 @@ class ADOCMethod:
 
     def measured_pdf(self, positions: np.ndarray) -> GMM:
         """The robots' distribution: the planned PDF they track, re-estimated from their
-        positions (:meth:`~adoc_cvx.planning.SwarmEstimator.refit`)."""
-        return self._estimator.refit(positions, self.planner.current, prior_count=PRIOR_COUNT)
+        positions (:meth:`~adoc_cvx.planning.SwarmEstimator.refit`); if a refitted component
+        is farther than d_th (W2) from every roadmap node, so that LP (48) could not move it,
+        the robots' distribution on the roadmap components instead
+        (:meth:`~adoc_cvx.planning.SwarmEstimator.gmm`)."""
+        refit = self._estimator.refit(positions, self.planner.current, prior_count=PRIOR_COUNT)
+        roadmap = self.planner.roadmap
+        w2sq = w2_squared(
+            refit.means, refit.covariances, roadmap.node_means, roadmap.node_covariances
+        )
+        if bool((w2sq.min(axis=1) < self.planner.d_th**2).all()):
+            return refit
+        return self._estimator.gmm(positions)
 
     def reset(self, positions: np.ndarray, obstacle_map: OccupancyGrid) -> None:
         self.planner.reset(self._initial, obstacle_map)

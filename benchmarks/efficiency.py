@@ -10,13 +10,16 @@ Three sweeps on a local Dask cluster (``--workers``, default: the cores) or on t
 * ``no-bodies``: ADOC on the suite's built-in scenarios with ``robots.radius = 0``, beside the
   suite's ADOC cells (T and D(0) with and without bodies);
 * ``adoc-apf``: ADOC with the paper's APF (``control.law: apf``) on the paper scenario, the
-  extra row of Table I.
+  extra row of Table I;
+* ``measured``: ADOC with ``planner.feedback: measured`` on the paper scenario and the
+  adaptive ones (prior-open, prior-closed, door-closes, shortcut-opens, enclosed-goal), beside
+  the suite's ``planned`` cells.
 
 Then it writes ``docs/benchmarks/efficiency.json`` (``--json``) and the Markdown tables
 (``--markdown``, default ``docs/benchmarks/efficiency.md``): per scenario and method the
 success rate and the medians of T, D(0), E(T), their oracle ratios, planned / oracle, arrived
 fraction, minimum separation, swept collisions and wall time; the bodies side by side; Table I.
-``--skip`` leaves out parts (``no-bodies``, ``adoc-apf``).
+``--skip`` leaves out parts (``no-bodies``, ``adoc-apf``, ``measured``).
 """
 
 from __future__ import annotations
@@ -48,6 +51,8 @@ COLUMNS = (
     ("wall_time_s", "wall s", 1),
 )
 SCALE = {"min_separation_km": 1000.0}  # shown in metres
+#: the scenarios of the measured-feedback part (those of the adaptive issue, and the paper's)
+MEASURED = ("paper", "prior-open", "prior-closed", "door-closes", "shortcut-opens", "enclosed-goal")
 
 
 def _suite(path: Path, seeds: list[int] | None) -> dict:
@@ -77,6 +82,16 @@ def _parts(spec: dict, skip: set[str], table1: str) -> dict[str, dict]:
             "methods": ["adoc"],
             "seeds": spec["seeds"],
             "set": {**figures, "control.law": ["apf"]},
+        }
+    if "measured" not in skip:
+        named = set(_named(spec))
+        parts["measured"] = {
+            "scenarios": list(
+                dict.fromkeys(s for s in (table1, *MEASURED) if s in named or s == table1)
+            ),
+            "methods": ["adoc"],
+            "seeds": spec["seeds"],
+            "set": {**figures, "planner.feedback": ["measured"]},
         }
     return parts
 
@@ -112,10 +127,11 @@ def _markdown_scenarios(rows: list[dict]) -> list[str]:
     return lines
 
 
-def _bodies(suite_rows: list[dict], bare_rows: list[dict]) -> list[str]:
+def _side_by_side(suite_rows: list[dict], bare_rows: list[dict], what: str) -> list[str]:
+    """ADOC's suite rows beside the rows of a variant (``what``: its column label)."""
     bare = {r["scenario"]: r for r in bare_rows}
     lines = [
-        "| scenario | success with / without | T with / without | D km with / without |",
+        f"| scenario | success {what} | T {what} | D km {what} |",
         "|---|---|---|---|",
     ]
     for r in suite_rows:
@@ -167,7 +183,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", type=int, default=None)
     parser.add_argument("--scheduler", default=None)
     parser.add_argument("--resume", action="store_true")
-    parser.add_argument("--skip", nargs="*", default=[], choices=["no-bodies", "adoc-apf"])
+    parser.add_argument(
+        "--skip", nargs="*", default=[], choices=["no-bodies", "adoc-apf", "measured"]
+    )
     parser.add_argument("--json", default="docs/benchmarks/efficiency.json")
     parser.add_argument("--markdown", default="docs/benchmarks/efficiency.md")
     args = parser.parse_args(argv)
@@ -197,7 +215,11 @@ def main(argv: list[str] | None = None) -> int:
     markdown += _markdown_scenarios(suite_rows)
     if bare_rows:
         markdown += ["", "## ADOC with and without bodies (medians)", ""]
-        markdown += _bodies(suite_rows, bare_rows)
+        markdown += _side_by_side(suite_rows, bare_rows, "with / without")
+    measured_rows = _scenario_rows(tables["measured"]) if "measured" in tables else []
+    if measured_rows:
+        markdown += ["", "## ADOC with planned / measured feedback (medians)", ""]
+        markdown += _side_by_side(suite_rows, measured_rows, "planned / measured")
     markdown += ["", f"## Table I ({args.table1_scenario} scenario)", ""]
     markdown += _table1(tables["suite"], tables.get("adoc-apf"), args.table1_scenario)
     text = "\n".join(markdown) + "\n"
@@ -212,6 +234,7 @@ def main(argv: list[str] | None = None) -> int:
         "interrupted": interrupted,
         "scenarios": suite_rows,
         "no_bodies": bare_rows,
+        "measured_feedback": measured_rows,
     }
     atomic_write_json(args.json, summary, default=float)
     with atomic_write(args.markdown, "w") as fh:

@@ -50,4 +50,8 @@ def test_efficiency_benchmark_on_a_tiny_suite(tmp_path: Path) -> None:
     text = md.read_text()
     assert "## ADOC with and without bodies" in text and "adoc + paper's APF" in text
     assert (out / "suite" / "report" / "report.md").is_file()
-    assert set(summary["wall_time_s"]) == {"suite", "no-bodies", "adoc-apf"}
+    assert set(summary["wall_time_s"]) == {"suite", "no-bodies", "adoc-apf", "measured"}
+    measured = read_results(out / "measured")
+    assert list(measured["planner.feedback"]) == ["measured"]
+    assert summary["measured_feedback"][0]["steps"] == float(measured["steps"].iloc[0])
+    assert "## ADOC with planned / measured feedback" in text

@@ -143,7 +143,7 @@ def test_exploration_costs_equal_sensed_costs_plus_weighted_belief_masses() -> N
     on_belief.update_costs(belief_grid)
     term = on_belief.edge_costs - on_belief.transport_term(on_belief.edge_w2_squared)
     finite = np.isfinite(plain)
-    np.testing.assert_allclose((explored - plain)[finite], 0.4 * term[finite], atol=1e-9)
+    np.testing.assert_allclose(explored[finite] - plain[finite], 0.4 * term[finite], atol=1e-9)
     roadmap.set_belief(None)
     np.testing.assert_array_equal(roadmap.edge_costs, plain)
 

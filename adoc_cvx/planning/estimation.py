@@ -122,25 +122,33 @@ _REFIT_BATCH = 1_000_000  # robot x component entries per assignment batch (memo
 
 
 def owner_moments(
-    positions: np.ndarray, owner: np.ndarray, k: int
+    positions: np.ndarray,
+    owner: np.ndarray,
+    reference_covariances: np.ndarray,
+    prior_count: float,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Count, sample mean and scatter of the robots of each of ``k`` components.
+    """Count, sample mean and shrunk covariance of the robots of each component.
 
     Parameters
     ----------
     positions : ndarray, shape (N, 2)
     owner : ndarray of int, shape (N,)
         Component of each robot, in ``[0, k)``.
-    k : int
+    reference_covariances : ndarray, shape (k, 2, 2)
+        The covariances the estimates shrink toward.
+    prior_count : float
+        c > 0: pseudo-robots at the reference covariance.
 
     Returns
     -------
     count : ndarray, shape (k,)
     means : ndarray, shape (k, 2)
         Sample means (0 where a component has no robot).
-    scatter : ndarray, shape (k, 2, 2)
-        Sums of outer products of the robots' offsets from their component's sample mean.
+    covariances : ndarray, shape (k, 2, 2)
+        ``(scatter + c * reference) / (count + c)``, the scatter about the sample means
+        (the reference itself where a component has no robot).
     """
+    k = reference_covariances.shape[0]
     count = np.bincount(owner, minlength=k).astype(float)
     sums = np.stack([np.bincount(owner, weights=positions[:, d], minlength=k) for d in (0, 1)], 1)
     means = np.zeros((k, 2))
@@ -152,7 +160,8 @@ def owner_moments(
         for b in (0, 1):
             prod = centred[:, a] * centred[:, b]
             scatter[:, a, b] = np.bincount(owner, weights=prod, minlength=k)
-    return count, means, scatter
+    covs = (scatter + prior_count * reference_covariances) / (count[:, None, None] + prior_count)
+    return count, means, covs
 
 
 def hard_em_owner(positions: np.ndarray, reference: GMM) -> np.ndarray:
@@ -205,12 +214,10 @@ def refit_mixture(positions: np.ndarray, reference: GMM, *, prior_count: float) 
     GMM
     """
     n = positions.shape[0]
-    k = reference.n_components
     owner = hard_em_owner(positions, reference)
-    count, sample_means, scatter = owner_moments(positions, owner, k)
-    keep = count > 0
-    means = sample_means[keep]
-    covs = (scatter[keep] + prior_count * reference.covariances[keep]) / (
-        count[keep, None, None] + prior_count
+    count, sample_means, shrunk = owner_moments(
+        positions, owner, reference.covariances, prior_count
     )
+    keep = count > 0
+    means, covs = sample_means[keep], shrunk[keep]
     return GMM(count[keep] / n, means, covs, normalize=True)

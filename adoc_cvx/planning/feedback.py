@@ -180,11 +180,10 @@ def measured_start(
     n = positions.shape[0]
     k = plan.n_components
     owner = hard_em_owner(positions, plan)
-    count, sample_means, scatter = owner_moments(positions, owner, k)
+    count, sample_means, covs = owner_moments(positions, owner, plan.covariances, prior_count)
     chosen = count > 0
     means = plan.means.copy()
     means[chosen] = sample_means[chosen]
-    covs = (scatter + prior_count * plan.covariances) / (count[:, None, None] + prior_count)
 
     points = np.vstack([means, plan.means])
     dist = geodesics.distances(obstacle_map, points, np.vstack([plan.means, goal.means]))

@@ -19,10 +19,11 @@ from adoc_cvx.control import (
     component_capacities,
     make_controller,
     quantile_points,
+    transport_law,
 )
 from adoc_cvx.exceptions import ConfigError
 from adoc_cvx.methods import PDFAPFMethod, SAPFMethod, SPPMethod
-from adoc_cvx.ot import GMM
+from adoc_cvx.ot import GMM, exact_transport_plan
 from adoc_cvx.world import OccupancyGrid
 
 
@@ -217,3 +218,55 @@ def test_separation_steering_turns_close_robots_apart_and_nothing_else() -> None
     np.testing.assert_array_equal(out[3], direction[3])  # not moving: left as it is
     off = TransportController(APFParams(), TrackingParams(separation=0.0))
     np.testing.assert_array_equal(off._separated(p, direction, moving), direction)
+
+
+def test_warm_started_group_transport_keeps_the_marginals_and_the_optimum(monkeypatch) -> None:
+    """Above ``WARM_START_MIN_GROUPS`` the group transport starts from the last step's
+    potentials: every step's plan is still optimal (its cost equals a cold solve's), the
+    capacities are met exactly, and the swaps stay as bounded as with the cold solve."""
+    monkeypatch.setattr(transport_law, "WARM_START_MIN_GROUPS", 1)
+    solves = []
+    original = transport_law.warm_transport_plan
+
+    def recording(a, b, cost, v_init=None):
+        out = original(a, b, cost, v_init)
+        solves.append((a, b, cost, out))
+        return out
+
+    monkeypatch.setattr(transport_law, "warm_transport_plan", recording)
+    rng = np.random.default_rng(2)
+    grid = open_map(14.0)
+    q = rng.uniform((0.5, 0.5), (6.0, 7.5), size=(120, 2))
+    ctrl = TransportController(APFParams())
+    for k in range(60):
+        target = three_components(0.05 * k)
+        q = ctrl.step(q, grid, target_pdf=target).new_positions
+        cap = component_capacities(target.weights, q.shape[0])
+        assert np.array_equal(np.bincount(ctrl.assignment, minlength=3), cap)
+    assert len(solves) == 60 and sum(out.warm for *_, out in solves) == 59
+    for a, b, cost, out in solves:
+        cold = exact_transport_plan(a, b, cost)
+        assert (out.plan * cost).sum() == pytest.approx((cold * cost).sum(), rel=1e-12)
+    assert ctrl.total_switches <= 120 * 60 // 200
+
+
+def test_line_of_sight_skips_only_segments_far_from_the_walls(monkeypatch) -> None:
+    """The wall-distance certificate of ``line_of_sight`` gives the sampled answer."""
+    occupied = np.zeros((160, 200), bool)
+    occupied[40:120, 60:70] = True
+    occupied[10:30, 120:180] = True
+    grid = OccupancyGrid(occupied, 0.05)
+    ctrl = TransportController(APFParams())
+    ctrl._fields.update(grid)
+    fields = ctrl._fields
+    rng = np.random.default_rng(3)
+    starts = rng.uniform((0, 0), (10, 8), size=(4000, 2))
+    ends = starts + rng.normal(0, 2.0, size=starts.shape)
+    fast = fields.line_of_sight(starts, ends, 2.0)
+    check = rng.random(starts.shape[0]) < 0.5
+    some = fields.line_of_sight(starts, ends, 2.0, check=check)
+    monkeypatch.setattr(fields, "_wall_distance", np.zeros_like(fields._wall_distance))
+    sampled = fields.line_of_sight(starts, ends, 2.0)
+    assert np.array_equal(fast, sampled)
+    assert np.array_equal(some, sampled | ~check)
+    assert 0.1 < sampled.mean() < 0.9  # both answers occur

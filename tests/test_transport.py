@@ -28,8 +28,10 @@ from adoc_cvx.ot import (
     check_solver,
     clear_problem_cache,
     composed_cost,
+    exact_transport_plan,
     solve_transport_lp,
     w2_squared,
+    warm_transport_plan,
     wg_distance,
     wg_metric,
 )
@@ -640,3 +642,46 @@ def test_highs_banner_does_not_reach_stdout() -> None:
     )
     assert "HiGHS" not in out.stdout
     assert out.stdout.split() == ["before", "after", "2.5"]
+
+
+def _check_warm_result(res, a, b, cost, tol=1e-9) -> None:
+    """Marginals, dual feasibility and complementary slackness: together they prove
+    optimality."""
+    assert np.allclose(res.plan.sum(axis=1), a, atol=tol)
+    assert np.allclose(res.plan.sum(axis=0), b, atol=tol)
+    reduced = cost - res.u[:, None] - res.v[None, :]
+    scale = tol * (1.0 + np.abs(cost).max())
+    assert reduced.min() >= -scale
+    assert np.all(np.abs(reduced[res.plan > tol]) <= scale)
+
+
+@pytest.mark.parametrize("pot", [True, False], ids=["pot", "highs"])
+def test_warm_transport_is_exact_from_any_start(monkeypatch, pot: bool) -> None:
+    rng = np.random.default_rng(7)
+    if not pot:
+        monkeypatch.setattr(wg_metric, "_ot", None)
+    for _ in range(20):
+        n, m = int(rng.integers(2, 60)), int(rng.integers(2, 12))
+        a = rng.integers(1, 9, n).astype(float)
+        b = np.bincount(rng.integers(0, m, int(a.sum())), minlength=m).astype(float)
+        cost = rng.uniform(0, 10, (n, m))
+        cold = warm_transport_plan(a, b, cost)
+        _check_warm_result(cold, a, b, cost)
+        best = float((exact_transport_plan(a, b, cost) * cost).sum())
+        assert float((cold.plan * cost).sum()) == pytest.approx(best, rel=1e-12)
+        # started from the duals of a perturbed problem, from nonsense, and from the optimum
+        other = warm_transport_plan(a, b, cost + rng.normal(0, 0.5, cost.shape)).v
+        for v_init in (other, rng.normal(0, 100, m), cold.v):
+            warm = warm_transport_plan(a, b, cost, v_init)
+            assert warm.warm == (pot and wg_metric._EMD_WARM_STARTS)
+            _check_warm_result(warm, a, b, cost)
+            assert float((warm.plan * cost).sum()) == pytest.approx(best, rel=1e-12)
+            # integer marginals give an integral vertex
+            assert np.allclose(warm.plan, np.rint(warm.plan), atol=1e-9)
+
+
+def test_warm_transport_rejects_bad_inputs() -> None:
+    with pytest.raises(ValueError, match="finite"):
+        warm_transport_plan([1.0, 1.0], [2.0], [[1.0], [np.inf]])
+    with pytest.raises(ValueError, match="v_init"):
+        warm_transport_plan([1.0, 1.0], [2.0], [[1.0], [2.0]], v_init=[0.0, 0.0])

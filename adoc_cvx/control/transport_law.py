@@ -19,6 +19,7 @@ Decisions (docs/decisions.md, "control"):
 
 * the transport tracking law (`control.law: transport`, ADOC's default)
 * the transport law steers moving robots apart (`control.separation`)
+* the transport law's group transport is warm-started from 2000 groups on
 
 Symbols
 -------
@@ -34,7 +35,8 @@ per-robot quantile point :math:`z_i`     :func:`quantile_points`
 Large swarms: robots in the same coarse cell that followed the same component have the same
 costs, so the transport is solved exactly between such groups and the components (at most
 min(N, cells × (C + 1)) rows), then each group's flows are dealt to its robots in index
-order.
+order. From ``WARM_START_MIN_GROUPS`` groups on, the transport starts from the components'
+dual potentials of the last step (:func:`~adoc_cvx.ot.warm_transport_plan`; same optimum).
 """
 
 from __future__ import annotations
@@ -51,7 +53,7 @@ from scipy.spatial import cKDTree
 
 from adoc_cvx.control.params import APFParams, ControlStep, _as_positions
 from adoc_cvx.control.projection import clearance_map, project_steps
-from adoc_cvx.ot import GMM, exact_transport_plan
+from adoc_cvx.ot import GMM, exact_transport_plan, warm_transport_plan
 from adoc_cvx.params import Checks
 from adoc_cvx.planning import grid_graph
 from adoc_cvx.world import OccupancyGrid
@@ -78,6 +80,9 @@ _LINE_OF_SIGHT_KM = 2.0
 _DETOUR_RATIO = 1.1
 #: in transit the target points are pulled halfway to the component means
 TRANSIT_SPREAD = 0.5
+#: from this many robot groups on, the group transport starts from the last step's dual
+#: potentials of the components (same optimum; docs/decisions.md, "control")
+WARM_START_MIN_GROUPS = 2000
 
 
 @dataclass(frozen=True)
@@ -205,6 +210,12 @@ class _GeodesicFields:
         self._blocked = blocked
         self.shape = blocked.shape
         self._nearest = ndimage.distance_transform_edt(blocked, return_indices=True)[1]
+        # km from each cell centre to the nearest blocked cell centre (inf without walls)
+        self._wall_distance = (
+            ndimage.distance_transform_edt(~blocked) * self.res
+            if blocked.any()
+            else np.full(blocked.shape, np.inf)
+        )
         factor_field = 1.0 + self.clearance_penalty * near
         one_sided = grid_graph(blocked, self.res, node_factor=factor_field)
         self._graph = (one_sided + one_sided.T).tocsr()
@@ -249,17 +260,37 @@ class _GeodesicFields:
         """Distances from each source cell to every cell, shape (len(sources), cells)."""
         return self.table[self.rows(sources)]
 
-    def line_of_sight(self, starts: np.ndarray, ends: np.ndarray, max_length: float):
+    def line_of_sight(self, starts: np.ndarray, ends: np.ndarray, max_length: float, check=None):
+        """Whether the first ``max_length`` km of each segment ``start -> end`` are clear of
+        the coarse grid's blocked cells (sampled every half cell, samples outside the grid
+        counted in the nearest cell), shape (n,); only the segments flagged in ``check``
+        (all by default) are examined, the others are reported clear.
+
+        A segment whose reach is shorter than its start cell's distance to the nearest
+        blocked cell less 1.5 cells is clear without sampling: every sample's cell centre
+        lies within the reach plus half a cell diagonal of the start's cell centre.
+        """
         delta = ends - starts
         length = np.linalg.norm(delta, axis=1)
         reach = np.minimum(length, max_length)
         n_samples = int(np.ceil(reach.max(initial=0.0) / (0.5 * self.res))) + 1
+        clear = np.ones(starts.shape[0], dtype=bool)
+        cy, cx = self.shape
+        col = (starts[:, 0] - self.origin[0]) / self.res
+        row = (starts[:, 1] - self.origin[1]) / self.res
+        inside = (col >= 0) & (col < cx) & (row >= 0) & (row < cy)
+        far = inside & (self._wall_distance.ravel()[self.cells(starts)] > reach + 1.5 * self.res)
+        todo = ~far if check is None else check & ~far
+        idx = np.flatnonzero(todo)
+        if idx.size == 0:
+            return clear
         t = np.linspace(0.0, 1.0, n_samples)
-        scale = np.where(length > 0, reach / np.maximum(length, 1e-300), 0.0)
+        scale = np.where(length[idx] > 0, reach[idx] / np.maximum(length[idx], 1e-300), 0.0)
         coarse = OccupancyGrid(self._blocked, self.res, self.origin)
-        return ~coarse.segments_blocked(
-            starts, delta, fractions=t[None, :] * scale[:, None], outside="nearest"
+        clear[idx] = ~coarse.segments_blocked(
+            starts[idx], delta[idx], fractions=t[None, :] * scale[:, None], outside="nearest"
         )
+        return clear
 
     def waypoints(
         self, positions: np.ndarray, fields: np.ndarray, source: np.ndarray
@@ -321,6 +352,7 @@ class TransportController:
         self._z: np.ndarray | None = None
         self._followed_means: np.ndarray | None = None  # the means of the last target PDF
         self._steps = 0
+        self._duals: np.ndarray | None = None  # the components' potentials of the last solve
         self.assignment: np.ndarray | None = None
         self.n_switches = 0
         self.total_switches = 0
@@ -359,7 +391,7 @@ class TransportController:
         has = g_kept >= 0
         cost[np.flatnonzero(has), g_kept[has]] -= self.tracking.switching_cost
         capacity = component_capacities(target.weights, n)
-        flows = np.rint(exact_transport_plan(counts, capacity, cost)).astype(np.intp)
+        flows = np.rint(self._group_plan(counts, capacity, cost)).astype(np.intp)
         # deal each group's flows to its robots in index order
         order = np.argsort(group_of, kind="stable")
         comp_sorted = np.repeat(np.tile(np.arange(n_comp), groups.size), flows.ravel())
@@ -370,6 +402,23 @@ class TransportController:
         self.n_switches = int(np.count_nonzero((kept >= 0) & (assignment != kept)))
         self.total_switches += self.n_switches
         return assignment
+
+    def _group_plan(self, counts: np.ndarray, capacity: np.ndarray, cost: np.ndarray):
+        """The exact group transport, shape (G, C): cold below ``WARM_START_MIN_GROUPS``
+        groups, else started from the last solve's component potentials (when it had as many
+        components)."""
+        if counts.size < WARM_START_MIN_GROUPS:
+            self._duals = None
+            return exact_transport_plan(counts, capacity, cost)
+        last = self._duals
+        solved = warm_transport_plan(
+            counts,
+            capacity,
+            cost,
+            last if last is not None and last.size == capacity.size else None,
+        )
+        self._duals = solved.v
+        return solved.plan
 
     # ------------------------------------------------------------------ the step
     def _clearance(self, obstacle_map: OccupancyGrid) -> OccupancyGrid:
@@ -480,8 +529,9 @@ class TransportController:
         robot_rows = mean_rows[assignment]
         geodesic = self._fields.table[robot_rows, cells]
         to_mean = np.linalg.norm(target.means[assignment] - p, axis=1)
-        straight = self._fields.line_of_sight(p, goal, _LINE_OF_SIGHT_KM) & (
-            geodesic <= _DETOUR_RATIO * to_mean + 2.0 * self._fields.res
+        no_detour = geodesic <= _DETOUR_RATIO * to_mean + 2.0 * self._fields.res
+        straight = no_detour & self._fields.line_of_sight(
+            p, goal, _LINE_OF_SIGHT_KM, check=no_detour
         )
         direction = np.where(length[:, None] > 0, delta / np.maximum(length, 1e-300)[:, None], 0)
         reach = np.where(straight, length, math.inf)

@@ -18,10 +18,18 @@ from .gaussian import (
 from .mixture import GMM
 from .solvers import EMD, available_solvers, check_solver
 from .step_lp import StepLPResult, clear_problem_cache, composed_cost, solve_transport_lp
-from .wg_metric import TransportResult, exact_transport_plan, wg_distance
+from .wg_metric import (
+    TransportResult,
+    WarmTransport,
+    exact_transport_plan,
+    warm_transport_plan,
+    wg_distance,
+)
 
 __all__ = [
     "exact_transport_plan",
+    "warm_transport_plan",
+    "WarmTransport",
     "w2_squared",
     "monge_map",
     "interpolate",

@@ -27,6 +27,7 @@ Decisions (docs/decisions.md, "ot"):
 
 from __future__ import annotations
 
+import inspect
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -48,7 +49,16 @@ try:  # POT is optional: "emd" falls back to scipy's HiGHS without it
 except ImportError:  # pragma: no cover - exercised by monkeypatching _ot in the tests
     _ot = None
 
-__all__ = ["TransportResult", "wg_distance", "exact_transport_plan"]
+#: whether the installed POT's ``emd`` takes warm-start potentials (POT >= 0.9.6)
+_EMD_WARM_STARTS = _ot is not None and "potentials_init" in inspect.signature(_ot.emd).parameters
+
+__all__ = [
+    "TransportResult",
+    "WarmTransport",
+    "wg_distance",
+    "exact_transport_plan",
+    "warm_transport_plan",
+]
 
 _FORBIDDEN_MASS_TOL = 1e-10
 
@@ -163,6 +173,101 @@ def exact_transport_plan(a: ArrayLike, b: ArrayLike, cost: ArrayLike) -> np.ndar
     return _exact_ot(
         np.asarray(a, dtype=float), np.asarray(b, dtype=float), np.asarray(cost, dtype=float), {}
     )
+
+
+@dataclass(frozen=True)
+class WarmTransport:
+    """Result of :func:`warm_transport_plan`.
+
+    Attributes
+    ----------
+    plan : ndarray, shape (n, m)
+        An optimal plan (a vertex of the transportation polytope).
+    u : ndarray, shape (n,)
+    v : ndarray, shape (m,)
+        Optimal dual potentials of the marginals: ``cost - u[:, None] - v[None, :] >= 0``
+        everywhere (to round-off), with equality where ``plan > 0``.
+    warm : bool
+        Whether the solver was started from the given potentials.
+    """
+
+    plan: np.ndarray
+    u: np.ndarray
+    v: np.ndarray
+    warm: bool
+
+
+def warm_transport_plan(
+    a: ArrayLike, b: ArrayLike, cost: ArrayLike, v_init: ArrayLike | None = None
+) -> WarmTransport:
+    """Exact optimal transport plan and its dual potentials, the network simplex started
+    from the column potentials ``v_init`` (e.g. the last solve's ``v`` of a slowly changing
+    problem; the row potentials are the tight ``min_j cost[i, j] - v_init[j]``).
+
+    The optimum is exact whatever ``v_init`` is; a good one only shortens the solve. With
+    ties the plan may be another optimal vertex than a cold start's. Without POT, or with a
+    POT whose ``emd`` takes no warm start, the solve is cold (``warm`` False).
+
+    Parameters
+    ----------
+    a : array_like, shape (n,)
+    b : array_like, shape (m,)
+        Non-negative, with equal sums.
+    cost : array_like, shape (n, m)
+        Finite.
+    v_init : array_like, shape (m,), optional
+
+    Raises
+    ------
+    ValueError
+        If ``cost`` has a non-finite entry or ``v_init`` the wrong shape.
+    SolverError
+        If no optimum is reached.
+    """
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    cost = np.asarray(cost, dtype=float)
+    if cost.shape != (a.size, b.size) or not np.all(np.isfinite(cost)):
+        raise ValueError(f"cost must be finite with shape {(a.size, b.size)}, got {cost.shape}")
+    if v_init is not None and np.shape(v_init) != (b.size,):
+        raise ValueError(f"v_init must have shape {(b.size,)}, got {np.shape(v_init)}")
+    if _ot is None:
+        return WarmTransport(*_highs_with_duals(a, b, cost), False)
+    shift = float(cost.min())
+    shifted = np.ascontiguousarray(cost - shift)
+    options: dict[str, Any] = {}
+    warm = v_init is not None and _EMD_WARM_STARTS
+    if warm:
+        beta = np.asarray(v_init, dtype=float)
+        options["potentials_init"] = ((shifted - beta[None, :]).min(axis=1), beta)
+    plan, log = _ot.emd(a, b, shifted, log=True, **options)
+    if log.get("warning") is not None or int(log.get("result_code", 1)) != 1:
+        raise SolverError(
+            f"ot.emd did not reach an optimum: {log.get('warning')}",
+            status="solver_error",
+            solver=EMD,
+        )
+    return WarmTransport(np.asarray(plan, dtype=float), log["u"] + shift, log["v"], warm)
+
+
+def _highs_with_duals(a, b, cost):
+    """The transport LP by HiGHS with its dual potentials (the no-POT path of
+    :func:`warm_transport_plan`)."""
+    n_a, n_b = cost.shape
+    rows, cols = np.divmod(np.arange(n_a * n_b), n_b)
+    arcs = np.arange(rows.size)
+    a_eq = sp.vstack(
+        [
+            sp.csr_matrix((np.ones(arcs.size), (rows, arcs)), shape=(n_a, arcs.size)),
+            sp.csr_matrix((np.ones(arcs.size), (cols, arcs)), shape=(n_b, arcs.size)),
+        ]
+    ).tocsc()
+    res = scipy.optimize.linprog(
+        cost.ravel(), A_eq=a_eq, b_eq=np.concatenate([a, b]), bounds=(0, None), method="highs"
+    )
+    if res.status != 0:
+        raise SolverError(f"HiGHS (emd fallback): {res.message}", status="solver_error", solver=EMD)
+    duals = res.eqlin.marginals
+    return np.maximum(res.x, 0.0).reshape(n_a, n_b), duals[:n_a], duals[n_a:]
 
 
 # --------------------------------------------------------------------------- WG metric

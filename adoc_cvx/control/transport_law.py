@@ -380,7 +380,12 @@ class TransportController:
         if not due and self.assignment is not None and np.all(kept >= 0):
             return kept
         key = cells * (n_comp + 1) + (kept + 1)
-        groups, group_of, counts = np.unique(key, return_inverse=True, return_counts=True)
+        # one stable sort gives the groups, their sizes and the robots in group order
+        order = np.argsort(key, kind="stable")
+        sorted_key = key[order]
+        first = np.flatnonzero(np.r_[True, sorted_key[1:] != sorted_key[:-1]])
+        groups = sorted_key[first]
+        counts = np.diff(np.r_[first, n])
         g_cells, g_kept = np.divmod(groups, n_comp + 1)
         g_kept -= 1
         geodesic = self._fields.table[mean_rows[None, :], g_cells[:, None]]  # (G, C)
@@ -393,7 +398,6 @@ class TransportController:
         capacity = component_capacities(target.weights, n)
         flows = np.rint(self._group_plan(counts, capacity, cost)).astype(np.intp)
         # deal each group's flows to its robots in index order
-        order = np.argsort(group_of, kind="stable")
         comp_sorted = np.repeat(np.tile(np.arange(n_comp), groups.size), flows.ravel())
         if comp_sorted.size != n:  # pragma: no cover - the plan is integral
             raise RuntimeError("the transport plan is not integral")

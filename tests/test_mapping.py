@@ -410,3 +410,65 @@ def test_hilbert_options_take_effect() -> None:
     np.testing.assert_allclose(
         strong.occupancy_probability(), expit(np.where(PRIOR.occupied, 3.0, -3.0))
     )
+
+
+def _reference_views(mapper) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The MapUpdate grids and the cells near a contradiction by their whole-grid formulas
+    (the definitions in mapping/base.py before they were kept incrementally)."""
+    occupied, observed = mapper.obstacle_map().occupied, mapper.observed_mask()
+    belief = occupied & mapper.prior.occupied & ~observed
+    freed = mapper._freed_at >= 0
+    near = np.zeros_like(freed)
+    doubted = np.zeros_like(freed)
+    if freed.any():
+        distance = ndimage.distance_transform_edt(~freed)
+        near = distance * mapper.truth.resolution <= mapper.sensor_radius
+        parts, n_parts = ndimage.label(
+            mapper._known_occupied | occupied, structure=np.ones((3, 3), dtype=bool)
+        )
+        latest = np.full(n_parts + 1, -1, dtype=np.int64)
+        np.maximum.at(latest, parts[freed], mapper._freed_at[freed])
+        latest[0] = -1
+        since = latest[parts]
+        stale = (since >= 0) & ((mapper._seen_at < since) | (observed & ~mapper._labels))
+        doubted = occupied & stale & near
+    return belief, occupied & observed, doubted, near
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_incremental_map_views_equal_the_whole_grid_formulas(kind: str, seed: int) -> None:
+    """Random obstacles, a random prior (spurious and missing blocks), a random walk of a few
+    robots and a world that changes twice: after every update the cells near a
+    contradiction (windowed distance transforms), the doubted cells (windowed, cached
+    components, updated by what was sensed) and the belief-only and sensed-occupied grids
+    (cached) equal their definitions evaluated on the whole grid."""
+    rng = np.random.default_rng(seed)
+    region = Region(6.0, 5.0)
+
+    def blocks(n: int) -> list[Rect]:
+        lo = rng.uniform([0.0, 0.0], [5.0, 4.0], size=(n, 2))
+        return [
+            Rect(x, y, x + w, y + h)
+            for (x, y), (w, h) in zip(lo, rng.uniform(0.1, 1.0, size=(n, 2)), strict=True)
+        ]
+
+    walls = blocks(8)
+    truth = rasterize(walls, region, 0.1)
+    prior = rasterize(walls[:5] + blocks(3), region, 0.1)  # misses 3, invents 3
+    mapper = make_mapper(kind, truth=truth, prior=prior, sensor_radius=0.6)
+    robots = rng.uniform([0.0, 0.0], [6.0, 5.0], size=(4, 2))
+    saw_doubt = False
+    for step in range(40):
+        if step in (15, 28):  # the world changes: an obstacle goes, another comes
+            walls = walls[1:] + blocks(1)
+            mapper.set_truth(rasterize(walls, region, 0.1))
+        update = mapper.update(robots)
+        belief, sensed_occupied, doubted, near = _reference_views(mapper)
+        np.testing.assert_array_equal(update.belief_only.occupied, belief)
+        np.testing.assert_array_equal(update.sensed_occupied.occupied, sensed_occupied)
+        np.testing.assert_array_equal(update.doubted.occupied, doubted)
+        np.testing.assert_array_equal(mapper.doubted_mask(), doubted)
+        np.testing.assert_array_equal(mapper._near_freed, near)
+        saw_doubt |= bool(doubted.any())
+        robots = np.clip(robots + rng.normal(0.0, 0.4, size=robots.shape), 0.0, 5.99)
+    assert saw_doubt  # the doubt bookkeeping was exercised

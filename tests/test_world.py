@@ -253,6 +253,26 @@ def test_sensed_mask_dense_and_interval_methods_agree_with_brute_force() -> None
     np.testing.assert_array_equal(sensed_mask(grid, pos, 0.5), truth)  # picks dense here
 
 
+def test_sensed_mask_on_ties_and_windows_equals_brute_force() -> None:
+    # Disk ends exactly on cell centres (robots on centres and cell corners, radii that are
+    # whole and half cells: the tie path), sub-ulp nudges of those, disk tops grazing a row,
+    # and swarms in a corner or outside the grid (the window clipped, or empty).
+    grid = OccupancyGrid(np.zeros((30, 40), dtype=bool), 0.25, origin=(-1.0, 2.0))
+    rng = np.random.default_rng(3)
+    cells = rng.integers(0, 30, size=(60, 2))
+    centres = np.column_stack([-1.0 + (cells[:, 1] + 0.5) * 0.25, 2.0 + (cells[:, 0] + 0.5) * 0.25])
+    corners = centres - 0.125
+    nudged = centres + rng.choice([-1.0, 1.0], size=centres.shape) * np.spacing(centres)
+    for radius in (0.25, 0.5, 0.75, 1.0, 0.625, 0.3):
+        for pos in (centres, corners, nudged, centres[:3], corners[:1] + [[12.0, 0.0]]):
+            got = sensed_mask(grid, pos, radius)
+            np.testing.assert_array_equal(got, brute_disks(grid, pos, radius))
+    far = np.array([[20.0, 30.0], [25.0, 31.0]])  # every disk misses the grid
+    assert not sensed_mask(grid, far, 1.0).any()
+    edge = np.array([[-1.0 - 0.3, 2.0 + 3.0]])  # outside, the disk reaches column 0
+    np.testing.assert_array_equal(sensed_mask(grid, edge, 0.5), brute_disks(grid, edge, 0.5))
+
+
 def test_sensed_mask_disk_is_closed() -> None:
     # Binary-exact geometry: cells of 0.25 km, robot at a cell centre, r = 4 cells.
     grid = OccupancyGrid(np.zeros((20, 20), dtype=bool), 0.25)

@@ -160,6 +160,13 @@ class _BaseMapper:
         self._known_occupied = prior.occupied.copy()  # prior or ever sensed occupied
         self._near_freed = np.zeros(truth.shape, dtype=bool)
         self.prior_confidence = 1.0  # set by the subclasses from their parameters
+        # The grids of the last MapUpdate, rebuilt only when their cells can have changed.
+        self._belief_grid: OccupancyGrid | None = None
+        self._sensed_grid: OccupancyGrid | None = None
+        self._doubted: np.ndarray | None = None  # doubted_mask() as of the last update
+        self._doubted_grid: OccupancyGrid | None = None
+        self._near_box: tuple[int, int, int, int] | None = None  # window of _near_freed
+        self._parts: tuple[np.ndarray, int] | None = None  # components of known | m
 
     # -- public API ----------------------------------------------------------------------
     def update(self, robot_positions: ArrayLike) -> MapUpdate:
@@ -183,28 +190,48 @@ class _BaseMapper:
         )
         new = sensed & ~self._observed
         self._observed |= new
+        relabelled = False
         if self._stale.any():  # re-sensed cells whose truth changed: forget, re-label
             relabel = sensed & self._stale
+            relabelled = bool(relabel.any())
             self._labels[relabel] = self.truth.occupied[relabel]
             self._stale &= ~relabel
             new |= relabel
         self._updates += 1
-        self._seen_at[sensed] = self._updates
+        np.copyto(self._seen_at, self._updates, where=sensed)
         found_free = new & ~self._labels & self._known_occupied
-        self._freed_at[found_free] = self._updates
-        if found_free.any():  # cells within the sensor radius of a contradiction
-            distance = ndimage.distance_transform_edt(self._freed_at < 0)
-            self._near_freed = distance * self.truth.resolution <= self.sensor_radius
-        self._known_occupied |= new & self._labels
+        any_freed = bool(found_free.any())
+        if any_freed:
+            self._freed_at[found_free] = self._updates
+            self._near_freed |= self._near_cells(found_free)
+        found_occupied = new & self._labels & ~self._known_occupied
+        any_found_occupied = bool(found_occupied.any())
+        self._known_occupied |= found_occupied
         window = self._incorporate(sensed, new)
+        changed, bbox, n_changed = self._changes(window)
+        if changed:
+            self._map_grid = None
+        if changed or any_found_occupied:
+            self._parts = None
+        self._refresh_views(
+            sensed,
+            new,
+            map_changed=changed,
+            doubt_inputs_changed=changed or any_freed or any_found_occupied or relabelled,
+        )
+        return self._result(changed, bbox, n_changed)
+
+    def _changes(
+        self, window: tuple[np.ndarray, tuple[int, int, int, int]] | None
+    ) -> tuple[bool, tuple[float, float, float, float] | None, int]:
+        """(changed, bbox, n_changed) of m from the ``_incorporate`` result."""
         if window is None:
-            return self._result(False, None, 0)
+            return False, None, 0
         before, (r0, r1, c0, c1) = window
         diff = before[r0:r1, c0:c1] != self._map[r0:r1, c0:c1]
         n_changed = int(np.count_nonzero(diff))
         if n_changed == 0:
-            return self._result(False, None, 0)
-        self._map_grid = None
+            return False, None, 0
         rows = np.flatnonzero(diff.any(axis=1))
         cols = np.flatnonzero(diff.any(axis=0))
         res = self.truth.resolution
@@ -215,16 +242,72 @@ class _BaseMapper:
             float(ox + (c0 + cols[-1] + 1) * res),
             float(oy + (r0 + rows[-1] + 1) * res),
         )
-        return self._result(True, bbox, n_changed)
+        return True, bbox, n_changed
+
+    def _near_cells(self, cells: np.ndarray) -> np.ndarray:
+        """Cells whose centre lies within the sensor radius of the centre of one of ``cells``
+        (bool, (ny, nx), not empty), shape (ny, nx).
+
+        The union over ``cells`` of cell-centre disks, so adding cells adds their disks: the
+        distance transform runs on the window of ``cells`` padded by the radius only (cells
+        outside it are farther than the radius from all of them) and equals the transform of
+        the whole grid there (tests/test_mapping.py,
+        ``test_near_cells_window_equals_the_whole_grid_transform``).
+        """
+        pad = int(math.floor(self.sensor_radius / self.truth.resolution)) + 1
+        rows = np.flatnonzero(cells.any(axis=1))
+        cols = np.flatnonzero(cells.any(axis=0))
+        ny, nx = cells.shape
+        r0, r1 = max(rows[0] - pad, 0), min(rows[-1] + pad + 1, ny)
+        c0, c1 = max(cols[0] - pad, 0), min(cols[-1] + pad + 1, nx)
+        distance = ndimage.distance_transform_edt(~cells[r0:r1, c0:c1])
+        near = np.zeros(cells.shape, dtype=bool)
+        near[r0:r1, c0:c1] = distance * self.truth.resolution <= self.sensor_radius
+        if self._near_box is not None:
+            b0, b1, d0, d1 = self._near_box
+            r0, r1, c0, c1 = min(r0, b0), max(r1, b1), min(c0, d0), max(c1, d1)
+        self._near_box = (int(r0), int(r1), int(c0), int(c1))
+        return near
+
+    def _refresh_views(
+        self, sensed: np.ndarray, new: np.ndarray, *, map_changed: bool, doubt_inputs_changed: bool
+    ) -> None:
+        """Drop the cached MapUpdate grids whose cells this update can have changed."""
+        if map_changed or (new & self.prior.occupied).any():
+            self._belief_grid = None
+        if map_changed or (new & self._map).any():
+            self._sensed_grid = None
+        # doubted_mask() changes with m, the components, the contradictions and the labels
+        # (doubt_inputs_changed), and otherwise only at the cells sensed now: their seen_at
+        # is now at least "since", so such a cell is doubted iff it was doubted before (an
+        # unobserved cell's seen_at, -1, is below every "since") and it was sensed free.
+        if self._doubted is None or doubt_inputs_changed:
+            doubted = self.doubted_mask()
+        else:
+            doubted = self._doubted & ~(sensed & self._labels)
+        if self._doubted is None or not np.array_equal(doubted, self._doubted):
+            self._doubted = doubted
+            self._doubted_grid = None
 
     def _result(
         self, changed: bool, bbox: tuple[float, float, float, float] | None, n_changed: int
     ) -> MapUpdate:
         res, origin = self.truth.resolution, self.truth.origin
-        belief = OccupancyGrid(self.belief_only_mask(), res, origin)
-        sensed = OccupancyGrid(self._map & self._observed, res, origin)
-        doubted = OccupancyGrid(self.doubted_mask(), res, origin)
-        return MapUpdate(changed, bbox, n_changed, belief, self.prior_confidence, sensed, doubted)
+        if self._belief_grid is None:
+            self._belief_grid = OccupancyGrid(self.belief_only_mask(), res, origin)
+        if self._sensed_grid is None:
+            self._sensed_grid = OccupancyGrid(self._map & self._observed, res, origin)
+        if self._doubted_grid is None:
+            self._doubted_grid = OccupancyGrid(self._doubted, res, origin)
+        return MapUpdate(
+            changed,
+            bbox,
+            n_changed,
+            self._belief_grid,
+            self.prior_confidence,
+            self._sensed_grid,
+            self._doubted_grid,
+        )
 
     def set_truth(self, truth: OccupancyGrid) -> None:
         """The world changed: sense ``truth`` (same geometry) from now on.
@@ -281,19 +364,28 @@ class _BaseMapper:
         would see) is doubted (docs/decisions.md,
         "planning", "replan when a map change lowers the cost to go").
         """
-        freed = self._freed_at >= 0
-        if not freed.any():
-            return np.zeros(self.prior.shape, dtype=bool)
-        parts, n_parts = ndimage.label(
-            self._known_occupied | self._map, structure=np.ones((3, 3), dtype=bool)
-        )
+        doubted = np.zeros(self.prior.shape, dtype=bool)
+        if self._near_box is None:  # no contradiction yet
+            return doubted
+        if self._parts is None:
+            self._parts = ndimage.label(
+                self._known_occupied | self._map, structure=np.ones((3, 3), dtype=bool)
+            )
+        parts, n_parts = self._parts
+        # Every contradicted cell and every cell near one lies in the window _near_box.
+        r0, r1, c0, c1 = self._near_box
+        freed_at = self._freed_at[r0:r1, c0:c1]
+        freed = freed_at >= 0
+        parts_w = parts[r0:r1, c0:c1]
         latest = np.full(n_parts + 1, -1, dtype=np.int64)
-        np.maximum.at(latest, parts[freed], self._freed_at[freed])
+        np.maximum.at(latest, parts_w[freed], freed_at[freed])
         latest[0] = -1
-        since = latest[parts]
-        last_seen_free = self._observed & ~self._labels  # m disagrees with the sensor
-        stale = (since >= 0) & ((self._seen_at < since) | last_seen_free)
-        return self._map & stale & self._near_freed
+        since = latest[parts_w]
+        labels = self._labels[r0:r1, c0:c1]
+        last_seen_free = self._observed[r0:r1, c0:c1] & ~labels  # m disagrees with the sensor
+        stale = (since >= 0) & ((self._seen_at[r0:r1, c0:c1] < since) | last_seen_free)
+        doubted[r0:r1, c0:c1] = self._map[r0:r1, c0:c1] & stale & self._near_freed[r0:r1, c0:c1]
+        return doubted
 
     def occupancy_probability(self) -> np.ndarray:  # pragma: no cover - overridden
         raise NotImplementedError

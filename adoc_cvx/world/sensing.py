@@ -17,6 +17,7 @@ from adoc_cvx.world.shapes import _is_real, _points_array
 _SENSE_BATCH_ELEMENTS = 2_000_000  # robot-rows per vectorised batch (memory bound)
 _OCCLUSION_BATCH_ELEMENTS = 4_000_000  # robot x cell x sample lookups per batch
 _DENSE_FACTOR = 2.0  # intervals per padded cell above which the dense method is used
+_TIE_CELLS = 1e-7  # disk ends this close (in cells) to a cell centre are checked exactly
 
 
 def _same_geometry(a: OccupancyGrid, b: OccupancyGrid) -> bool:
@@ -45,22 +46,51 @@ def _disk_intervals(
     rem = r2 - dy2
     valid = (rem >= 0.0) & (rows >= 0) & (rows < ny)
     half_width = np.sqrt(np.where(valid, rem, 0.0))
-    c_lo = np.ceil((px - half_width - x0) / res - 0.5)
-    c_hi = np.floor((px + half_width - x0) / res - 0.5)
-
-    def inside(cols: np.ndarray) -> np.ndarray:
-        dx = x0 + (cols + 0.5) * res - px
-        return dx * dx + dy2 <= r2
-
-    # Fix the end points up against the exact rule (floating-point rounding of sqrt).
-    c_lo = np.where(inside(c_lo - 1.0), c_lo - 1.0, c_lo)
-    c_lo = np.where(inside(c_lo), c_lo, c_lo + 1.0)
-    c_hi = np.where(inside(c_hi + 1.0), c_hi + 1.0, c_hi)
-    c_hi = np.where(inside(c_hi), c_hi, c_hi - 1.0)
+    # The disk's ends in column units (column c's centre at c): the sensed columns of the
+    # row are ceil(lo_f) .. floor(hi_f). Round-off moves lo_f and hi_f by far less than
+    # _TIE_CELLS (the square root is ill-conditioned only near the disk's top and bottom,
+    # rem < 1e-6 r^2, which are checked too), so ends farther than that from an integer
+    # round the same way as the exact rule; the few near a tie are checked against it.
+    lo_f = (px - half_width - x0) / res - 0.5
+    hi_f = (px + half_width - x0) / res - 0.5
+    c_lo = np.ceil(lo_f)
+    c_hi = np.floor(hi_f)
+    tie = np.abs(lo_f - np.rint(lo_f)) < _TIE_CELLS
+    tie |= np.abs(hi_f - np.rint(hi_f)) < _TIE_CELLS
+    tie |= rem < 1e-6 * r2
+    tie &= valid
+    if tie.any():
+        _fix_ties(tie, c_lo, c_hi, x0, res, np.broadcast_to(px, tie.shape), dy2, r2)
     c_lo = np.maximum(c_lo, 0.0)
     c_hi = np.minimum(c_hi, nx - 1.0)
     valid &= c_lo <= c_hi
     return rows[valid], c_lo[valid].astype(np.int64), c_hi[valid].astype(np.int64)
+
+
+def _fix_ties(
+    tie: np.ndarray,
+    c_lo: np.ndarray,
+    c_hi: np.ndarray,
+    x0: float,
+    res: float,
+    px: np.ndarray,
+    dy2: np.ndarray,
+    r2: float,
+) -> None:
+    """Set the interval ends ``c_lo``, ``c_hi`` (in place) where ``tie`` holds to the first and
+    last column whose centre passes the exact rule ``dx**2 + dy**2 <= r**2``."""
+    px_t, dy2_t = px[tie], dy2[tie]
+
+    def inside(cols: np.ndarray) -> np.ndarray:
+        dx = x0 + (cols + 0.5) * res - px_t
+        return dx * dx + dy2_t <= r2
+
+    lo, hi = c_lo[tie], c_hi[tie]
+    lo = np.where(inside(lo - 1.0), lo - 1.0, lo)
+    lo = np.where(inside(lo), lo, lo + 1.0)
+    hi = np.where(inside(hi + 1.0), hi + 1.0, hi)
+    hi = np.where(inside(hi), hi, hi - 1.0)
+    c_lo[tie], c_hi[tie] = lo, hi
 
 
 def _disk_union(grid: OccupancyGrid, positions: np.ndarray, radius: float) -> np.ndarray:
@@ -108,22 +138,52 @@ def _disk_union_dense(grid: OccupancyGrid, positions: np.ndarray, radius: float)
     return mask
 
 
+def _disk_window(
+    grid: OccupancyGrid, positions: np.ndarray, radius: float
+) -> tuple[int, int, int, int]:
+    """Cell window (r0, r1, c0, c1) holding every cell centre within ``radius`` of a robot.
+
+    The bounding box of the robots padded by ``ceil(radius / resolution) + 1`` cells (the
+    rows :func:`_disk_intervals` visits) and clipped to the grid; empty (r0 >= r1 or
+    c0 >= c1) when no disk reaches the grid.
+    """
+    ny, nx = grid.shape
+    res = grid.resolution
+    x0, y0 = grid.origin
+    half = int(math.ceil(radius / res)) + 1
+    lo = positions.min(axis=0)
+    hi = positions.max(axis=0)
+    r0 = max(int(math.floor((lo[1] - y0) / res)) - half, 0)
+    r1 = min(int(math.floor((hi[1] - y0) / res)) + half + 1, ny)
+    c0 = max(int(math.floor((lo[0] - x0) / res)) - half, 0)
+    c1 = min(int(math.floor((hi[0] - x0) / res)) + half + 1, nx)
+    return r0, r1, c0, c1
+
+
 def _disk_union_intervals(grid: OccupancyGrid, positions: np.ndarray, radius: float) -> np.ndarray:
     ny, nx = grid.shape
-    stride = nx + 1
+    mask = np.zeros((ny, nx), dtype=bool)
+    r0, r1, c0, c1 = _disk_window(grid, positions, radius)
+    if r0 >= r1 or c0 >= c1:
+        return mask
+    # Every interval lies in the window, so the difference array and its running sum
+    # cover the window only.
+    height, width = r1 - r0, c1 - c0
+    stride = width + 1
     # Per-row difference array: +1 where an interval starts, -1 one past its end. Counts
     # stay below 2**53, so float64 weights (one bincount) sum exactly.
-    diff = np.zeros(ny * stride)
+    diff = np.zeros(height * stride)
     rows_per_robot = 2 * (int(math.ceil(radius / grid.resolution)) + 1) + 1
     batch = max(1, _SENSE_BATCH_ELEMENTS // rows_per_robot)
     for lo in range(0, positions.shape[0], batch):
         rows, c_lo, c_hi = _disk_intervals(grid, positions[lo : lo + batch], radius)
-        flat = rows * stride
+        flat = (rows - r0) * stride - c0
         marks = np.concatenate([flat + c_lo, flat + c_hi + 1])
         signs = np.concatenate([np.ones(flat.size), -np.ones(flat.size)])
-        diff += np.bincount(marks, weights=signs, minlength=ny * stride)
-    coverage = np.cumsum(diff.reshape(ny, stride), axis=1)
-    return coverage[:, :nx] > 0.5
+        diff += np.bincount(marks, weights=signs, minlength=height * stride)
+    coverage = np.cumsum(diff.reshape(height, stride), axis=1)
+    mask[r0:r1, c0:c1] = coverage[:, :width] > 0.5
+    return mask
 
 
 def _visible_cells(

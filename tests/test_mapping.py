@@ -250,10 +250,11 @@ def test_mapper_learns_the_truth_where_sensed(kind: str) -> None:
     missing = TRUTH.occupied & ~PRIOR.occupied
     assert observed[missing].all() and m.occupied[missing & far].all()
     assert m.occupied[missing].mean() > 0.95  # the misses hug the obstacle's edge
-    # h is a probability and m = h > 0.5.
+    # h is a probability; m = h > 0.5, and (Hilbert) every cell sensed occupied.
     h = mapper.occupancy_probability()
     assert h.shape == TRUTH.shape and np.all((h >= 0) & (h <= 1))
-    np.testing.assert_array_equal(m.occupied, h > 0.5)
+    hits = observed & TRUTH.occupied if kind == "hilbert" else np.zeros_like(observed)
+    np.testing.assert_array_equal(m.occupied, (h > 0.5) | hits)
 
 
 def test_unsensed_space_keeps_the_prior(kind: str) -> None:
@@ -472,3 +473,40 @@ def test_incremental_map_views_equal_the_whole_grid_formulas(kind: str, seed: in
         saw_doubt |= bool(doubted.any())
         robots = np.clip(robots + rng.normal(0.0, 0.4, size=robots.shape), 0.0, 5.99)
     assert saw_doubt  # the doubt bookkeeping was exercised
+
+
+def test_hilbert_map_holds_a_thin_wall_the_classifier_misses() -> None:
+    """A wall one cell thick (0.05 km, a fifth of the feature spacing) and one cell long
+    stubs, seen from both sides: the smooth classifier alone (h > 0.5) leaves some of their
+    cells free, many free cells around outweighing them; m holds every cell the sensor saw
+    occupied, and stays h > 0.5 elsewhere."""
+    region = Region(4.0, 3.0)
+    shapes = [Rect(2.0, 0.5, 2.05, 2.5), Rect(1.0, 1.5, 1.05, 1.55), Rect(3.0, 0.7, 3.05, 0.75)]
+    truth = rasterize(shapes, region, 0.05)
+    prior = rasterize([], region, 0.05)
+    mapper = make_mapper("hilbert", truth=truth, prior=prior, sensor_radius=1.0)
+    mapper.update(lattice(0.5, 3.5, 0.5, 2.5, 0.5))
+    observed = mapper.observed_mask()
+    assert observed[truth.occupied].all()
+    h = mapper.occupancy_probability()
+    assert (truth.occupied & (h <= 0.5)).sum() >= 2  # the classifier misses wall cells
+    m = mapper.obstacle_map().occupied
+    assert m[truth.occupied].all()  # no sensed obstacle is free in m
+    np.testing.assert_array_equal(m & ~truth.occupied, (h > 0.5) & ~truth.occupied)
+
+
+def test_hilbert_map_releases_a_held_cell_sensed_free_after_a_change() -> None:
+    """A cell held by the sensed-occupied rule and then, the world changed, sensed free
+    leaves m (the rule keeps the last observation, not the first)."""
+    region = Region(4.0, 3.0)
+    stub = [Rect(1.0, 1.5, 1.05, 1.55)]
+    truth = rasterize(stub, region, 0.05)
+    prior = rasterize([], region, 0.05)
+    mapper = make_mapper("hilbert", truth=truth, prior=prior, sensor_radius=1.0)
+    robots = lattice(0.5, 1.5, 1.0, 2.0, 0.5)
+    mapper.update(robots)
+    assert mapper.obstacle_map().occupied[truth.occupied].all()
+    mapper.set_truth(prior)  # the stub is gone
+    update = mapper.update(robots)
+    assert update.changed
+    assert not mapper.obstacle_map().occupied[truth.occupied].any()

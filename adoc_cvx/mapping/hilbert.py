@@ -24,7 +24,9 @@ quadrature since the features are smooth on the cell scale; loss and gradient us
 cell, so the optimum is exact) and factorised with LAPACK's banded Cholesky. Observed
 cells a fit turned wrong are retrained in up to ``max_rounds`` rounds. Only the window
 under a block's support is re-evaluated. Sensing only known cells costs one sensing
-pass and no training. Training runs with one BLAS thread (``threadpoolctl``): the blocks
+pass and no training. The obstacle map is :math:`m = [h > 0.5]` or the cell's last
+observation was occupied: the smooth classifier may leave a thin wall cell free, the
+noise-free sensor does not. Training runs with one BLAS thread (``threadpoolctl``): the blocks
 are small dense problems, for which BLAS threads only add synchronisation.
 
 Decisions (docs/decisions.md, "mapping"):
@@ -33,6 +35,7 @@ Decisions (docs/decisions.md, "mapping"):
 * local Newton, not SGD
 * labels are the true occupancy
 * one BLAS thread in Hilbert training
+* a cell last sensed occupied is occupied in m
 """
 
 from __future__ import annotations
@@ -203,6 +206,7 @@ class HilbertMapper(_BaseMapper):
         offset = self.prior_confidence * self.prior_logit
         self._offset = np.where(prior.occupied, offset, -offset)
         self._logit = self._offset.copy()
+        self._classified = self._logit > 0.0  # h > 0.5, the classifier alone
 
     def _feature_centres(self, lo: float, hi: float) -> np.ndarray:
         """Inducing-point coordinates along one axis: lo, lo + s, ... up to hi."""
@@ -363,19 +367,36 @@ class HilbertMapper(_BaseMapper):
             w_new, z = w_new.T, z.T
         self._weights[fi, fj] = w_new
         self._logit[r0:r1, c0:c1] = z
-        np.greater(z, 0.0, out=self._map[r0:r1, c0:c1])
+        classified = self._classified[r0:r1, c0:c1]
+        np.greater(z, 0.0, out=classified)
+        # m is the classifier's h > 0.5, and occupied wherever the sensor last saw an
+        # obstacle (decisions.md, "mapping", "a cell last sensed occupied is occupied in m").
+        hits = self._observed[r0:r1, c0:c1] & self._labels[r0:r1, c0:c1]
+        np.logical_or(classified, hits, out=self._map[r0:r1, c0:c1])
         return r0, r1, c0, c1
 
     def _incorporate(
         self, sensed: np.ndarray, new: np.ndarray
     ) -> tuple[np.ndarray, tuple[int, int, int, int]] | None:
-        triggers = new & (self._map != self._labels)
-        if not triggers.any():
+        triggers = new & (self._classified != self._labels)
+        # Cells held occupied by an earlier hit and re-sensed free (the world changed) leave
+        # m unless the classifier holds them.
+        unheld = new & self._map & ~self._classified & ~self._labels
+        if not triggers.any() and not unheld.any():
             return None
-        # The Newton blocks are small dense problems: BLAS threads only add synchronisation
-        # (measured 2-10x slower on a loaded 2-core machine), so use one thread here.
+        before = self._map.copy()
+        ny, nx = self._map.shape
+        if unheld.any():  # rare (a truth change): report the whole grid as the window
+            self._map[unheld] = False
+            if not triggers.any():
+                return before, (0, ny, 0, nx)
+            # The Newton blocks are small dense problems: BLAS threads only add
+            # synchronisation (measured 2-10x slower on a loaded 2-core machine).
+            with _blas_controller().limit(limits=1, user_api="blas"):
+                self._train(triggers, before)
+            return before, (0, ny, 0, nx)
         with _blas_controller().limit(limits=1, user_api="blas"):
-            return self._train(triggers, self._map.copy())
+            return self._train(triggers, before)
 
     def _train(
         self, triggers: np.ndarray, before: np.ndarray
@@ -383,14 +404,15 @@ class HilbertMapper(_BaseMapper):
         ny, nx = self._map.shape
         box = [ny, 0, nx, 0]
         for _ in range(self.max_rounds):
-            wrong_before = self._map != self._labels
+            wrong_before = self._classified != self._labels
             touched = np.zeros_like(triggers)
             for fi, fj in self._blocks(triggers):
                 r0, r1, c0, c1 = self._fit_block(fi, fj)
                 touched[r0:r1, c0:c1] = True
                 box = [min(box[0], r0), max(box[1], r1), min(box[2], c0), max(box[3], c1)]
             # Observed cells a fit turned wrong are retrained in the next round.
-            triggers = touched & self._observed & ~wrong_before & (self._map != self._labels)
+            wrong = self._classified != self._labels
+            triggers = touched & self._observed & ~wrong_before & wrong
             if not triggers.any():
                 break
         return before, (box[0], box[1], box[2], box[3])

@@ -250,10 +250,11 @@ def test_mapper_learns_the_truth_where_sensed(kind: str) -> None:
     missing = TRUTH.occupied & ~PRIOR.occupied
     assert observed[missing].all() and m.occupied[missing & far].all()
     assert m.occupied[missing].mean() > 0.95  # the misses hug the obstacle's edge
-    # h is a probability and m = h > 0.5.
+    # h is a probability; m = h > 0.5, and (Hilbert) every cell sensed occupied.
     h = mapper.occupancy_probability()
     assert h.shape == TRUTH.shape and np.all((h >= 0) & (h <= 1))
-    np.testing.assert_array_equal(m.occupied, h > 0.5)
+    hits = observed & TRUTH.occupied if kind == "hilbert" else np.zeros_like(observed)
+    np.testing.assert_array_equal(m.occupied, (h > 0.5) | hits)
 
 
 def test_unsensed_space_keeps_the_prior(kind: str) -> None:
@@ -410,3 +411,102 @@ def test_hilbert_options_take_effect() -> None:
     np.testing.assert_allclose(
         strong.occupancy_probability(), expit(np.where(PRIOR.occupied, 3.0, -3.0))
     )
+
+
+def _reference_views(mapper) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The MapUpdate grids and the cells near a contradiction by their whole-grid formulas
+    (the definitions in mapping/base.py before they were kept incrementally)."""
+    occupied, observed = mapper.obstacle_map().occupied, mapper.observed_mask()
+    belief = occupied & mapper.prior.occupied & ~observed
+    freed = mapper._freed_at >= 0
+    near = np.zeros_like(freed)
+    doubted = np.zeros_like(freed)
+    if freed.any():
+        distance = ndimage.distance_transform_edt(~freed)
+        near = distance * mapper.truth.resolution <= mapper.sensor_radius
+        parts, n_parts = ndimage.label(
+            mapper._known_occupied | occupied, structure=np.ones((3, 3), dtype=bool)
+        )
+        latest = np.full(n_parts + 1, -1, dtype=np.int64)
+        np.maximum.at(latest, parts[freed], mapper._freed_at[freed])
+        latest[0] = -1
+        since = latest[parts]
+        stale = (since >= 0) & ((mapper._seen_at < since) | (observed & ~mapper._labels))
+        doubted = occupied & stale & near
+    return belief, occupied & observed, doubted, near
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_incremental_map_views_equal_the_whole_grid_formulas(kind: str, seed: int) -> None:
+    """Random obstacles, a random prior (spurious and missing blocks), a random walk of a few
+    robots and a world that changes twice: after every update the cells near a
+    contradiction (windowed distance transforms), the doubted cells (windowed, cached
+    components, updated by what was sensed) and the belief-only and sensed-occupied grids
+    (cached) equal their definitions evaluated on the whole grid."""
+    rng = np.random.default_rng(seed)
+    region = Region(6.0, 5.0)
+
+    def blocks(n: int) -> list[Rect]:
+        lo = rng.uniform([0.0, 0.0], [5.0, 4.0], size=(n, 2))
+        return [
+            Rect(x, y, x + w, y + h)
+            for (x, y), (w, h) in zip(lo, rng.uniform(0.1, 1.0, size=(n, 2)), strict=True)
+        ]
+
+    walls = blocks(8)
+    truth = rasterize(walls, region, 0.1)
+    prior = rasterize(walls[:5] + blocks(3), region, 0.1)  # misses 3, invents 3
+    mapper = make_mapper(kind, truth=truth, prior=prior, sensor_radius=0.6)
+    robots = rng.uniform([0.0, 0.0], [6.0, 5.0], size=(4, 2))
+    saw_doubt = False
+    for step in range(40):
+        if step in (15, 28):  # the world changes: an obstacle goes, another comes
+            walls = walls[1:] + blocks(1)
+            mapper.set_truth(rasterize(walls, region, 0.1))
+        update = mapper.update(robots)
+        belief, sensed_occupied, doubted, near = _reference_views(mapper)
+        np.testing.assert_array_equal(update.belief_only.occupied, belief)
+        np.testing.assert_array_equal(update.sensed_occupied.occupied, sensed_occupied)
+        np.testing.assert_array_equal(update.doubted.occupied, doubted)
+        np.testing.assert_array_equal(mapper.doubted_mask(), doubted)
+        np.testing.assert_array_equal(mapper._near_freed, near)
+        saw_doubt |= bool(doubted.any())
+        robots = np.clip(robots + rng.normal(0.0, 0.4, size=robots.shape), 0.0, 5.99)
+    assert saw_doubt  # the doubt bookkeeping was exercised
+
+
+def test_hilbert_map_holds_a_thin_wall_the_classifier_misses() -> None:
+    """A wall one cell thick (0.05 km, a fifth of the feature spacing) and one cell long
+    stubs, seen from both sides: the smooth classifier alone (h > 0.5) leaves some of their
+    cells free, many free cells around outweighing them; m holds every cell the sensor saw
+    occupied, and stays h > 0.5 elsewhere."""
+    region = Region(4.0, 3.0)
+    shapes = [Rect(2.0, 0.5, 2.05, 2.5), Rect(1.0, 1.5, 1.05, 1.55), Rect(3.0, 0.7, 3.05, 0.75)]
+    truth = rasterize(shapes, region, 0.05)
+    prior = rasterize([], region, 0.05)
+    mapper = make_mapper("hilbert", truth=truth, prior=prior, sensor_radius=1.0)
+    mapper.update(lattice(0.5, 3.5, 0.5, 2.5, 0.5))
+    observed = mapper.observed_mask()
+    assert observed[truth.occupied].all()
+    h = mapper.occupancy_probability()
+    assert (truth.occupied & (h <= 0.5)).sum() >= 2  # the classifier misses wall cells
+    m = mapper.obstacle_map().occupied
+    assert m[truth.occupied].all()  # no sensed obstacle is free in m
+    np.testing.assert_array_equal(m & ~truth.occupied, (h > 0.5) & ~truth.occupied)
+
+
+def test_hilbert_map_releases_a_held_cell_sensed_free_after_a_change() -> None:
+    """A cell held by the sensed-occupied rule and then, the world changed, sensed free
+    leaves m (the rule keeps the last observation, not the first)."""
+    region = Region(4.0, 3.0)
+    stub = [Rect(1.0, 1.5, 1.05, 1.55)]
+    truth = rasterize(stub, region, 0.05)
+    prior = rasterize([], region, 0.05)
+    mapper = make_mapper("hilbert", truth=truth, prior=prior, sensor_radius=1.0)
+    robots = lattice(0.5, 1.5, 1.0, 2.0, 0.5)
+    mapper.update(robots)
+    assert mapper.obstacle_map().occupied[truth.occupied].all()
+    mapper.set_truth(prior)  # the stub is gone
+    update = mapper.update(robots)
+    assert update.changed
+    assert not mapper.obstacle_map().occupied[truth.occupied].any()

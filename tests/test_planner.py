@@ -197,9 +197,9 @@ def test_predicted_cost_to_go_never_increases_on_a_static_map():
 
     At replan r the LP value is V_r = S_r + C_r (stage cost plus the predicted cost to go
     C_r = value_bound). Following the shortest paths behind C_r from the target reached is
-    feasible at replan r + 1 and costs C_r, plus the obstacle term of mass that already
-    sits on its goal and stays, plus what pruning moved. Hence
-    V_{r+1} <= C_r + max_l <g_f^l, m> + pruned_mass * max finite cost to go:
+    feasible at replan r + 1 and costs C_r, plus the obstacle term and the stay penalty of
+    mass that already sits on its goal and stays, plus what pruning moved. Hence
+    V_{r+1} <= C_r + max_l <g_f^l, m> + stay_penalty + pruned_mass * max finite cost to go:
     the value never exceeds the cost to go predicted one replan earlier, and C decreases.
     """
     grid = _grid(*WALLS)
@@ -212,7 +212,8 @@ def test_predicted_cost_to_go_never_increases_on_a_static_map():
     max_ctg = roadmap.cost_to_go()[np.isfinite(roadmap.cost_to_go())].max()
     assert len(records) > 5
     for prev, nxt in zip(records[:-1], records[1:], strict=True):
-        slack = goal_mass + prev.pruned_mass * max_ctg + 1e-9
+        # mass already on its goal that stays pays the stay penalty (at most all of it)
+        slack = goal_mass + planner.stay_penalty + prev.pruned_mass * max_ctg + 1e-9
         assert nxt.objective <= prev.value_bound + slack
         assert nxt.value_bound <= prev.value_bound + slack
         assert prev.objective == pytest.approx(prev.stage_cost + prev.value_bound, rel=1e-9)
@@ -421,3 +422,33 @@ def test_pace_bounds_how_fast_each_planned_component_moves(pace):
     # segments are paced by their pairs, not slower: T_k = ceil(L / D) for hops L >= 1 km
     # loses at most one step, so the fastest pair moves at least D * L / (L + D)
     assert max(speeds_seen) >= STEP * 1.0 / (1.0 + STEP)
+
+
+# ----------------------------------------------------------------------- goal in transit
+
+
+def test_a_stay_costs_one_step_on_goal_nodes_too():
+    # goals at x = 4.5 and 8.5 on one line, the near one on the far one's route: mass bound
+    # for the far goal that reaches the near goal's node must go on. A free stay there ties
+    # with moving on (the cost to go drops by the hop's cost), so the LP may park it
+    # (measured on the five-goal scenario: docs/decisions.md, "staying costs one step").
+    goal = GMM([0.3, 0.7], [[4.5, 4.0], [8.5, 4.0]], [0.4 * np.eye(2)] * 2)
+    start = GMM([1.0], [[1.0, 4.0]], [0.4 * np.eye(2)])
+    means, covs = collocation_components(REGION.width, REGION.height)
+    params = PlannerParams(d_th=D_TH, step_length=STEP, solver="CLARABEL")
+    roadmap = Roadmap(means, covs, goal, params)
+    planner = ADOCPlanner(roadmap, goal, params)
+    grid = _grid()
+    planner.reset(start, grid)
+    roadmap.update_costs(grid)
+    on_goal = GMM([1.0], goal.means[:1], goal.covariances[:1])  # exactly the near goal's node
+    costs, _ = planner._stage_costs(on_goal)
+    node = roadmap.n_collocation  # the near goal's node
+    plain = roadmap.transport_costs(on_goal.means, on_goal.covariances).cost[0, node]
+    assert planner.stay_penalty > 0
+    assert costs.cost[0, node] == pytest.approx(plain + planner.stay_penalty, rel=1e-12)
+    steps = 0
+    while not planner.finished and steps < 400:
+        planner.next_target(grid, None)
+        steps += 1
+    assert planner.finished and steps <= 1.2 * (8.5 - 1.0) / STEP  # 7.5 km at D per step

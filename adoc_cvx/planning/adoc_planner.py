@@ -98,8 +98,8 @@ class ADOCPlanner(_Replanning):
         :math:`\langle\varphi_{k+l}, m_k\rangle` of the planned PDFs; exceeding it is
         flagged and logged), ``goal_tolerance`` (WG distance, km, under which a target on the
         goal components counts as :math:`\varphi_f`; None: ``step_length``),
-        ``stay_penalty`` (extra cost of staying on a collocation node; None:
-        ``step_length ** 2``), ``replan_tolerance`` (increase of the remaining segment's
+        ``stay_penalty`` (extra cost of staying on a node; None: the transport term of a
+        step of ``step_length``), ``replan_tolerance`` (increase of the remaining segment's
         summed obstacle mass that triggers a ``"map_change"`` replan) and ``pace``,
         ``pace_quantile``, ``pace_max_speedup`` (the rule for :math:`T_k`, module notes).
 
@@ -371,13 +371,13 @@ class ADOCPlanner(_Replanning):
 
     def _stage_costs(self, start: GMM) -> tuple[TransportCosts, np.ndarray]:
         """Stage costs (37) from every component of ``start`` on the active sets (47), a stay
-        on a collocation node charged ``stay_penalty``; and the columns J that some component
+        on a node (collocation or goal) charged ``stay_penalty``; and the columns J that some component
         may move to."""
         roadmap = self.roadmap
         costs = roadmap.transport_costs(start.means, start.covariances, d_th=self.d_th)
         stage = costs.cost
         match = costs.node_match
-        stays = np.flatnonzero((match >= 0) & ~roadmap.node_is_goal[np.maximum(match, 0)])
+        stays = np.flatnonzero(match >= 0)
         stage[stays, match[stays]] += self.stay_penalty
         cols = np.flatnonzero(np.isfinite(stage).any(axis=0))
         return costs, cols

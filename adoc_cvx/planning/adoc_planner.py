@@ -371,8 +371,8 @@ class ADOCPlanner(_Replanning):
 
     def _stage_costs(self, start: GMM) -> tuple[TransportCosts, np.ndarray]:
         """Stage costs (37) from every component of ``start`` on the active sets (47), a stay
-        on a node (collocation or goal) charged ``stay_penalty``; and the columns J that some component
-        may move to."""
+        on a node (collocation or goal) charged ``stay_penalty``; and the columns J that some
+        component may move to."""
         roadmap = self.roadmap
         costs = roadmap.transport_costs(start.means, start.covariances, d_th=self.d_th)
         stage = costs.cost

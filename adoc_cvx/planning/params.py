@@ -114,8 +114,8 @@ class PlannerParams(ValueEquality):
     goal_tolerance : float or None
         (internal) WG distance at which a target counts as the goal; None: ``step_length``.
     stay_penalty : float or None
-        (internal) Extra cost of staying on a collocation node; None: the transport term of a
-        move of ``step_length``.
+        (internal) Extra cost of staying on a node (collocation or goal); None: the transport
+        term of a move of ``step_length``.
     replan_tolerance : float
         (internal) Obstacle-mass increase of the segment that triggers a replan, >= 0.
     replan_gain : float

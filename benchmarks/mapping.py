@@ -22,7 +22,14 @@ import numpy as np
 
 from adoc_cvx.io import atomic_write_json
 from adoc_cvx.mapping import make_mapper
-from adoc_cvx.world import Region, obstacle_mass, parse_obstacles, rasterize, sensed_mask
+from adoc_cvx.world import (
+    OccupancyGrid,
+    Region,
+    obstacle_mass,
+    parse_obstacles,
+    rasterize,
+    sensed_mask,
+)
 
 REGION = Region(20.0, 16.0)
 TRUTH_ITEMS = [
@@ -124,6 +131,23 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     results.update(bench_mapper("hilbert", truth, prior, 100_000, repeats, args.seed))
     results.update(bench_mapper("grid", truth, prior, 500, repeats, args.seed))
     results.update(bench_mapper("grid", truth, prior, 100_000, repeats, args.seed))
+
+    # the distance field of a map that changed in a 0.5 km block: from scratch, and updated
+    # from the previous map's (OccupancyGrid.with_occupied), side by side
+    changed = prior.occupied.copy()
+    changed[150:160, 300:310] = True
+
+    def field_full() -> object:
+        return OccupancyGrid(changed, prior.resolution, prior.origin).distance_field
+
+    def field_updated() -> object:
+        base = OccupancyGrid(prior.occupied, prior.resolution, prior.origin)
+        base.__dict__["_centre_distance"] = base_distance  # as if computed at the last step
+        return base.with_occupied(changed).distance_field
+
+    base_distance = OccupancyGrid(prior.occupied, prior.resolution)._centre_distance
+    results["distance_field_full"], _ = median_ms(field_full, repeats)
+    results["distance_field_updated"], _ = median_ms(field_updated, repeats)
 
     means = rng.uniform([0.0, 0.0], [20.0, 16.0], size=(600_000, 2))
     cov = 0.5 * np.eye(2)

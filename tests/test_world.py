@@ -527,3 +527,35 @@ def test_segment_fractions_bound_the_sample_spacing() -> None:
         grid.segments_blocked(steps, steps, outside="wrap")
     with pytest.raises(ValueError, match="starts and displacements"):
         grid.segments_blocked(steps, steps[:2])
+
+
+def test_distance_field_updated_around_changes_equals_the_full_transform(monkeypatch) -> None:
+    # OccupancyGrid.with_occupied updates the distance transform in a window around the
+    # changed cells; it must equal the transform from scratch to the bit, on random maps
+    # with added and removed blocks (including the only obstacle, and changes at borders)
+    import adoc_cvx.world.grid as grid_module
+
+    real = grid_module._updated_centre_distance
+    windowed = []
+
+    def counted(*args):
+        out = real(*args)
+        windowed.append(out is not None)
+        return out
+
+    monkeypatch.setattr(grid_module, "_updated_centre_distance", counted)
+    rng = np.random.default_rng(7)
+    for _ in range(120):
+        ny, nx = (int(v) for v in rng.integers(5, 90, 2))
+        grid = OccupancyGrid(rng.random((ny, nx)) < rng.choice([0.0, 0.002, 0.02, 0.2]), 0.1)
+        _ = grid.distance_field
+        for _ in range(4):
+            occupied = grid.occupied.copy()
+            r, c = int(rng.integers(0, ny)), int(rng.integers(0, nx))
+            h, w = (int(v) for v in rng.integers(1, 5, 2))
+            occupied[r : r + h, c : c + w] = bool(rng.random() < 0.5)
+
+            grid = grid.with_occupied(occupied)
+            fresh = OccupancyGrid(occupied, 0.1)
+            np.testing.assert_array_equal(grid.distance_field, fresh.distance_field)
+    assert len(windowed) == 480 and sum(windowed) > 200  # the update path did the work

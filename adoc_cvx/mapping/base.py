@@ -154,6 +154,7 @@ class _BaseMapper:
         self._observed = np.zeros(truth.shape, dtype=bool)
         self._map = prior.occupied.copy()
         self._map_grid: OccupancyGrid | None = prior
+        self._last_map_grid: OccupancyGrid | None = prior
         self._updates = 0  # sensing updates so far
         self._seen_at = np.full(truth.shape, -1, dtype=np.int64)  # update of the last sensing
         self._freed_at = np.full(truth.shape, -1, dtype=np.int64)  # when found free (doubt)
@@ -336,7 +337,12 @@ class _BaseMapper:
     def obstacle_map(self) -> OccupancyGrid:
         """The OMF m = (h > 0.5) as a grid with the geometry of ``truth``."""
         if self._map_grid is None:
-            self._map_grid = OccupancyGrid(self._map, self.truth.resolution, self.truth.origin)
+            last = self._last_map_grid
+            if last is None:
+                self._map_grid = OccupancyGrid(self._map, self.truth.resolution, self.truth.origin)
+            else:  # its distance field is updated from the last map's, around the changes
+                self._map_grid = last.with_occupied(self._map)
+            self._last_map_grid = self._map_grid
         return self._map_grid
 
     def observed_mask(self) -> np.ndarray:

@@ -320,13 +320,35 @@ class OccupancyGrid:
             raise ValueError(f"fractions must be (m,) or ({n}, m), got {t.shape}")
         return t
 
+    def with_occupied(self, occupied: np.ndarray) -> OccupancyGrid:
+        """A grid of this geometry with ``occupied``, whose :attr:`distance_field` is updated
+        from this grid's (when computed and the change only adds cells) around the added
+        cells instead of from scratch (:func:`_updated_centre_distance`; the same values to
+        the bit)."""
+        new = OccupancyGrid(occupied, self.resolution, self.origin)
+        self.__dict__.pop("_previous", None)  # keep one link: no chain of old grids
+        object.__setattr__(new, "_previous", self)
+        return new
+
+    @cached_property
+    def _centre_distance(self) -> np.ndarray:
+        """Cells from each cell centre to the nearest occupied cell centre or the padding
+        ring beyond the boundary, shape (ny, nx) (Euclidean distance transform)."""
+        previous = self.__dict__.pop("_previous", None)
+        if previous is not None and "_centre_distance" in previous.__dict__:
+            updated = _updated_centre_distance(
+                previous.occupied, previous.__dict__["_centre_distance"], self.occupied
+            )
+            if updated is not None:
+                return updated
+        padded = np.pad(self.occupied, 1, constant_values=True)
+        return ndimage.distance_transform_edt(~padded)[1:-1, 1:-1]
+
     @cached_property
     def distance_field(self) -> np.ndarray:
         """Distance (km) from each cell centre to the nearest occupied cell or the region
         boundary, shape (ny, nx); 0 on occupied cells."""
-        padded = np.pad(self.occupied, 1, constant_values=True)
-        centre_dist = ndimage.distance_transform_edt(~padded)[1:-1, 1:-1]
-        field = np.clip(centre_dist - 0.5, 0.0, None) * self.resolution
+        field = np.clip(self._centre_distance - 0.5, 0.0, None) * self.resolution
         field[self.occupied] = 0.0
         field.setflags(write=False)
         return field
@@ -409,3 +431,45 @@ def _segment_meets_cells(
 # --------------------------------------------------------------------------------------
 # Region and obstacle shapes
 # --------------------------------------------------------------------------------------
+
+
+def _updated_centre_distance(
+    old_occupied: np.ndarray, old_distance: np.ndarray, occupied: np.ndarray
+) -> np.ndarray | None:
+    """The centre distance transform of ``occupied`` from that of ``old_occupied`` when cells
+    were only added, exactly; None when a cell was removed or the cells that can change are
+    most of the grid (then a full transform is as cheap).
+
+    With cells only added, the new distance is ``min(old, distance to the added cells)``.
+    That can be smaller than the old one only where a cell's Chebyshev distance to the box of
+    the added cells is below its old distance; there the distance to the added cells is the
+    transform of that window (every added cell lies inside it).
+    """
+    if np.array_equal(old_occupied, occupied):
+        return old_distance
+    if np.any(old_occupied & ~occupied):
+        return None
+    added = occupied & ~old_occupied
+    ny, nx = occupied.shape
+    rows = np.flatnonzero(added.any(axis=1))
+    cols = np.flatnonzero(added.any(axis=0))
+    reach = int(math.ceil(float(old_distance.max())))
+    r0, r1 = max(rows[0] - reach, 0), min(rows[-1] + reach + 1, ny)
+    c0, c1 = max(cols[0] - reach, 0), min(cols[-1] + reach + 1, nx)
+    rr = np.arange(r0, r1)[:, None]
+    cc = np.arange(c0, c1)[None, :]
+    chebyshev = np.maximum(
+        np.maximum(rows[0] - rr, rr - rows[-1]).clip(0),
+        np.maximum(cols[0] - cc, cc - cols[-1]).clip(0),
+    )
+    can_change = chebyshev < old_distance[r0:r1, c0:c1]
+    hit_rows = np.flatnonzero(can_change.any(axis=1))
+    hit_cols = np.flatnonzero(can_change.any(axis=0))
+    w0, w1 = r0 + hit_rows[0], r0 + hit_rows[-1] + 1  # the added cells themselves can change
+    v0, v1 = c0 + hit_cols[0], c0 + hit_cols[-1] + 1
+    if (w1 - w0) * (v1 - v0) > 0.5 * ny * nx:
+        return None
+    to_added = ndimage.distance_transform_edt(~added[w0:w1, v0:v1])
+    out = old_distance.copy()
+    np.minimum(out[w0:w1, v0:v1], to_added, out=out[w0:w1, v0:v1])
+    return out

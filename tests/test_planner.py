@@ -270,14 +270,14 @@ def test_obstacle_bound_violation_is_flagged_and_logged(caplog):
     record = planner.records[0]
     assert record.obstacle_bound_exceeded
     assert record.max_obstacle_mass > planner.obstacle_mass_bound
-    assert any("cannot avoid known obstacles" in m for m in caplog.messages)
+    assert any("on known obstacles, above" in m for m in caplog.messages)
     # later violations are flagged as well but logged at INFO, not as warnings again
     caplog.clear()
     with caplog.at_level(logging.INFO, logger="adoc_cvx.planning"):
         planner.restart(start)
         planner.next_target(grid, None)
     assert planner.records[-1].obstacle_bound_exceeded
-    levels = [r.levelno for r in caplog.records if "cannot avoid" in r.getMessage()]
+    levels = [r.levelno for r in caplog.records if "on known obstacles, above" in r.getMessage()]
     assert levels == [logging.INFO]
     planner.reset(start, grid)  # a new run warns again
     with caplog.at_level(logging.WARNING, logger="adoc_cvx.planning"):

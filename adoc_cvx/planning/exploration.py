@@ -169,9 +169,11 @@ def enclosed_error(
         if explored
         else "no obstacle of the map is known only from the prior"
     )
+    # the roadmap's own error (which may name every goal, e.g. an infeasible LP) stays the
+    # cause of this one (``raise ... from``), not part of the message
     return UnreachableGoalError(
-        f"goal component(s) {goal_list(goal, indices)} enclosed by sensed obstacles: the "
-        "sensed obstacles and the region's boundary separate their cells from every "
-        f"robot's component (8-connected flood fill; {how}); {exc}",
+        f"goal component(s) {goal_list(goal, indices)} enclosed by sensed obstacles, so they "
+        "cannot be reached: the sensed obstacles and the region's boundary separate their "
+        f"cells from every robot's component (8-connected flood fill; {how})",
         goal_indices=indices,
     )

@@ -113,17 +113,19 @@ def flag_obstacle_mass(step_mass: np.ndarray, bound: float, step: int, *, warned
     """Whether a planned PDF's obstacle mass exceeds ``bound``; logged on
     ``"adoc_cvx.planning"`` as a warning unless ``warned``, else at INFO.
 
-    On the paper scenario the bound is exceeded at dozens of replans (the gaps are narrow for
-    Sigma = 0.5 I), and every record carries the flag anyway.
+    The bound is a report, not a constraint of LP (48): the edge costs price obstacle mass
+    against distance (``planner.obstacle_weight``), so plans through narrow gaps exceed it,
+    and every record carries the flag anyway.
     """
     max_mass = float(step_mass.max())
     exceeded = max_mass > bound
     if exceeded:
         logging.getLogger("adoc_cvx.planning").log(
             logging.INFO if warned else logging.WARNING,
-            "step %d: the plan cannot avoid known obstacles: a planned PDF has obstacle "
-            "mass %.3g > bound %.3g (at planned step %d of %d); later violations are "
-            "logged at INFO and flagged in the replan records",
+            "step %d: the plan puts obstacle mass %.3g on known obstacles, above "
+            "planner.obstacle_mass_bound = %.3g (at planned step %d of %d; the edge costs "
+            "trade it against distance); later violations are logged at INFO and flagged "
+            "in the replan records",
             step,
             max_mass,
             bound,

@@ -9,8 +9,9 @@ import pytest
 from adoc_cvx.config import config_to_dict, load_config
 from adoc_cvx.methods import ADOCMethod
 from adoc_cvx.ot import GMM
-from adoc_cvx.planning import RouteGeodesics, measured_start
+from adoc_cvx.planning import RouteGeodesics, measured_start, restart_start
 from adoc_cvx.planning.estimation import refit_mixture
+from adoc_cvx.planning.feedback import route_detour
 from adoc_cvx.sim import simulate
 from adoc_cvx.world import OccupancyGrid
 
@@ -235,13 +236,66 @@ def test_restart_start_falls_back_to_the_roadmap_estimate_when_the_refit_cannot_
         w2sq = w2_squared(pdf.means, pdf.covariances, roadmap.node_means, roadmap.node_covariances)
         return w2sq.min(axis=1)
 
+    estimator = method.feedback.estimator
     # robots near the plan: the refit itself, movable
-    near = method.measured_pdf(compact)
+    near = restart_start(compact, method.planner.current, estimator, method.planner)
     assert np.all(nearest_w2sq(near) < d_th**2)
     # robots all over the region: the refit would be stuck; the estimate is on the nodes
     spread = np.column_stack([rng.uniform(0.1, 19.9, 400), rng.uniform(0.1, 15.9, 400)])
-    refit = method._estimator.refit(spread, method.planner.current, prior_count=20.0)
-    start = method.measured_pdf(spread)
+    refit = estimator.refit(spread, method.planner.current, prior_count=20.0)
+    start = restart_start(spread, method.planner.current, estimator, method.planner)
     assert not np.all(nearest_w2sq(refit) < d_th**2)  # the refit could not move
     assert np.allclose(nearest_w2sq(start), 0.0, atol=1e-9)  # every component is a node
     np.testing.assert_allclose(start.weights.sum(), 1.0)
+
+
+def test_route_detour_spells_out_the_unreachable_cases() -> None:
+    """Finite: g + V(mu) - V(x); robots that cannot reach the planned mean: inf (re-plan
+    them); both cut off from every goal but joined: 0 (no route to compare on, never a
+    move: the old rule gave inf - inf = nan -> inf and moved every such component)."""
+    inf = np.inf
+    detour = route_detour(
+        np.array([1.0, inf, 2.0, inf]),
+        np.array([5.0, 3.0, inf, inf]),
+        np.array([4.5, 1.0, inf, inf]),
+    )
+    np.testing.assert_array_equal(detour, [0.5, inf, 0.0, inf])
+
+
+def _wrong_prior_wall(feedback: str) -> dict:
+    """8 x 6 km: the prior shows the wall's gap at y 1-2.5 (closed in truth) and the wall
+    closed where its only real gap is (y 4.5-5.5): once the false gap is sensed, m_k cuts
+    the goal off and the plan explores through the believed wall."""
+    doc = config_to_dict(load_config("small"))
+    doc["obstacles"] = {
+        "truth": [{"rect": [3.75, 0.0, 4.25, 4.5]}, {"rect": [3.75, 5.5, 4.25, 6.0]}],
+        "prior": [{"rect": [3.75, 0.0, 4.25, 1.0]}, {"rect": [3.75, 2.5, 4.25, 6.0]}],
+    }
+    doc["time"]["max_steps"] = 600
+    doc["planner"]["solver"] = "emd"
+    doc["planner"]["feedback"] = feedback
+    return load_config(doc)
+
+
+def test_measured_feedback_through_a_believed_wall_keeps_the_plan() -> None:
+    """The detours are measured on the map the plan is followed on (the believed wall
+    removed while the plan explores): the robots that follow the plan through the believed
+    wall are not off its route. On m_k itself every component was cut off from the goal,
+    every detour infinite and every component re-planned at every replan (measured before
+    the fix: 225 steps against 206 planned, 72 moves, up to 9 start components against 3)."""
+    planned = simulate(_wrong_prior_wall("planned"), ADOCMethod)
+    methods = []
+
+    def factory(config, rng=None):
+        methods.append(ADOCMethod(config, rng=rng))
+        return methods[-1]
+
+    measured = simulate(_wrong_prior_wall("measured"), factory)
+    assert planned.success and measured.success
+    assert any(r.exploring for r in measured.replan_records)
+    assert measured.metrics["steps"] <= 1.05 * planned.metrics["steps"]
+    log = methods[0].feedback_log
+    assert len(log) >= 10
+    assert all(np.isfinite(start.detour).all() for start in log)
+    most = max(r.n_components for r in planned.replan_records)
+    assert max(r.n_components for r in measured.replan_records) <= most

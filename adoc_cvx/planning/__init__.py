@@ -20,7 +20,7 @@ from .arrival import SuccessCheck, SuccessParams, check_success, success_rule
 from .collocation import collocation_components
 from .edge_costs import CostUpdate, TransportCosts, changed_bbox
 from .estimation import SwarmEstimator, estimate_component_weights
-from .feedback import FeedbackStart, RouteGeodesics, measured_start
+from .feedback import FeedbackStart, RouteGeodesics, SwarmFeedback, measured_start, restart_start
 from .grid_paths import GridPathPlanner, grid_graph
 from .pacing import mass_quantile_length
 from .params import (
@@ -45,6 +45,8 @@ __all__ = [
     "FeedbackStart",
     "RouteGeodesics",
     "measured_start",
+    "restart_start",
+    "SwarmFeedback",
     "ReplanRecord",
     "REPLAN_REASONS",
     "PACE_RULES",

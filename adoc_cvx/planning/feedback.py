@@ -41,12 +41,18 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.sparse import csgraph
 
-from adoc_cvx.ot import GMM
-from adoc_cvx.planning.estimation import hard_em_owner, owner_moments
+from adoc_cvx.mapping import MapUpdate
+from adoc_cvx.ot import GMM, w2_squared
+from adoc_cvx.planning.adoc_planner import ADOCPlanner
+from adoc_cvx.planning.arrival import SuccessParams, check_success
+from adoc_cvx.planning.estimation import SwarmEstimator, hard_em_owner, owner_moments
 from adoc_cvx.planning.grid_paths import coarse_occupancy, grid_graph
 from adoc_cvx.world import OccupancyGrid
 
-__all__ = ["FeedbackStart", "RouteGeodesics", "measured_start"]
+__all__ = ["FeedbackStart", "RouteGeodesics", "SwarmFeedback", "measured_start", "restart_start"]
+
+#: pseudo-robots shrinking a measured covariance toward the reference one
+PRIOR_COUNT = 5.0
 
 #: the 8-connected grid's paths exceed the straight line by up to 8.2 %
 _GRID_EXCESS = 0.1
@@ -144,6 +150,32 @@ class FeedbackStart:
     share: np.ndarray
 
 
+def route_detour(
+    to_plan: np.ndarray, robots_to_goal: np.ndarray, plan_to_goal: np.ndarray
+) -> np.ndarray:
+    r""":math:`\delta_c = g(\bar x_c, \mu_c) + V(\mu_c) - V(\bar x_c)` with the unreachable
+    cases spelled out: ``inf`` when the robots cannot reach the planned mean (``to_plan``
+    infinite: the plan must start from where they are), 0 when both are cut off from every
+    goal on the map but joined to each other (the map gives no route to compare them on, and
+    a lag is never acted on).
+
+    Parameters
+    ----------
+    to_plan, robots_to_goal, plan_to_goal : ndarray, shape (K,)
+        :math:`g(\bar x_c, \mu_c)`, :math:`V(\bar x_c)`, :math:`V(\mu_c)` (km, ``inf``
+        where no path).
+
+    Returns
+    -------
+    ndarray, shape (K,)
+    """
+    joined = np.isfinite(to_plan)
+    routed = joined & np.isfinite(robots_to_goal)
+    detour = np.where(joined, 0.0, np.inf)
+    detour[routed] = to_plan[routed] + plan_to_goal[routed] - robots_to_goal[routed]
+    return detour
+
+
 # long: one pass of the rule of the module notes, kept in one place to read against them
 def measured_start(
     positions: np.ndarray,
@@ -166,7 +198,9 @@ def measured_start(
     goal : GMM
         :math:`\\varphi_f`.
     obstacle_map : OccupancyGrid
-        :math:`m_k`.
+        The map the plan is followed on (:math:`m_k` without the belief-only cells when the
+        plan explores, else without the doubted ones: ``ADOCPlanner.route_map``), so that
+        a route the plan takes through a believed obstacle is a route.
     geodesics : RouteGeodesics
     tolerance : float
         τ of the module notes (km), >= 0.
@@ -189,9 +223,8 @@ def measured_start(
     dist = geodesics.distances(obstacle_map, points, np.vstack([plan.means, goal.means]))
     to_plan = dist[np.arange(k), np.arange(k)]  # g(x_c, mu_c)
     to_goal = dist[:, k:].min(axis=1)  # V of the measured means, then of the planned ones
-    with np.errstate(invalid="ignore"):
-        detour = np.where(chosen, to_plan + to_goal[k:] - to_goal[:k], 0.0)
-    detour = np.where(np.isnan(detour), np.inf, detour)  # a component cut off from the goal
+    detour = route_detour(to_plan, to_goal[:k], to_goal[k:])
+    detour = np.where(chosen, detour, 0.0)
     spread = np.linalg.eigvalsh(covs)[:, -1]
     tol = (
         tolerance
@@ -213,3 +246,143 @@ def measured_start(
         normalize=True,
     )
     return FeedbackStart(start, True, detour, tol, moved, share)
+
+
+def restart_start(
+    positions: np.ndarray,
+    reference: GMM,
+    estimator: SwarmEstimator,
+    planner: ADOCPlanner,
+    *,
+    prior_count: float = PRIOR_COUNT,
+) -> GMM:
+    """The start of a restart: the PDF the robots track (``reference``, :math:`\\varphi_f`
+    once the plan is finished) re-estimated from their positions
+    (:meth:`~adoc_cvx.planning.SwarmEstimator.refit`, shares included); if a refitted
+    component is farther than d_th (W2) from every roadmap node, so that LP (48) could not
+    move it, the robots' distribution on the roadmap components instead
+    (:meth:`~adoc_cvx.planning.SwarmEstimator.gmm`, every component a node).
+
+    Parameters
+    ----------
+    positions : ndarray, shape (N, 2)
+    reference : GMM
+    estimator : SwarmEstimator
+    planner : ADOCPlanner
+        Its roadmap's nodes and d_th.
+    prior_count : float
+        Pseudo-robots of the refit, > 0.
+
+    Returns
+    -------
+    GMM
+    """
+    refit = estimator.refit(positions, reference, prior_count=prior_count)
+    roadmap = planner.roadmap
+    w2sq = w2_squared(refit.means, refit.covariances, roadmap.node_means, roadmap.node_covariances)
+    if bool((w2sq.min(axis=1) < planner.d_th**2).all()):
+        return refit
+    return estimator.gmm(positions)
+
+
+class SwarmFeedback:
+    """What the robots' positions change in ADOC's plan, in one place: the restart (both
+    feedback rules) and the measured start of a replan (``feedback: measured``).
+
+    Parameters
+    ----------
+    planner : ADOCPlanner
+    estimator : SwarmEstimator
+    goal : GMM
+        :math:`\\varphi_f`.
+    success : SuccessParams
+        The success rule the restart waits for.
+    feedback : {"planned", "measured"}
+    tolerance : float
+        τ of :func:`measured_start` (km).
+    restart_after_steps : int
+        Steps after the plan reached :math:`\\varphi_f` before a restart; 0: never.
+
+    Attributes
+    ----------
+    log : list of FeedbackStart
+        Every measured start built (``feedback: measured``).
+    replans : int
+        Replans started from a measured start.
+    restarts : int
+    """
+
+    def __init__(
+        self,
+        planner: ADOCPlanner,
+        estimator: SwarmEstimator,
+        goal: GMM,
+        success: SuccessParams,
+        *,
+        feedback: str,
+        tolerance: float,
+        restart_after_steps: int,
+    ) -> None:
+        self.planner = planner
+        self.estimator = estimator
+        self.goal = goal
+        self.success = success
+        self.feedback = feedback
+        self.tolerance = float(tolerance)
+        self.restart_after_steps = int(restart_after_steps)
+        self.geodesics = RouteGeodesics()
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the log and the counters (a new run)."""
+        self.log: list[FeedbackStart] = []
+        self.replans = 0
+        self.restarts = 0
+        self._settled_since = 0
+
+    def next_target(
+        self,
+        step: int,
+        positions: np.ndarray,
+        obstacle_map: OccupancyGrid,
+        map_update: MapUpdate,
+    ) -> GMM:
+        """The planner's next target at ``step`` with the robots at ``positions``: a restart
+        first if it is due, the measured start if the step replans under ``feedback:
+        measured``, then :meth:`ADOCPlanner.next_target`."""
+        planner = self.planner
+        if (
+            planner.finished
+            and self.restart_after_steps > 0
+            and step - self._settled_since >= self.restart_after_steps
+            and not check_success(positions, self.goal, self.success).success
+        ):
+            # the plan is at phi_f but the robots are not: plan again from where they are
+            planner.restart(restart_start(positions, planner.current, self.estimator, planner))
+            self._settled_since = step
+            self.restarts += 1
+        measured = None
+        if self.feedback == "measured" and planner.replan_due(obstacle_map, map_update):
+            measured = self._measured(positions, obstacle_map, map_update)
+            self.replans += measured is not None
+        pdf = planner.next_target(obstacle_map, map_update, measured=measured)
+        if not planner.finished:
+            self._settled_since = step
+        return pdf
+
+    def _measured(
+        self, positions: np.ndarray, obstacle_map: OccupancyGrid, map_update: MapUpdate
+    ) -> GMM | None:
+        """The measured start of a replan; None: start from the plan. The detours are
+        measured on the map the plan is followed on (the planner's route map)."""
+        start = measured_start(
+            positions,
+            self.planner.current,
+            self.goal,
+            self.planner._plan_map(obstacle_map, map_update),
+            self.geodesics,
+            tolerance=self.tolerance,
+            prior_count=PRIOR_COUNT,
+        )
+        self.log.append(start)
+        return start.pdf if start.replaced else None

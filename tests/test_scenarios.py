@@ -17,8 +17,10 @@ from adoc_cvx.config import builtin_scenarios, config_to_dict, dump_config, load
 from adoc_cvx.exceptions import ConfigError
 from adoc_cvx.scenarios import (
     BUILTIN_RECIPES,
+    BUILTIN_VARIANTS,
     FAMILIES,
     builtin_recipe_yaml,
+    builtin_variant_yaml,
     collocation_variance,
     crowd_rho_robot,
     family_names,
@@ -292,6 +294,22 @@ def test_builtin_family_scenarios_are_their_recipes(name: str) -> None:
     assert cfg.name == name and is_solvable(cfg) == (
         not BUILTIN_RECIPES[name].params.get("enclose_goal")
     )
+
+
+@pytest.mark.parametrize("name", list(BUILTIN_VARIANTS))
+def test_builtin_variants_are_their_base_with_the_settings(name: str) -> None:
+    """A variant's file is its base scenario with the variant's keys set, nothing else."""
+    variant = BUILTIN_VARIANTS[name]
+    assert name in builtin_scenarios()
+    shipped = resources.files("adoc_cvx").joinpath("scenarios", f"{name}.yaml").read_text()
+    assert shipped == builtin_variant_yaml(name)
+    mine, base = config_to_dict(load_config(name)), config_to_dict(load_config(variant.base))
+    for key, value in variant.settings.items():
+        section, leaf = key.split(".")
+        assert mine[section][leaf] == value != base[section][leaf]
+        base[section][leaf] = value
+    base["name"], base["output"]["dir"] = name, f"runs/{name}"
+    assert mine == base
 
 
 def test_builtin_benchmark_scenarios_have_the_promised_sizes() -> None:

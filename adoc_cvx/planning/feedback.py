@@ -26,12 +26,31 @@ its planned weight (the start is renormalised when some :math:`s_c > w_c`). The 
 hard-EM split are never used on their own: under the tracking law the robots of a component
 lag toward the component behind it and share the robots of coincident components (a split
 the LP just made) unevenly, so the shares are biased where nothing is wrong (module notes of
-the decision). When nothing moves the replan starts from the planned PDF itself. (ADOC's
-restart, once the plan has reached :math:`\varphi_f`, still starts from the refit PDF.)
+the decision). When nothing moves the replan starts from the planned PDF itself.
+
+:math:`g` and :math:`V` are measured on the map the plan is followed on (the planner's route
+map: :math:`m_k` without the belief-only cells while the plan explores through them, else
+without the doubted cells), so that a route the plan takes through a believed obstacle counts
+as a route; robots that cannot reach :math:`\mu_c` on it have :math:`\delta_c = \infty`,
+and robots cut off from every goal together with :math:`\mu_c` have :math:`\delta_c = 0`
+(:func:`route_detour`).
+
+The restart belongs to the same design (:class:`SwarmFeedback`, used by ADOC under both
+feedback rules): once the plan has reached :math:`\varphi_f` and the robots have not met the
+success rule ``restart_after_steps`` steps later, the plan starts again from
+:func:`restart_start`, the refit of :math:`\varphi_f` to the robots *with* their shares (at
+the goal the shares are what is wrong, and no tracking lag biases them), or the robots on the
+roadmap nodes when the refit is out of every node's reach. Under ``feedback: planned`` that
+is the only way the robots' positions enter the plan.
 
 Decisions (docs/decisions.md, "planning"):
 
 * measured feedback replans only the components the robots left the route of
+* measured feedback judges detours on the map the plan is followed on
+
+Decisions (docs/decisions.md, "methods (baselines)"):
+
+* restart from the measured PDF
 """
 
 from __future__ import annotations

@@ -1,8 +1,8 @@
 r"""Scenario families: generated scenarios, reproducible from (family, seed, parameters).
 
-The built-in YAML scenarios (``paper``, ``small`` and those made by the families, see
-:data:`BUILTIN_RECIPES`) live in this folder as package data; :func:`adoc_cvx.config.load_config`
-finds them by name.
+The built-in YAML scenarios (``paper``, ``small``, those made by the families, see
+:data:`BUILTIN_RECIPES`, and the variants of shipped ones, :data:`BUILTIN_VARIANTS`) live
+in this folder as package data; :func:`adoc_cvx.config.load_config` finds them by name.
 
 :func:`generate` builds one scenario of a family::
 
@@ -53,11 +53,14 @@ from ._common import CommonParams, collocation_variance
 from ._fields import ClutterParams, CrossingParams, CrowdParams, GoalsParams, crowd_rho_robot
 from ._registry import (
     BUILTIN_RECIPES,
+    BUILTIN_VARIANTS,
     FAMILIES,
     BuiltinRecipe,
+    BuiltinVariant,
     Family,
     FamilyParameter,
     builtin_recipe_yaml,
+    builtin_variant_yaml,
     family_names,
     family_parameters,
     generate,
@@ -79,6 +82,9 @@ __all__ = [
     "BUILTIN_RECIPES",
     "BuiltinRecipe",
     "builtin_recipe_yaml",
+    "BUILTIN_VARIANTS",
+    "BuiltinVariant",
+    "builtin_variant_yaml",
     "Solvability",
     "solvability",
     "is_solvable",

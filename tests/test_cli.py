@@ -329,6 +329,7 @@ def test_scenarios_lists_the_builtin_scenarios(capsys) -> None:
         "goals",
         "narrow",
         "paper",
+        "paper-measured",
         "prior-closed",
         "prior-open",
         "serpentine",

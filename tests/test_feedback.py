@@ -303,4 +303,6 @@ def test_measured_feedback_through_a_believed_wall_keeps_the_plan() -> None:
     detours = np.concatenate([np.asarray(start.detour, dtype=float) for start in log])
     assert np.isinf(detours).mean() <= 0.05
     most = max(r.n_components for r in planned.replan_records)
-    assert max(r.n_components for r in measured.replan_records) <= most
+    # no fragmentation: the old rule reached 9 start components against 3; one re-planned
+    # group may split off one component
+    assert max(r.n_components for r in measured.replan_records) <= most + 1

@@ -108,6 +108,44 @@ def test_oracle_equals_brute_force_on_a_walled_map(fine: int) -> None:
     assert got.relaxed_longest_km <= got.longest_km + 1e-12
 
 
+def test_separator_geodesics_equal_one_dijkstra_per_cell() -> None:
+    """Through the separator (a column or row strictly between the two sides) the table is
+    the one of a Dijkstra from every cell, on a map with two walls, each with a gap; with no
+    line between the sides (interleaved cells) the direct path is taken."""
+    from scipy.sparse import csgraph
+
+    from adoc_cvx.planning import grid_graph
+    from adoc_cvx.sim.oracle import _geodesics, _separator
+
+    rng = np.random.default_rng(8)
+    blocked = rng.random((30, 40)) < 0.12
+    blocked[:, 18:20] = True
+    blocked[5:9, 18:20] = False  # gap of 4 cells in the wall between the sides
+    graph = grid_graph(blocked, 0.1)
+    graph = (graph + graph.T).tocsr()
+    free = np.flatnonzero(~blocked.ravel())
+    left = rng.choice(free[free % 40 < 12], 25)
+    right = rng.choice(free[free % 40 > 26], 30)
+    sep = _separator(blocked, np.unique(left), np.unique(right))
+    assert sep.size == 4 and np.all(sep % 40 >= 18) and np.all(sep % 40 <= 19)
+    brute = csgraph.dijkstra(graph, indices=left)[:, right]
+    got = _geodesics(graph, left, right, blocked)
+    assert np.array_equal(np.isfinite(got), np.isfinite(brute))
+    assert np.isfinite(brute).mean() > 0.5  # most pairs connect through the gap
+    ok = np.isfinite(brute)
+    np.testing.assert_allclose(got[ok], brute[ok], rtol=1e-12, atol=0.0)
+    # rows: the same through a row between a lower and an upper set
+    low, high = free[free // 40 < 4], free[free // 40 > 20]
+    assert _separator(blocked, low, high).size < min(np.unique(low).size, 40)
+    brute = csgraph.dijkstra(graph, indices=low)[:, high]
+    got = _geodesics(graph, low, high, blocked)
+    ok = np.isfinite(brute)
+    np.testing.assert_allclose(got[ok], brute[ok], rtol=1e-12, atol=0.0)
+    # interleaved sides: no separator, one Dijkstra per distinct cell
+    mixed = rng.choice(free, 20)
+    assert _separator(blocked, mixed, rng.choice(free, 20)).size == blocked.size
+
+
 def test_one_fine_cell_blocks_its_coarse_cell() -> None:
     """The fine map of walled_map(2) leaves the row y in [1.5, 1.55) open at x = 0.9 km;
     on the 0.1 km grid that coarse cell is blocked, so a robot going through the gap next to

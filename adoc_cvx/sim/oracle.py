@@ -66,6 +66,7 @@ ORACLE_MAX_ROBOTS = 500
 """Largest number of robots matched exactly; above it a seeded subsample (decision 5)."""
 
 _SOURCE_BLOCK = 64  # Dijkstra sources per call: bounds the (block, n_cells) distance array
+_MINPLUS_ELEMENTS = 4_000_000  # bounds the (chunk, rows, cols) sums of the separator path
 _STEP_EPS = 1e-9  # relative slack of the ceiling in ``steps`` (a whole number of steps)
 
 
@@ -186,7 +187,7 @@ def oracle_bound(
     if not exact:
         robot_cells = robot_cells[rng.choice(n, size=m, replace=False)]
         goal_cells = goal_cells[:m]
-    distance, longest = _assignments(_geodesics(graph, robot_cells, goal_cells))
+    distance, longest = _assignments(_geodesics(graph, robot_cells, goal_cells, blocked))
     if exact:
         how = f"exact min-sum and bottleneck assignments of all {n} robots"
     else:
@@ -324,15 +325,30 @@ def _relaxation(
 
 
 def _geodesics(
-    graph: sparse.csr_matrix, row_cells: np.ndarray, col_cells: np.ndarray
+    graph: sparse.csr_matrix,
+    row_cells: np.ndarray,
+    col_cells: np.ndarray,
+    blocked: np.ndarray,
+    *,
+    separate: bool = True,
 ) -> np.ndarray:
     """Graph distances between the cells, shape (len(row_cells), len(col_cells)).
 
-    One Dijkstra per distinct cell of the side with fewer of them, in blocks of
+    Direct: one Dijkstra per distinct cell of the side with fewer of them, in blocks of
     ``_SOURCE_BLOCK`` sources (the graph is symmetric, so either side may be the source).
+    Through a separator, when one has fewer free cells than that side has distinct cells: a
+    grid column (or row) strictly between the two sides' cells, crossed by every path from
+    one side to the other (a move of the 8-connected graph changes the column by at most
+    one), so ``d(a, b) = min over its free cells s of d(a, s) + d(s, b)``, one Dijkstra per
+    free cell of the separator (decision "oracle geodesics on the 8-connected grid");
+    ``separate=False`` forces the direct path (benchmarks).
     """
     row_src, row_inv = np.unique(row_cells, return_inverse=True)
     col_src, col_inv = np.unique(col_cells, return_inverse=True)
+    separator = _separator(blocked, row_src, col_src) if separate else blocked.ravel()
+    if separator.size < min(row_src.size, col_src.size):
+        table = _through_separator(graph, separator, row_src, col_src)
+        return table[row_inv][:, col_inv]
     transpose = col_src.size < row_src.size
     sources, targets = (col_src, row_cells) if transpose else (row_src, col_cells)
     table = np.empty((sources.size, targets.size))
@@ -340,3 +356,54 @@ def _geodesics(
         block = sources[start : start + _SOURCE_BLOCK]
         table[start : start + block.size] = csgraph.dijkstra(graph, indices=block)[:, targets]
     return table[col_inv].T if transpose else table[row_inv]
+
+
+def _separator(blocked: np.ndarray, cells_a: np.ndarray, cells_b: np.ndarray) -> np.ndarray:
+    """Flat indices of the free cells of the grid column or row, strictly between the cells
+    ``cells_a`` and ``cells_b``, with the fewest free cells; every cell of the grid when no
+    column or row lies strictly between them."""
+    cy, cx = blocked.shape
+    free = ~blocked
+    best = np.arange(cy * cx)
+    # two candidates: the columns, then the rows between the two sides
+    for coord_a, coord_b, per_line, line_cells in (
+        (
+            cells_a % cx,
+            cells_b % cx,
+            free.sum(axis=0),
+            lambda k: np.flatnonzero(free[:, k]) * cx + k,
+        ),
+        (
+            cells_a // cx,
+            cells_b // cx,
+            free.sum(axis=1),
+            lambda k: k * cx + np.flatnonzero(free[k]),
+        ),
+    ):
+        lo = min(coord_a.max(), coord_b.max()) + 1
+        hi = max(coord_a.min(), coord_b.min())  # lines lo .. hi - 1 lie strictly between
+        if lo >= hi:  # the two sides overlap along this axis
+            continue
+        flat = line_cells(lo + int(np.argmin(per_line[lo:hi])))
+        if flat.size < best.size:
+            best = flat
+    return best
+
+
+def _through_separator(
+    graph: sparse.csr_matrix, separator: np.ndarray, row_src: np.ndarray, col_src: np.ndarray
+) -> np.ndarray:
+    """min over separator cells s of d(row, s) + d(s, col), shape (rows, cols)."""
+    to_rows = np.empty((separator.size, row_src.size))
+    to_cols = np.empty((separator.size, col_src.size))
+    for start in range(0, separator.size, _SOURCE_BLOCK):  # blocks of sources, not cells
+        block = separator[start : start + _SOURCE_BLOCK]
+        dist = csgraph.dijkstra(graph, indices=block)
+        to_rows[start : start + block.size] = dist[:, row_src]
+        to_cols[start : start + block.size] = dist[:, col_src]
+    table = np.full((row_src.size, col_src.size), np.inf)
+    chunk = max(1, _MINPLUS_ELEMENTS // max(1, table.size))
+    for start in range(0, separator.size, chunk):  # (chunk, rows, cols) at a time
+        part = to_rows[start : start + chunk, :, None] + to_cols[start : start + chunk, None, :]
+        np.minimum(table, part.min(axis=0), out=table)
+    return table

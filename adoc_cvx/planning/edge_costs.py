@@ -53,7 +53,7 @@ from adoc_cvx.planning.interpolants import (
     _within,
     build_interpolants,
 )
-from adoc_cvx.world import ObstacleField, OccupancyGrid, obstacle_mass
+from adoc_cvx.world import ObstacleField, OccupancyGrid, obstacle_mass, obstacle_mass_change
 
 __all__ = ["changed_bbox", "CostUpdate", "TransportCosts"]
 
@@ -468,6 +468,23 @@ class _EdgeCosts:
             return np.zeros(0)
         classes, _ = self.classes.assign(cov)
         return obstacle_mass(obstacle_map, mu, self.classes.representatives[classes])
+
+    def obstacle_mass_change(
+        self,
+        mu: np.ndarray,
+        cov: np.ndarray,
+        old_map: OccupancyGrid,
+        new_map: OccupancyGrid,
+        bbox: Box,
+    ) -> np.ndarray:
+        """<g, new - old> with covariances snapped to the classes (see
+        ``Roadmap.obstacle_mass_change``)."""
+        if mu.shape[0] == 0:
+            return np.zeros(0)
+        classes, _ = self.classes.assign(cov)
+        return obstacle_mass_change(
+            old_map, new_map, mu, self.classes.representatives[classes], bbox
+        )
 
     def fresh_costs(
         self, mu: np.ndarray, cov: np.ndarray, targets: np.ndarray, w2sq: np.ndarray

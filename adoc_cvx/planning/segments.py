@@ -112,7 +112,6 @@ def remaining_cost_raised(
     rest = slice(offset, seg.n_steps)
     means = seg.means[rest].reshape(-1, 2)
     covs = seg.covariances[rest].reshape(-1, 2, 2)
-    old = seg.masses[rest].reshape(-1)
     weights = np.tile(seg.weights, seg.n_steps - offset)
     reach = (
         roadmap.support_sigmas * np.sqrt(np.linalg.eigvalsh(covs)[:, -1])
@@ -126,8 +125,11 @@ def remaining_cost_raised(
         before = seg.obstacle_map.is_occupied(means[near])
         if np.any(now & ~before):
             return True
-    new = roadmap.obstacle_masses(means[near], covs[near], obstacle_map)
-    increase = float(np.dot(weights[near], new - old[near]))
+    # <g, m_new - m_old> from the changed window: the masses are linear in the map
+    change = roadmap.obstacle_mass_change(
+        means[near], covs[near], seg.obstacle_map, obstacle_map, bbox
+    )
+    increase = float(np.dot(weights[near], change))
     return increase > replan_tolerance
 
 

@@ -47,7 +47,13 @@ Decisions (docs/decisions.md, "world"):
 """
 
 from .events import ChangingWorld, ObstacleEvent, event_problems
-from .gaussian_mass import ObstacleField, obstacle_mass, smoothed_obstacle_field, validate_means
+from .gaussian_mass import (
+    ObstacleField,
+    obstacle_mass,
+    obstacle_mass_change,
+    smoothed_obstacle_field,
+    validate_means,
+)
 from .grid import OccupancyGrid
 from .sensing import SensorParams, sensed_mask
 from .shapes import SHAPE_KINDS, Circle, Polygon, Rect, Region, Shape, parse_obstacles, rasterize
@@ -57,6 +63,7 @@ __all__ = [
     "ChangingWorld",
     "event_problems",
     "obstacle_mass",
+    "obstacle_mass_change",
     "ObstacleField",
     "smoothed_obstacle_field",
     "validate_means",

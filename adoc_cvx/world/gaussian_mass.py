@@ -457,3 +457,71 @@ def obstacle_mass(grid: OccupancyGrid, means: ArrayLike, covariances: ArrayLike)
         idx = np.flatnonzero(~use_fft[inverse])
         out[idx] = _exact_mass(grid, mu[idx], cov[idx])
     return out
+
+
+def obstacle_mass_change(
+    old: OccupancyGrid,
+    new: OccupancyGrid,
+    means: ArrayLike,
+    covariances: ArrayLike,
+    bbox: tuple[float, float, float, float],
+) -> np.ndarray:
+    r"""Change of the obstacle mass :math:`\langle g, m_{new} - m_{old}\rangle` of many
+    Gaussians, for two maps that differ only inside ``bbox``.
+
+    The mass is linear in the map, so the change is the mass of the difference image: per
+    distinct covariance, one FFT convolution of the changed window with the cell-integral
+    kernel of :class:`ObstacleField` (float32, as ``ObstacleField.update``), read bilinearly
+    at the means. It equals ``ObstacleField(new, cov).mass(means) - ObstacleField(old,
+    cov).mass(means)`` up to the FFT round-off (below 1e-6) wherever neither field is
+    clipped, at the cost of a window instead of the whole grid.
+
+    Parameters
+    ----------
+    old, new : OccupancyGrid
+        Same geometry.
+    means : array_like, shape (n, 2)
+    covariances : array_like, shape (n, 2, 2)
+    bbox : tuple (x0, y0, x1, y1) of float
+        Covers every cell that differs (e.g. :func:`adoc_cvx.planning.changed_bbox`).
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        Positive where obstacles were added near a Gaussian, negative where removed.
+    """
+    if old.shape != new.shape or old.resolution != new.resolution or old.origin != new.origin:
+        raise ValueError("old and new maps differ in geometry")
+    mu = validate_means(means)
+    cov = np.asarray(covariances, dtype=float).reshape(-1, 2, 2)
+    if cov.shape[0] != mu.shape[0]:
+        raise ValueError(f"{mu.shape[0]} means but {cov.shape[0]} covariances")
+    out = np.zeros(mu.shape[0])
+    r0, r1, c0, c1 = _bbox_to_slices(new, bbox)
+    if mu.shape[0] == 0 or r0 >= r1 or c0 >= c1:
+        return out
+    delta = new.occupied[r0:r1, c0:c1].astype(np.float32) - old.occupied[r0:r1, c0:c1]
+    if not delta.any():
+        return out
+    res = new.resolution
+    x0, y0 = new.origin
+    unique, inverse = np.unique(cov.reshape(-1, 4), axis=0, return_inverse=True)
+    inverse = inverse.reshape(-1)
+    spectra: dict[tuple[int, int], np.ndarray] = {}
+    for k in range(unique.shape[0]):  # one small convolution per distinct covariance
+        kernel = _cell_kernel(_as_covariance(unique[k].reshape(2, 2)), res).astype(np.float32)
+        ky, kx = kernel.shape
+        out_shape = (delta.shape[0] + ky - 1, delta.shape[1] + kx - 1)
+        fshape = tuple(sp_fft.next_fast_len(n, real=True) for n in out_shape)
+        if fshape not in spectra:
+            spectra[fshape] = sp_fft.rfft2(delta, fshape)
+        spec = spectra[fshape] * sp_fft.rfft2(kernel, fshape)
+        change = sp_fft.irfft2(spec, fshape)[: out_shape[0], : out_shape[1]]
+        members = np.flatnonzero(inverse == k)
+        # entry (i, j) of ``change`` is the cell centre (r0 + i - hy, c0 + j - hx)
+        cols = (mu[members, 0] - x0) / res - 0.5 - c0 + (kx - 1) // 2
+        rows = (mu[members, 1] - y0) / res - 0.5 - r0 + (ky - 1) // 2
+        out[members] = ndimage.map_coordinates(
+            change, np.vstack([rows, cols]), order=1, mode="constant", cval=0.0
+        )
+    return out

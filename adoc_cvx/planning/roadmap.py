@@ -437,21 +437,10 @@ class Roadmap:
             raise ValueError(f"{mu.shape[0]} means but {cov.shape[0]} covariances")
         return self._costs.obstacle_masses(mu, cov, obstacle_map)
 
-    def obstacle_mass_change(
-        self,
-        means: ArrayLike,
-        covariances: ArrayLike,
-        old_map: OccupancyGrid,
-        new_map: OccupancyGrid,
-        bbox: tuple[float, float, float, float],
-    ) -> np.ndarray:
-        r""":math:`\langle g, m_{new} - m_{old}\rangle` with covariances snapped to the classes
-        as in :meth:`obstacle_masses`, from the changed window ``bbox`` only
-        (:func:`adoc_cvx.world.obstacle_mass_change`); shape (n,)."""
-        mu = np.asarray(means, dtype=float).reshape(-1, 2)
-        cov = np.asarray(covariances, dtype=float).reshape(-1, 2, 2)
-        if cov.shape[0] != mu.shape[0]:
-            raise ValueError(f"{mu.shape[0]} means but {cov.shape[0]} covariances")
+    def obstacle_mass_change(self, means, covariances, old_map, new_map, bbox) -> np.ndarray:
+        """:meth:`obstacle_masses` of ``new_map`` minus those of ``old_map``, from the window
+        ``bbox`` they differ in (:func:`adoc_cvx.world.obstacle_mass_change`); shape (n,)."""
+        mu, cov = np.reshape(means, (-1, 2)), np.reshape(covariances, (-1, 2, 2))
         return self._costs.obstacle_mass_change(mu, cov, old_map, new_map, bbox)
 
     # ------------------------------------------------------------------ shortest paths

@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.colors import ListedColormap
+from matplotlib.figure import Figure
 from numpy.typing import ArrayLike
 
 from adoc_cvx.world import OccupancyGrid
@@ -20,9 +21,30 @@ __all__ = [
     "check_positions",
     "robot_subset",
     "frame_indices",
+    "fixed_margins",
 ]
 
 _OBSTACLE_GREY = "0.55"
+# margins in inches around a grid of axes: room for tick labels, axis labels and a title
+_LEFT_IN, _RIGHT_IN, _BOTTOM_IN, _TOP_IN = 0.7, 0.2, 0.6, 0.4
+_GAP_W_IN, _GAP_H_IN = 0.8, 0.85
+
+
+def fixed_margins(fig: Figure, nrows: int, ncols: int, *, gap_h_in: float = _GAP_H_IN) -> None:
+    """Place a grid of axes with fixed margins in inches (tick labels, labels, a title per
+    axes) instead of a layout engine: constrained layout measured every text twice per
+    save, 30-40 % of the save time of these figures (``benchmarks/run.py --figures``)."""
+    width, height = fig.get_size_inches()
+    axes_w = (width - _LEFT_IN - _RIGHT_IN - (ncols - 1) * _GAP_W_IN) / ncols
+    axes_h = (height - _BOTTOM_IN - _TOP_IN - (nrows - 1) * gap_h_in) / nrows
+    fig.subplots_adjust(
+        left=_LEFT_IN / width,
+        right=1.0 - _RIGHT_IN / width,
+        bottom=_BOTTOM_IN / height,
+        top=1.0 - _TOP_IN / height,
+        wspace=_GAP_W_IN / axes_w,
+        hspace=gap_h_in / axes_h,
+    )
 
 
 def obstacle_cmap() -> ListedColormap:

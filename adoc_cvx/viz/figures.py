@@ -43,7 +43,14 @@ from adoc_cvx.io import atomic_save
 from adoc_cvx.ot import GMM
 from adoc_cvx.world import OccupancyGrid
 
-from ._drawing import check_positions, draw_map, frame_indices, robot_subset, style_axes
+from ._drawing import (
+    check_positions,
+    draw_map,
+    fixed_margins,
+    frame_indices,
+    robot_subset,
+    style_axes,
+)
 
 __all__ = [
     "pdf_grid",
@@ -140,8 +147,9 @@ def plot_scenario(
         Four axes in a 2 x 2 layout, in the order (a) initial, (b) goal, (c) prior, (d) truth.
     """
     extent = truth.extent
-    fig = Figure(figsize=(10.0, 8.0), layout="constrained")
+    fig = Figure(figsize=(10.0, 8.0))
     axes = fig.subplots(2, 2).ravel()
+    fixed_margins(fig, 2, 2)
     titles = ("initial PDF", "goal PDF", "initial obstacle map", "true obstacle map")
     _draw_density(axes[0], initial, extent, pixels=pixels)
     _draw_density(axes[1], goal, extent, pixels=pixels)
@@ -191,8 +199,9 @@ def plot_pdf_snapshots(
         )
     ncols = min(n, 4)
     nrows = -(-n // ncols)
-    fig = Figure(figsize=(4.0 * ncols, 3.4 * nrows), layout="constrained")
+    fig = Figure(figsize=(4.0 * ncols, 3.4 * nrows))
     axes = np.atleast_1d(fig.subplots(nrows, ncols)).ravel()
+    fixed_margins(fig, nrows, ncols)
     for ax in axes[n:]:
         fig.delaxes(ax)
     for k, (ax, pdf, grid, step) in enumerate(zip(axes, pdfs, maps, steps, strict=False)):
@@ -241,8 +250,9 @@ def plot_trajectories(
     robots = robot_subset(pos.shape[1], max_robots)
     times = frame_indices(pos.shape[0], every)
     if ax is None:
-        fig = Figure(figsize=(6.0, 5.0), layout="constrained")
+        fig = Figure(figsize=(6.0, 5.0))
         ax = fig.subplots()
+        fixed_margins(fig, 1, 1)
     else:
         fig = ax.get_figure(root=True)
     draw_map(ax, obstacle_map)
@@ -364,8 +374,9 @@ def plot_time_series(
             f"{k.shape}, {dist.shape}, {frac.shape}"
         )
     t = k * float(dt)
-    fig = Figure(figsize=(7.0, 5.0), layout="constrained")
+    fig = Figure(figsize=(7.0, 5.0))
     ax_dist, ax_frac = fig.subplots(2, 1, sharex=True)
+    fixed_margins(fig, 2, 1, gap_h_in=0.25)
     ax_dist.plot(t, dist, color="C0")
     ax_dist.set_ylabel("WG distance to goal")
     ax_dist.grid(True, alpha=0.3)
@@ -444,8 +455,9 @@ def plot_distances(
             "robot_km must be 1-D and planned_steps, planned_km 1-D of equal length, got "
             f"shapes {robots.shape}, {k_plan.shape}, {plan.shape}"
         )
-    fig = Figure(figsize=(7.0, 4.0), layout="constrained")
+    fig = Figure(figsize=(7.0, 4.0))
     ax = fig.subplots()
+    fixed_margins(fig, 1, 1)
     ax.plot(np.arange(robots.size) * float(dt), robots, color="C0", label="robots (mean)")
     if plan.size:
         ax.plot(k_plan * float(dt), plan, color="C2", label="planned PDF")

@@ -7,6 +7,20 @@ T <= 800, <= 60 s wall), N = 10,000 (<= 10 min), and the per-step time at N = 10
 (a limited number of steps). ``--quick`` runs N = 500 for at most 300 steps and a per-step
 scaling probe at N = 500 / 2,000 / 8,000.
 
+Parts of ``adoc-cvx run`` (issue 13: <= 10 s wall on 2 cores), each written to ``--json``:
+
+    python benchmarks/run.py --cli . /tmp/base-src --repeat 3 --json docs/benchmarks/run_cli.json
+    python benchmarks/run.py --oracle --json docs/benchmarks/run_oracle.json
+    python benchmarks/run.py --figures --json docs/benchmarks/run_figures.json
+
+``--cli SRC ...`` times ``python -m adoc_cvx.cli run <scenario>`` (with and without figures)
+with each source tree first on ``PYTHONPATH``, interleaved round by round so that the trees
+share the machine's load; wall and CPU (user + system of the child) medians, and whether the
+metrics T, D, E and arrived agree across the trees. ``--oracle`` times the oracle's geodesic
+table direct (a Dijkstra per distinct cell) and through a separator, on several scenarios.
+``--figures`` times saving each figure of a paper run with constrained layout and with the
+fixed margins the figures use.
+
 Robot radius at scale (``--robot-radius``, default ``density``): the paper's repulsion
 threshold phi = 0.1 km is set for N = 500. In the same region, at fixed phi the number of
 neighbours within phi of a robot grows like N (at N = 100,000 the paper's phi_0 would put
@@ -21,9 +35,15 @@ the same way, r = 0.01 sqrt(500 / N) km, so 2r stays a fifth of phi.
 from __future__ import annotations
 
 import argparse
+import json
 import math
+import os
+import resource
+import subprocess
 import sys
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -75,6 +95,123 @@ def _with_max_steps(cfg, steps: int):
     return replace(cfg, time=replace(cfg.time, max_steps=steps))
 
 
+_ORACLE_SCENARIOS = ("paper", "narrow", "prior-closed", "clutter", "serpentine", "crossing")
+
+
+def _cli_once(src: str, scenario: str, figures: bool) -> dict:
+    """One ``adoc-cvx run`` in a child process with ``src`` first on PYTHONPATH."""
+    env = {**os.environ, "PYTHONPATH": os.path.abspath(src)}
+    with tempfile.TemporaryDirectory(prefix="bench-cli-") as tmp:
+        cmd = [sys.executable, "-m", "adoc_cvx.cli", "run", scenario, "--out", tmp, "-q"]
+        if not figures:
+            cmd += ["--set", "output.figures=false"]
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        t0 = time.perf_counter()
+        subprocess.run(cmd, env=env, check=True, capture_output=True)
+        wall = time.perf_counter() - t0
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        metrics = json.loads((Path(tmp) / "metrics.json").read_text())
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    keys = ("steps", "mean_distance_km", "mean_energy_j_per_kg", "arrived_fraction")
+    return {"wall_s": wall, "cpu_s": cpu, "metrics": {k: metrics[k] for k in keys}}
+
+
+def cli_timings(sources: list[str], scenario: str, repeat: int) -> dict:
+    """Median wall and CPU of ``adoc-cvx run`` per source tree, with and without figures."""
+    out: dict = {"scenario": scenario, "repeat": repeat, "sources": {}}
+    runs: dict = {(src, fig): [] for src in sources for fig in (True, False)}
+    for _ in range(repeat):  # interleaved: every tree sees the same load
+        for src in sources:
+            for fig in (True, False):
+                runs[(src, fig)].append(_cli_once(src, scenario, fig))
+    for src in sources:
+        entry = {}
+        for fig in (True, False):
+            got = runs[(src, fig)]
+            part = {
+                "wall_s": float(np.median([g["wall_s"] for g in got])),
+                "cpu_s": float(np.median([g["cpu_s"] for g in got])),
+                "walls_s": [g["wall_s"] for g in got],
+                "cpus_s": [g["cpu_s"] for g in got],
+                "metrics": got[0]["metrics"],
+            }
+            entry["figures" if fig else "no_figures"] = part
+            print(
+                f"{src} figures={fig}: wall {part['wall_s']:.1f} s cpu {part['cpu_s']:.1f} s "
+                f"{part['metrics']}"
+            )
+        out["sources"][src] = entry
+    all_metrics = [g["metrics"] for got in runs.values() for g in got]
+    out["metrics_identical"] = all(m == all_metrics[0] for m in all_metrics)
+    print(f"metrics identical across trees and repeats: {out['metrics_identical']}")
+    return out
+
+
+def oracle_timings(scenarios=_ORACLE_SCENARIOS) -> dict:
+    """CPU s of the oracle's geodesic table, direct and through a separator (seed 0)."""
+    from adoc_cvx.planning import grid_graph
+    from adoc_cvx.sim import oracle, sample_free_positions
+    from adoc_cvx.world import ChangingWorld
+
+    out = {}
+    for name in scenarios:
+        cfg = load_config(name)
+        world = ChangingWorld(
+            cfg.obstacles.truth, cfg.obstacles.events, cfg.region, cfg.mapping.resolution
+        )
+        rng = np.random.default_rng(0)
+        starts = sample_free_positions(cfg.initial, cfg.robots.count, world.grid, rng)
+        goals = sample_free_positions(cfg.goal, cfg.robots.count, world.grid, rng)
+        blocked, res = oracle._oracle_grid(world.grid, oracle.ORACLE_RESOLUTION_KM)
+        graph = grid_graph(blocked, res)
+        graph = (graph + graph.T).tocsr()
+        rows = oracle._free_cells(starts, blocked, res, world.grid.origin)
+        cols = oracle._free_cells(goals, blocked, res, world.grid.origin)
+        sep = oracle._separator(blocked, np.unique(rows), np.unique(cols))
+        t0 = time.process_time()
+        direct = oracle._geodesics(graph, rows, cols, blocked, separate=False)
+        t1 = time.process_time()
+        through = oracle._geodesics(graph, rows, cols, blocked)
+        t2 = time.process_time()
+        ok = np.isfinite(direct)
+        out[name] = {
+            "direct_dijkstras": int(min(np.unique(rows).size, np.unique(cols).size)),
+            "separator_cells": int(sep.size) if sep.size < blocked.size else None,
+            "direct_cpu_s": t1 - t0,
+            "separator_cpu_s": t2 - t1,
+            "max_abs_difference_km": float(np.abs(through[ok] - direct[ok]).max()),
+        }
+        print(name, out[name])
+    return out
+
+
+def figure_timings(repeat: int = 3) -> dict:
+    """CPU s of saving each figure of a paper run: constrained layout against fixed margins."""
+    import io
+
+    from adoc_cvx.api import run as run_api
+
+    cfg = with_overrides(load_config("paper"), robots=500)
+    result = run_api(cfg)
+    makers = ("plot_scenario", "plot_snapshots", "plot_trajectories", "plot_time_series")
+    makers += ("plot_distances",)
+    getattr(result, makers[-1])().savefig(io.BytesIO(), format="png")  # warm the fonts
+    out = {}
+    for name in makers:
+        times: dict = {"constrained": [], "fixed": []}
+        for _ in range(repeat):
+            for how in times:
+                fig = getattr(result, name)()
+                if how == "constrained":
+                    fig.set_layout_engine("constrained")
+                t0 = time.process_time()
+                fig.savefig(io.BytesIO(), format="png", dpi=150)
+                times[how].append(time.process_time() - t0)
+        out[name] = {f"{k}_cpu_s": float(np.median(v)) for k, v in times.items()}
+        print(name, out[name])
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true")
@@ -82,7 +219,22 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--solver", default="CLARABEL")
     parser.add_argument("--scenario", default="paper")
     parser.add_argument("--robot-radius", choices=("density", "paper"), default="density")
+    parser.add_argument("--cli", nargs="+", metavar="SRC", help="time adoc-cvx run per tree")
+    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--oracle", action="store_true")
+    parser.add_argument("--figures", action="store_true")
     args = parser.parse_args(argv)
+    parts = {}
+    if args.cli:
+        parts["cli"] = cli_timings(args.cli, args.scenario, args.repeat)
+    if args.oracle:
+        parts["oracle"] = oracle_timings()
+    if args.figures:
+        parts["figures"] = figure_timings(args.repeat)
+    if parts:
+        if args.json:
+            atomic_write_json(args.json, parts, default=float)
+        return 0
     config = load_config(args.scenario)
     out: dict = {
         "scenario": args.scenario,

@@ -208,8 +208,8 @@ FIGURE_FILES = (
 
 def _write_figures(result: RunResult, out: Path, *, animation: bool) -> set[str]:
     """Draw and save the run's figures; returns the names written."""
-    import matplotlib.pyplot as plt
-
+    # the figures are plain matplotlib Figures (no pyplot state): nothing to close, and
+    # importing pyplot (its backend machinery) cost more than drawing the time series
     from adoc_cvx.viz import save_animation, save_figure
 
     figures = {"trajectories.png": result.plot_trajectories}
@@ -222,11 +222,7 @@ def _write_figures(result: RunResult, out: Path, *, animation: bool) -> set[str]
         figures["fig2_snapshots.png"] = result.plot_snapshots
     written = set()
     for name, make in figures.items():
-        fig = make()
-        try:
-            save_figure(fig, out / name)
-        finally:
-            plt.close(fig)
+        save_figure(make(), out / name)
         written.add(name)
     if animation:
         save_animation(
@@ -381,15 +377,9 @@ class ComparisonResult:
         with atomic_write(out / "table1.csv", "w") as fh:
             fh.write(self.table_csv)
         if figures and self.runs:
-            import matplotlib.pyplot as plt
-
             from adoc_cvx.viz import save_figure
 
-            fig = self.plot_trajectories()
-            try:
-                save_figure(fig, out / "fig3_trajectories.png")
-            finally:
-                plt.close(fig)
+            save_figure(self.plot_trajectories(), out / "fig3_trajectories.png")
         return out
 
 

@@ -107,7 +107,7 @@ def _cli_once(src: str, scenario: str, figures: bool) -> dict:
             cmd += ["--set", "output.figures=false"]
         before = resource.getrusage(resource.RUSAGE_CHILDREN)
         t0 = time.perf_counter()
-        subprocess.run(cmd, env=env, check=True, capture_output=True)
+        subprocess.run(cmd, env=env, check=True, capture_output=True, cwd=tmp)
         wall = time.perf_counter() - t0
         after = resource.getrusage(resource.RUSAGE_CHILDREN)
         metrics = json.loads((Path(tmp) / "metrics.json").read_text())

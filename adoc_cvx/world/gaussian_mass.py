@@ -20,6 +20,10 @@ conditioning x on y; the row integral is exact (erf) for diagonal :math:`\Sigma`
 Gauss-Legendre otherwise, and the x integral over each run of occupied cells in a row is
 exact (erf).
 
+Change of the mass between two maps that differ in a box (:func:`obstacle_mass_change`, the
+planner's "cost raised" check): the mass is linear in the map, so it is the mass of the
+difference image, one FFT convolution of the changed window per covariance.
+
 Decisions (docs/decisions.md, "world"):
 
 * obstacle mass outside W is free

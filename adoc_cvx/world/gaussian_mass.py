@@ -509,11 +509,17 @@ def obstacle_mass_change(
         return out
     res = new.resolution
     x0, y0 = new.origin
-    unique, inverse = np.unique(cov.reshape(-1, 4), axis=0, return_inverse=True)
+    flat = np.ascontiguousarray(cov.reshape(-1, 4))
+    # groups of equal covariances (bytes; their order does not matter)
+    _, first, inverse = np.unique(
+        flat.view(np.dtype((np.void, flat.itemsize * 4))).ravel(),
+        return_index=True,
+        return_inverse=True,
+    )
     inverse = inverse.reshape(-1)
     spectra: dict[tuple[int, int], np.ndarray] = {}
-    for k in range(unique.shape[0]):  # one small convolution per distinct covariance
-        kernel = _cell_kernel(_as_covariance(unique[k].reshape(2, 2)), res).astype(np.float32)
+    for k, row in enumerate(first):  # one small convolution per distinct covariance
+        kernel = _cell_kernel(_as_covariance(flat[row].reshape(2, 2)), res).astype(np.float32)
         ky, kx = kernel.shape
         out_shape = (delta.shape[0] + ky - 1, delta.shape[1] + kx - 1)
         fshape = tuple(sp_fft.next_fast_len(n, real=True) for n in out_shape)

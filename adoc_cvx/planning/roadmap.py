@@ -437,6 +437,12 @@ class Roadmap:
             raise ValueError(f"{mu.shape[0]} means but {cov.shape[0]} covariances")
         return self._costs.obstacle_masses(mu, cov, obstacle_map)
 
+    def obstacle_mass_change(self, means, covariances, old_map, new_map, bbox) -> np.ndarray:
+        """:meth:`obstacle_masses` of ``new_map`` minus those of ``old_map``, from the window
+        ``bbox`` they differ in (:func:`adoc_cvx.world.obstacle_mass_change`); shape (n,)."""
+        mu, cov = np.reshape(means, (-1, 2)), np.reshape(covariances, (-1, 2, 2))
+        return self._costs.obstacle_mass_change(mu, cov, old_map, new_map, bbox)
+
     # ------------------------------------------------------------------ shortest paths
 
     def clear_cost_to_go_cache(self) -> None:

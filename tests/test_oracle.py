@@ -260,3 +260,28 @@ def test_summarize_reports_the_oracle_of_its_starts() -> None:
     again = summarize(traj, dt=DT, truth=truth, goal=goal, speed=SPEED)
     assert again == summarize(traj, dt=DT, truth=truth, goal=goal, speed=SPEED)
     assert "oracle_steps" not in summarize(traj, dt=DT, truth=truth, goal=goal)
+
+
+def test_oracle_of_a_changing_world_uses_the_final_truth() -> None:
+    # the wall at x = 0.9-1.1 km opens at frame 2: the oracle of the run is the one on the
+    # final map (a straight crossing), shorter than the one on the map at t = 0
+    truth = walled_map(2)
+    opened = OccupancyGrid(np.zeros(truth.shape, dtype=bool), truth.resolution)
+    rng = np.random.default_rng(4)
+    starts = sample_free_positions(GMM([1.0], [[0.4, 1.0]], [0.02 * np.eye(2)]), 30, truth, rng)
+    goal = GMM([1.0], [[1.6, 1.0]], [0.02 * np.eye(2)])
+    traj = np.stack([starts + [0.05 * k, 0.0] for k in range(4)])
+    out = summarize(
+        traj,
+        dt=DT,
+        truth=truth,
+        goal=goal,
+        speed=SPEED,
+        oracle_seed=9,
+        truth_changes=[(2, opened)],
+    )
+    final = oracle_bound(starts, goal, opened, speed=SPEED, dt=DT, seed=9)
+    first = oracle_bound(starts, goal, truth, speed=SPEED, dt=DT, seed=9)
+    assert out["oracle_distance_km"] == final.distance_km
+    assert out["oracle_steps"] == final.steps
+    assert final.distance_km < first.distance_km

@@ -26,6 +26,7 @@ Decisions (docs/decisions.md, "sim and metrics"):
 * separation violations
 * oracle seeded by the initial positions
 * one success rule, the 99 % ellipse, stated once
+* the oracle knows the final truth
 """
 
 from __future__ import annotations
@@ -379,7 +380,8 @@ def summarize(
     dt : float
         Time step, h.
     truth : OccupancyGrid
-        True obstacle map (at t = 0; the oracle columns use it).
+        True obstacle map at t = 0 (the oracle columns use the map of the last frame: this
+        one, or the last of ``truth_changes``; decision "the oracle knows the final truth").
     goal : GMM
         Goal mixture :math:`\\wp_f`.
     speed : float, optional
@@ -450,11 +452,12 @@ def summarize(
         from_d, from_e = step_equivalents(distance, energy, speed=speed, dt=dt, eta=eta)
         out["moving_steps_from_distance"] = from_d
         out["moving_steps_from_energy"] = from_e
+        final_truth = truth_changes[-1][1] if truth_changes else truth
         oracle = _oracle_metrics(
             traj,
             distance,
             goal,
-            truth,
+            final_truth,
             speed=speed,
             dt=dt,
             seed=oracle_seed,

@@ -452,3 +452,85 @@ def test_a_stay_costs_one_step_on_goal_nodes_too():
         planner.next_target(grid, None)
         steps += 1
     assert planner.finished and steps <= 1.2 * (8.5 - 1.0) / STEP  # 7.5 km at D per step
+
+
+# --------------------------------------------------------------- weights that do not fit
+
+
+def _hall_feasible(a, b, allowed) -> bool:
+    """Independent check: is there a transport of a onto b on the allowed pairs (HiGHS)?"""
+    from scipy.optimize import linprog
+
+    rows, cols = np.nonzero(allowed)
+    n, m = allowed.shape
+    a_eq = np.zeros((n + m, rows.size))
+    a_eq[rows, np.arange(rows.size)] = 1.0
+    a_eq[n + cols, np.arange(rows.size)] = 1.0
+    res = linprog(np.zeros(rows.size), A_eq=a_eq, b_eq=np.r_[a, b], bounds=(0, None))
+    return res.status == 0
+
+
+def test_reachability_check_decides_lp_feasibility_exactly():
+    # every goal and every source has a route, yet the weights may not fit (Hall's condition):
+    # check_reachable must raise exactly when no transport on the reachable pairs exists
+    from adoc_cvx.planning.cost_to_go import check_reachable
+
+    outcomes = []
+    for seed in range(6):
+        rng = np.random.default_rng(seed)
+        n, m, j = 3, 3, 4
+        start = GMM(rng.dirichlet(np.ones(n)), rng.uniform(0, 5, (n, 2)), [np.eye(2)] * n)
+        goal = GMM(rng.dirichlet(np.ones(m)), rng.uniform(0, 5, (m, 2)), [np.eye(2)] * m)
+        for _ in range(40):
+            stage = np.where(rng.random((n, j)) < 0.4, 1.0, np.inf)
+            ctg = np.where(rng.random((j, m)) < 0.4, 1.0, np.inf)
+            allowed = (np.isfinite(stage).astype(int) @ np.isfinite(ctg).astype(int)) > 0
+            if not allowed.any(axis=0).all() or not allowed.any(axis=1).all():
+                continue  # the per-goal / per-source checks, tested elsewhere
+            feasible = _hall_feasible(start.weights, goal.weights, allowed)
+            outcomes.append(feasible)
+            if feasible:
+                check_reachable(start, goal, stage, ctg)
+            else:
+                with pytest.raises(UnreachableGoalError, match="cannot receive their weight"):
+                    check_reachable(start, goal, stage, ctg)
+    assert sum(outcomes) >= 20 and len(outcomes) - sum(outcomes) >= 20  # both kinds decided
+
+
+def test_weights_that_do_not_fit_name_the_short_goal():
+    from adoc_cvx.planning.cost_to_go import check_reachable
+
+    start = GMM([0.8, 0.2], [[0.0, 0.0], [1.0, 0.0]], [np.eye(2)] * 2)
+    goal = GMM([0.5, 0.5], [[5.0, 0.0], [5.0, 3.0]], [np.eye(2)] * 2)
+    stage = np.array([[1.0, np.inf], [1.0, 1.0]])  # source 0 reaches node 0 only
+    ctg = np.array([[1.0, np.inf], [np.inf, 1.0]])  # node 0 leads to goal 0 only
+    with pytest.raises(UnreachableGoalError, match=r"goal component\(s\) 1 ") as info:
+        check_reachable(start, goal, stage, ctg)
+    assert info.value.goal_indices == (1,)
+    assert "0.3 too little" in str(info.value)
+
+
+def test_an_inexact_lp_solve_falls_back_to_the_exact_one(monkeypatch):
+    # a CVXPY solve that ends inexact must not end the run: the planner re-solves exactly
+    import adoc_cvx.ot.step_lp as step_lp
+    from adoc_cvx.exceptions import SolverError
+
+    real = step_lp._solve_step_cvxpy
+    calls = []
+
+    def inexact(*args, **kwargs):
+        calls.append(kwargs.get("solver", args[4] if len(args) > 4 else None))
+        raise SolverError("stub inexact end", status="optimal_inaccurate", solver="CLARABEL")
+
+    monkeypatch.setattr(step_lp, "_solve_step_cvxpy", inexact)
+    grid = _grid(*WALLS)
+    planner = _planner(solver="CLARABEL")
+    assert planner.fallback_solvers[-1] == "emd"
+    planner.reset(INITIAL, grid)
+    planner.next_target(grid, None)
+    assert calls and planner.records[0].solver == "emd"
+    monkeypatch.setattr(step_lp, "_solve_step_cvxpy", real)
+    exact = _planner(solver="emd")
+    exact.reset(INITIAL, grid)
+    exact.next_target(grid, None)
+    assert planner.records[0].objective == pytest.approx(exact.records[0].objective, rel=1e-12)

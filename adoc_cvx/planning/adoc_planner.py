@@ -51,6 +51,7 @@ Decisions (docs/decisions.md, "planning"):
 * "unreachable" is decided on the cells of the sensed obstacles
 * finishing and the absorbing state
 * checked part of Corollary 2.1
+* an inexact LP solve is re-solved exactly
 """
 
 from __future__ import annotations
@@ -142,7 +143,12 @@ class ADOCPlanner(_Replanning):
             )
         self.params = params
         self.solver = params.solver
-        self.fallback_solvers = params.fallback_solvers
+        # the exact network simplex ends the chain: LP (48) is a transport problem, so an
+        # interior-point solve that ends inexact is re-solved exactly (module notes)
+        chain = params.fallback_solvers
+        if params.solver != EMD and EMD not in chain:
+            chain = (*chain, EMD)
+        self.fallback_solvers = chain
         self.solver_options = dict(params.solver_options)
         self.roadmap = roadmap
         self.goal = goal

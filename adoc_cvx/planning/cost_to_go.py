@@ -30,8 +30,11 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import dijkstra as _csgraph_dijkstra
 
 from adoc_cvx.exceptions import UnreachableGoalError
-from adoc_cvx.ot import GMM
+from adoc_cvx.ot import GMM, exact_transport_plan
 from adoc_cvx.planning.params import SHORTEST_PATH_BACKENDS
+
+#: mass below which the weights count as fitting the reachable pairs (pruning leaves ~1e-12)
+_WEIGHT_FIT_TOL = 1e-9
 
 __all__ = [
     "SHORTEST_PATH_BACKENDS",
@@ -152,4 +155,31 @@ def check_reachable(start: GMM, goal: GMM, stage: np.ndarray, ctg: np.ndarray) -
             f"component(s) {where} of the current PDF reach no goal component "
             f"({goal_list(goal, range(goal.n_components))})",
             goal_indices=tuple(range(goal.n_components)),
+        )
+    _check_weights_fit(start, goal, source_goal)
+
+
+def _check_weights_fit(start: GMM, goal: GMM, source_goal: np.ndarray) -> None:
+    """Raise if the weights cannot be carried on the reachable (source, goal) pairs (Hall's
+    condition: LP (48) is then infeasible although every goal and source has a route).
+
+    Decided exactly, by the least mass a transport of the weights must put on unreachable
+    pairs (``exact_transport_plan`` with cost 1 on them, 0 elsewhere): an interior-point
+    solver meets such an LP with ``infeasible_inaccurate`` or ``user_limit`` instead of a
+    clean ``infeasible``.
+    """
+    a = start.weights / start.weights.sum()
+    b = goal.weights / goal.weights.sum()
+    blocked = ~source_goal
+    if not blocked.any():
+        return
+    plan = exact_transport_plan(a, b, blocked.astype(float))
+    short = (plan * blocked).sum(axis=0)
+    if short.sum() > _WEIGHT_FIT_TOL:
+        missing = np.flatnonzero(short > _WEIGHT_FIT_TOL).tolist()
+        raise UnreachableGoalError(
+            f"goal component(s) {goal_list(goal, missing)} cannot receive their weight: the "
+            f"components of the current PDF that reach them carry {short.sum():.3g} too "
+            "little (the rest is cut off from them by known obstacles)",
+            goal_indices=tuple(int(i) for i in missing),
         )

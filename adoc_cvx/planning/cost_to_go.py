@@ -176,7 +176,7 @@ def _check_weights_fit(start: GMM, goal: GMM, source_goal: np.ndarray) -> None:
     plan = exact_transport_plan(a, b, blocked.astype(float))
     short = (plan * blocked).sum(axis=0)
     if short.sum() > _WEIGHT_FIT_TOL:
-        missing = np.flatnonzero(short > _WEIGHT_FIT_TOL).tolist()
+        missing = np.flatnonzero(short > _WEIGHT_FIT_TOL).tolist() or [int(short.argmax())]
         raise UnreachableGoalError(
             f"goal component(s) {goal_list(goal, missing)} cannot receive their weight: the "
             f"components of the current PDF that reach them carry {short.sum():.3g} too "

@@ -231,6 +231,7 @@ Decisions (docs/decisions.md, "config and scenarios"):
 
 from adoc_cvx.params import FrozenMapping
 
+from .dotted import check_dotted_key, set_dotted
 from .loading import (
     apf_params,
     config_to_dict,
@@ -281,6 +282,8 @@ __all__ = [
     "config_to_dict",
     "dump_config",
     "with_overrides",
+    "check_dotted_key",
+    "set_dotted",
     "apf_params",
     "tracking_params",
     "swarm_estimator",

@@ -11,7 +11,13 @@ from typing import Any
 
 import numpy as np
 
-from adoc_cvx.config import ScenarioConfig, config_to_dict, dump_config, load_config
+from adoc_cvx.config import (
+    ScenarioConfig,
+    config_to_dict,
+    dump_config,
+    load_config,
+    set_dotted,
+)
 from adoc_cvx.exceptions import ConfigError
 
 from ._common import CommonParams
@@ -298,11 +304,7 @@ def builtin_variant_yaml(name: str) -> str:
     variant = BUILTIN_VARIANTS[name]
     data = config_to_dict(load_config(variant.base))
     for key, value in variant.settings.items():
-        *parents, leaf = key.split(".")
-        node = data
-        for part in parents:
-            node = node[part]
-        node[leaf] = value
+        set_dotted(data, key, value)
     settings = ", ".join(f"{k}: {v}" for k, v in variant.settings.items())
     header = (
         f"# {variant.description}\n"

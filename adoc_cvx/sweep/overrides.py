@@ -10,38 +10,21 @@ of a sweep file use this.
 
 from __future__ import annotations
 
-import copy
 from collections.abc import Mapping
 from typing import Any
 
-from adoc_cvx.config import ScenarioConfig, config_to_dict, load_config
+from adoc_cvx.config import (
+    ScenarioConfig,
+    check_dotted_key,
+    config_to_dict,
+    load_config,
+    set_dotted,
+)
+from adoc_cvx.config.dotted import short_repr as _short
 from adoc_cvx.config.yaml_io import parse_yaml
 from adoc_cvx.exceptions import ConfigError
 
 __all__ = ["apply_overrides", "parse_override", "check_dotted_key"]
-
-
-def _short(value: Any, limit: int = 60) -> str:
-    text = repr(value)
-    return text if len(text) <= limit else text[: limit - 3] + "..."
-
-
-def check_dotted_key(key: Any) -> str:
-    """Check the form of a dotted key (``"planner.feedback"``) and return it.
-
-    Only the form is checked here (a non-empty string of non-empty parts); whether the
-    schema has the key is checked when the override is applied.
-
-    Raises
-    ------
-    ConfigError
-        If ``key`` is not a string or has an empty part (``"planner..d_th"``).
-    """
-    if not isinstance(key, str):
-        raise ConfigError(f"an override key must be a dotted string, got {key!r}")
-    if not key or any(not part.strip() for part in key.split(".")):
-        raise ConfigError(f"override key {key!r}: expected dotted names like 'planner.feedback'")
-    return key
 
 
 def parse_override(text: str) -> tuple[str, Any]:
@@ -64,24 +47,6 @@ def parse_override(text: str) -> tuple[str, Any]:
         raise ConfigError(f"expected KEY=VALUE (e.g. planner.feedback=measured), got {text!r}")
     key = check_dotted_key(key.strip())
     return key, parse_yaml(value, f"in the value of {key}")
-
-
-def _set_dotted(data: dict[str, Any], key: str, value: Any) -> None:
-    """Set ``data[a][b][c] = value`` for ``key == "a.b.c"``; missing levels are created (the
-    schema then reports the unknown key)."""
-    parts = check_dotted_key(key).split(".")
-    node = data
-    for depth, part in enumerate(parts[:-1]):
-        if part not in node:
-            node[part] = {}
-        child = node[part]
-        if not isinstance(child, dict):
-            where = ".".join(parts[: depth + 1])
-            raise ConfigError(
-                f"override {key!r}: {where} holds a value ({_short(child)}), not keys"
-            )
-        node = child
-    node[parts[-1]] = copy.deepcopy(value)
 
 
 def _override_error(exc: ConfigError, overrides: Mapping[str, Any]) -> ConfigError:
@@ -132,7 +97,7 @@ def apply_overrides(config: ScenarioConfig, overrides: Mapping[str, Any]) -> Sce
         return config
     data = config_to_dict(config)
     for key, value in overrides.items():
-        _set_dotted(data, key, value)
+        set_dotted(data, key, value)
     try:
         return load_config(data)
     except ConfigError as exc:

@@ -151,6 +151,8 @@ Planner (:class:`~adoc_cvx.planning.PlannerParams`, :class:`~adoc_cvx.planning.B
     :math:`\epsilon` (1/km) of the length cost :math:`W_2 + \epsilon W_2^2`.
 ``planner.obstacle_weight`` = ``null``
     Factor on the obstacle terms (null: D under ``w2``, 1 under ``w2_squared``).
+``planner.scout_fraction`` = ``0.01``
+    Share of a component's weight sent to look at a believed obstacle its route goes around.
 ``planner.spp_resolution`` = ``0.25``
     SPP's coarse grid cell.
 ``planner.assignment_exact_max`` = ``4000``

@@ -16,13 +16,14 @@ from typing import Any
 
 import numpy as np
 
-from adoc_cvx.config import ScenarioConfig, swarm_estimator
+from adoc_cvx.config import ScenarioConfig, swarm_estimator, tracking_params
 from adoc_cvx.mapping import MapUpdate
 from adoc_cvx.ot import GMM
 from adoc_cvx.planning import (
     ADOCPlanner,
     FeedbackStart,
     Roadmap,
+    ScoutPlan,
     SwarmFeedback,
     collocation_components,
     restart_start,
@@ -59,6 +60,12 @@ class ADOCMethod:
             tolerance=params.feedback_tolerance,
             restart_after_steps=params.restart_after_steps,
         )
+        self.scouts = ScoutPlan(
+            config.goal.means,
+            resolution=tracking_params(config).path_grid,
+            fraction=params.scout_fraction,
+            sensor_radius=config.sensor.radius,
+        )
 
     @property
     def replan_records(self) -> list[Any]:
@@ -93,6 +100,10 @@ class ADOCMethod:
         map_update: MapUpdate,
     ) -> MethodTarget:
         pdf = self.feedback.next_target(step, positions, obstacle_map, map_update)
+        if not self.planner.finished:
+            pdf = self.scouts.augment(
+                pdf, obstacle_map, map_update.belief_only, np.asarray(positions).shape[0]
+            )
         route = self.planner.route_map
         route = None if route is obstacle_map else route
         return MethodTarget(pdf=pdf, final=self.planner.finished, route_map=route)

@@ -34,6 +34,7 @@ from .params import (
 )
 from .records import REPLAN_REASONS, ReplanRecord
 from .roadmap import Roadmap
+from .scouting import ScoutPlan, scout_points, with_scouts
 
 __all__ = [
     "PlannerParams",
@@ -61,6 +62,9 @@ __all__ = [
     "grid_graph",
     "changed_bbox",
     "Roadmap",
+    "ScoutPlan",
+    "scout_points",
+    "with_scouts",
     "CostUpdate",
     "TransportCosts",
     "GOAL_EDGE_RULES",

@@ -111,6 +111,10 @@ class PlannerParams(ValueEquality):
         Factor on every obstacle term of the edge and move costs, >= 0; None: ``step_length``
         under ``path_cost: w2`` (a step taken inside an obstacle costs one more step of
         travel), 1 under ``w2_squared`` (the paper's (42)). See :attr:`obstacle_factor`.
+    scout_fraction : float
+        Share :math:`f` of a component's weight sent to look at a believed obstacle its
+        route goes around (:mod:`adoc_cvx.planning.scouting`), in [0, 0.25] (0 disables
+        scouts).
     goal_tolerance : float or None
         (internal) WG distance at which a target counts as the goal; None: ``step_length``.
     stay_penalty : float or None
@@ -159,6 +163,7 @@ class PlannerParams(ValueEquality):
     path_cost: PathCost = "w2"
     tie_break: float = 0.05
     obstacle_weight: float | None = None
+    scout_fraction: float = 0.01
     goal_tolerance: float | None = option(None, internal=True)
     stay_penalty: float | None = option(None, internal=True)
     replan_tolerance: float = option(1e-3, internal=True)
@@ -196,6 +201,7 @@ class PlannerParams(ValueEquality):
         )
         check.number(*at_least_0, rule="must be >= 0", test=lambda v: v >= 0)
         check.integer("restart_after_steps", rule="must be >= 0", test=lambda v: v >= 0)
+        check.number("scout_fraction", rule="must lie in [0, 0.25]", test=lambda v: 0 <= v <= 0.25)
         for name in ("goal_tolerance", "stay_penalty", "obstacle_weight"):
             if getattr(self, name) is not None:
                 check.number(name, rule="must be >= 0 (or None)", test=lambda v: v >= 0)

@@ -78,6 +78,7 @@ planner:
   path_cost: w2
   tie_break: 0.05
   obstacle_weight: null
+  scout_fraction: 0.01
   spp_resolution: 0.25
   assignment_exact_max: 4000
 control: {law: transport, reassign_every: 1, switching_cost: 0.5, path_grid: 0.25,

@@ -1,0 +1,214 @@
+r"""Scouts: a few robots look at the believed obstacles that the route goes around.
+
+An obstacle of :math:`m_k` known only from the prior (a *belief*,
+:meth:`adoc_cvx.mapping.Mapper.belief_only_mask`) may be wrong. The plan trusts it: a route
+that goes around a believed wall never comes within sensor range of a gap the prior hides,
+so the swarm never learns of it. A swarm is many sensors, so the cheap way to learn is to send
+a few of them: for each component :math:`c` of the target PDF, compare the shortest grid
+path to the goal on :math:`m_k` (:math:`d_b`, the belief) with the one on the *optimistic*
+map :math:`m_k \setminus B` (:math:`d_o`, every belief-only cell passable). When
+:math:`d_o < d_b` by more than a grid cell, a hidden gap on the optimistic path would shorten
+the component's route by :math:`d_b - d_o`; the scout point is the last free cell of
+:math:`m_k` before that path enters the first belief-only cell. A component of weight
+:math:`f\,w_c` at the scout point (``fraction`` :math:`f`, at least one robot) is split off
+component :math:`c`; the tracking law sends the robots nearest to it. What they sense either
+opens the gap (the map change lowers the cost to go and the planner replans through it) or
+makes the wall sensed, which moves the optimistic path on (the next scout point) until
+:math:`d_o = d_b`, when the scouts rejoin the plan.
+
+Decisions (docs/decisions.md, "planning"):
+
+* scouts look at the believed obstacles the route goes around
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.sparse import csgraph
+
+from adoc_cvx.ot import GMM
+from adoc_cvx.planning.grid_paths import coarse_occupancy, grid_graph
+from adoc_cvx.world import OccupancyGrid
+
+__all__ = ["ScoutPlan", "scout_points", "with_scouts"]
+
+#: covariance (km^2) of a scout component: the scouts gather within about 0.1 km of the point
+SCOUT_COVARIANCE = 0.01
+
+
+class ScoutPlan:
+    """Scout points of the components of a PDF (:func:`scout_points`), cached on the maps.
+
+    Parameters
+    ----------
+    goal_means : ndarray, shape (L, 2)
+    resolution : float
+        Coarse grid cell (km) of the shortest paths.
+    fraction : float
+        :math:`f`: the share of each component's weight sent to its scout point.
+    """
+
+    def __init__(
+        self, goal_means: np.ndarray, *, resolution: float, fraction: float, sensor_radius: float
+    ) -> None:
+        self.goal_means = np.asarray(goal_means, dtype=float)
+        self.sensor_radius = float(sensor_radius)
+        self.resolution = float(resolution)
+        self.fraction = float(fraction)
+        self._key: tuple[OccupancyGrid, OccupancyGrid] | None = None
+        self._fields: _Fields | None = None
+        #: the scout points being visited, (S, 2), their belief cells (S,) and weights (S,)
+        self.points = np.zeros((0, 2))
+        self._cells = np.zeros(0, dtype=np.intp)
+        self._weights = np.zeros(0)
+
+    def augment(
+        self, pdf: GMM, obstacle_map: OccupancyGrid, belief_only: OccupancyGrid | None, n: int
+    ) -> GMM:
+        """``pdf`` with the scout components (``pdf`` itself when none)."""
+        if self.fraction <= 0 or belief_only is None or not belief_only.occupied.any():
+            self.points, self._cells, self._weights = (
+                self.points[:0],
+                self._cells[:0],
+                self._weights[:0],
+            )
+            return pdf
+        if self._key is None or self._key[0] is not obstacle_map or self._key[1] is not belief_only:
+            self._fields = _Fields(obstacle_map, belief_only, self.goal_means, self.resolution)
+            self._key = (obstacle_map, belief_only)
+        f = self._fields
+        live = pdf.weights > 0
+        means, weights = pdf.means[live], pdf.weights[live]
+        keep = f.still_useful(self.points, self._cells, means)
+        self.points, self._cells, self._weights = (
+            self.points[keep],
+            self._cells[keep],
+            self._weights[keep],
+        )
+        points, cells, source = f.scout_points(means)
+        for i in range(points.shape[0]):  # a handful of components
+            # a scout at a point senses its disk: a new point within it adds nothing
+            near = np.linalg.norm(self.points - points[i], axis=1) <= self.sensor_radius
+            if near.any():
+                continue
+            take = max(self.fraction * weights[source[i]], 1.0 / n)
+            self.points = np.concatenate([self.points, points[i : i + 1]])
+            self._cells = np.concatenate([self._cells, cells[i : i + 1]])
+            self._weights = np.concatenate([self._weights, [take]])
+        if self.points.shape[0] == 0:
+            return pdf
+        return with_scouts(pdf, self.points, self._weights)
+
+
+class _Fields:
+    """The two multi-source Dijkstras from the goal cells (belief and optimistic map)."""
+
+    def __init__(
+        self, obstacle_map: OccupancyGrid, belief_only: OccupancyGrid, goals: np.ndarray, res
+    ) -> None:
+        believed, cell = coarse_occupancy(obstacle_map, res)
+        sensed = OccupancyGrid(
+            obstacle_map.occupied & ~belief_only.occupied,
+            obstacle_map.resolution,
+            obstacle_map.origin,
+        )
+        optimistic, _ = coarse_occupancy(sensed, res)
+        self.belief = coarse_occupancy(belief_only, res)[0].ravel()
+        self.shape, self.cell, self.origin = believed.shape, cell, obstacle_map.origin
+        self.believed = believed.ravel()
+        goal_cells = self.cells(goals)
+        self.d_believed = _distances(believed, cell, goal_cells[~self.believed[goal_cells]])
+        self.d_optimistic, self.pred = _distances(
+            optimistic, cell, goal_cells[~optimistic.ravel()[goal_cells]], predecessors=True
+        )
+
+    def cells(self, points: np.ndarray) -> np.ndarray:
+        cy, cx = self.shape
+        c = np.clip(((points[:, 0] - self.origin[0]) / self.cell).astype(np.intp), 0, cx - 1)
+        r = np.clip(((points[:, 1] - self.origin[1]) / self.cell).astype(np.intp), 0, cy - 1)
+        return r * cx + c
+
+    def still_useful(self, points: np.ndarray, cells: np.ndarray, means: np.ndarray) -> np.ndarray:
+        """Whether each scout point's belief cell is still belief-only and a hidden gap there
+        could still shorten some component's route (straight line to the point, then the
+        optimistic path on)."""
+        if points.shape[0] == 0:
+            return np.zeros(0, dtype=bool)
+        believed_only = self.believed[cells] & self.belief[cells]
+        here = self.d_optimistic[self.cells(points)]
+        d_b = self.d_believed[self.cells(means)]
+        via = np.linalg.norm(points[:, None, :] - means[None, :, :], axis=2) + here[:, None]
+        return believed_only & np.any(via < d_b[None, :] - 2 * self.cell, axis=1)
+
+    def scout_points(self, means: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Scout points (S, 2), their belief cells (S,) and the index of the mean each
+        serves (S,)."""
+        cells = self.cells(means)
+        d_b = self.d_believed[cells]
+        finite = np.isfinite(d_b)  # a goal cut off on m_k is the exploration's, not theirs
+        saving = np.where(finite, d_b - np.where(finite, self.d_optimistic[cells], 0.0), 0.0)
+        points, found, source = [], [], []
+        for i in np.flatnonzero(saving > 2 * self.cell):
+            cell, last = int(cells[i]), -1
+            while cell >= 0 and not self.believed[cell]:  # the path, toward the goal
+                last, cell = cell, int(self.pred[cell])
+            if cell < 0 or last < 0:
+                continue
+            r, c = divmod(last, self.shape[1])
+            points.append((c + 0.5, r + 0.5))
+            found.append(cell)
+            source.append(i)
+        centres = np.asarray(points, dtype=float).reshape(-1, 2) * self.cell + self.origin
+        return (
+            centres,
+            np.asarray(found, dtype=np.intp),
+            np.asarray(source, dtype=np.intp),
+        )
+
+
+def _distances(blocked: np.ndarray, cell: float, sources: np.ndarray, *, predecessors=False):
+    graph = grid_graph(blocked, cell)
+    if sources.size == 0:
+        inf = np.full(blocked.size, np.inf)
+        return (inf, np.full(blocked.size, -9999)) if predecessors else inf
+    out = csgraph.dijkstra(
+        graph, directed=False, indices=sources, min_only=True, return_predecessors=predecessors
+    )
+    if predecessors:
+        dist, pred, _ = out
+        return dist, pred
+    return out
+
+
+def scout_points(
+    means: np.ndarray,
+    obstacle_map: OccupancyGrid,
+    belief_only: OccupancyGrid,
+    goal_means: np.ndarray,
+    *,
+    resolution: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Scout points of ``means`` (module notes).
+
+    Returns
+    -------
+    points : ndarray, shape (S, 2)
+    cells : ndarray of int, shape (S,)
+        The coarse belief cell each point looks at.
+    source : ndarray of int, shape (S,)
+        The row of ``means`` each point serves.
+    """
+    return _Fields(obstacle_map, belief_only, goal_means, resolution).scout_points(means)
+
+
+def with_scouts(pdf: GMM, points: np.ndarray, weights: np.ndarray) -> GMM:
+    """``pdf`` scaled to ``1 - sum(weights)`` with a component of weight ``weights[s]`` at
+    each scout point."""
+    scale = 1.0 - float(np.sum(weights))
+    cov = np.broadcast_to(SCOUT_COVARIANCE * np.eye(2), (points.shape[0], 2, 2))
+    return GMM(
+        np.concatenate([pdf.weights * scale, weights]),
+        np.concatenate([pdf.means, points]),
+        np.concatenate([pdf.covariances, cov]),
+        normalize=True,
+    )

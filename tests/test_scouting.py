@@ -1,0 +1,126 @@
+"""Scouts (adoc_cvx.planning.scouting): the point they look at, its weight, its retirement,
+and that on a map whose prior hides the short way they find it."""
+
+from __future__ import annotations
+
+import networkx as nx
+import numpy as np
+import pytest
+
+from adoc_cvx.ot import GMM
+from adoc_cvx.planning import ScoutPlan, scout_points, with_scouts
+from adoc_cvx.planning.grid_paths import coarse_occupancy
+from adoc_cvx.world import OccupancyGrid
+
+RES = 0.1
+CELL = 0.2
+
+
+def _wall_maps(gap_top: bool = True) -> tuple[OccupancyGrid, OccupancyGrid]:
+    """A 6 x 4 km region, a wall at x in [2.9, 3.1]: m_k shows it with a gap at the top
+    (y > 3.4); the whole wall is belief-only (never sensed)."""
+    ny, nx_ = 40, 60
+    occ = np.zeros((ny, nx_), dtype=bool)
+    occ[:, 29:31] = True
+    if gap_top:
+        occ[34:, 29:31] = False
+    return OccupancyGrid(occ, RES), OccupancyGrid(occ.copy(), RES)
+
+
+def _coarse_graph(blocked: np.ndarray) -> nx.Graph:
+    """Brute force: the 8-connected coarse grid without corner cutting, in networkx."""
+    g = nx.Graph()
+    cy, cx = blocked.shape
+    for r in range(cy):
+        for c in range(cx):
+            if blocked[r, c]:
+                continue
+            g.add_node((r, c))
+            for dr, dc in ((0, 1), (1, 0), (1, 1), (1, -1)):
+                r2, c2 = r + dr, c + dc
+                if not (0 <= r2 < cy and 0 <= c2 < cx) or blocked[r2, c2]:
+                    continue
+                if dr and dc and (blocked[r + dr, c] or blocked[r, c + dc]):
+                    continue
+                g.add_edge((r, c), (r2, c2), weight=CELL * np.hypot(dr, dc))
+    return g
+
+
+def _cell(p: np.ndarray) -> tuple[int, int]:
+    return int(p[1] / CELL), int(p[0] / CELL)
+
+
+def test_scout_point_is_the_last_free_cell_of_an_optimistic_shortest_path() -> None:
+    m_k, belief = _wall_maps()
+    mean, goal = np.array([[1.0, 1.0]]), np.array([[5.0, 1.0]])
+    points, cells, source = scout_points(mean, m_k, belief, goal, resolution=CELL)
+    assert points.shape == (1, 2) and source.tolist() == [0]
+    blocked, _ = coarse_occupancy(m_k, CELL)
+    optimistic, _ = coarse_occupancy(
+        OccupancyGrid(m_k.occupied & ~belief.occupied, RES), CELL
+    )
+    g_opt, g_bel = _coarse_graph(optimistic), _coarse_graph(blocked)
+    start, target, point = _cell(mean[0]), _cell(goal[0]), _cell(points[0])
+    d_opt = nx.dijkstra_path_length(g_opt, start, target)
+    # the believed route goes round by the gap: a hidden gap on the straight line saves more
+    # than two cells, so a scout is sent
+    assert nx.dijkstra_path_length(g_bel, start, target) > d_opt + 2 * CELL
+    # the point is free on m_k, on a shortest optimistic path, and next to the belief cell
+    assert not blocked[point]
+    via = nx.dijkstra_path_length(g_opt, start, point) + nx.dijkstra_path_length(
+        g_opt, point, target
+    )
+    assert via == pytest.approx(d_opt)
+    r, c = divmod(int(cells[0]), blocked.shape[1])
+    assert blocked[r, c] and max(abs(r - point[0]), abs(c - point[1])) == 1
+    assert points[0, 0] < 2.9  # before the wall, on the robots' side
+
+
+def test_no_scout_when_the_believed_route_is_already_the_shortest() -> None:
+    m_k, belief = _wall_maps()
+    pdf = GMM([1.0], [[1.0, 3.8]], [0.04 * np.eye(2)])  # level with the gap: goes straight
+    plan = ScoutPlan(np.array([[5.0, 3.8]]), resolution=CELL, fraction=0.05, sensor_radius=1.0)
+    assert plan.augment(pdf, m_k, belief, 100) is pdf
+    # and none when nothing is belief-only, or the fraction is 0
+    mean_low = GMM([1.0], [[1.0, 1.0]], [0.04 * np.eye(2)])
+    empty = OccupancyGrid(np.zeros_like(belief.occupied), RES)
+    assert plan.augment(mean_low, m_k, empty, 100) is mean_low
+    off = ScoutPlan(np.array([[5.0, 1.0]]), resolution=CELL, fraction=0.0, sensor_radius=1.0)
+    assert off.augment(mean_low, m_k, belief, 100) is mean_low
+
+
+def test_scout_components_take_their_share_and_keep_the_mass() -> None:
+    pdf = GMM([0.25, 0.75], [[0.0, 0.0], [1.0, 1.0]], [np.eye(2), np.eye(2)])
+    points, weights = np.array([[2.0, 2.0], [3.0, 3.0]]), np.array([0.01, 0.02])
+    out = with_scouts(pdf, points, weights)
+    assert out.n_components == 4
+    np.testing.assert_allclose(out.weights.sum(), 1.0)
+    np.testing.assert_allclose(out.weights[2:], weights)
+    np.testing.assert_allclose(out.weights[:2], pdf.weights * (1 - 0.03))
+    np.testing.assert_allclose(out.means[2:], points)
+
+
+def test_a_scout_point_is_kept_until_its_belief_cell_is_sensed() -> None:
+    m_k, belief = _wall_maps()
+    goal = np.array([[5.0, 1.0]])
+    pdf = GMM([1.0], [[1.0, 1.0]], [0.04 * np.eye(2)])
+    plan = ScoutPlan(goal, resolution=CELL, fraction=0.02, sensor_radius=1.0)
+    first = plan.augment(pdf, m_k, belief, 400)
+    assert first.n_components == 2
+    point = plan.points[0].copy()
+    # the weight: the fraction of its source's, at least one robot
+    np.testing.assert_allclose(first.weights[1], 0.02)
+    tiny = ScoutPlan(goal, resolution=CELL, fraction=1e-4, sensor_radius=1.0)
+    np.testing.assert_allclose(tiny.augment(pdf, m_k, belief, 400).weights[1], 1 / 400)
+    # the component moves on a little (another row): the point stays, no second one within
+    # the sensor radius
+    moved = GMM([1.0], [[1.3, 1.3]], [0.04 * np.eye(2)])
+    plan.augment(moved, m_k, belief, 400)
+    np.testing.assert_array_equal(plan.points, point[None, :])
+    # sensed: the wall near the point is no longer belief-only; the point retires and the
+    # next one lies further along the wall, outside the sensed stretch
+    sensed = belief.occupied.copy()
+    sensed[:20, :] = False
+    again = plan.augment(moved, m_k, OccupancyGrid(sensed, RES), 400)
+    assert not np.any(np.all(plan.points == point, axis=1))
+    assert again.n_components == 2 and plan.points[0, 1] >= 2.0 - CELL

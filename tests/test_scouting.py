@@ -46,6 +46,11 @@ def _coarse_graph(blocked: np.ndarray) -> nx.Graph:
     return g
 
 
+def _goal(means: list[list[float]], weights: list[float] | None = None) -> GMM:
+    n = len(means)
+    return GMM(weights or [1.0 / n] * n, means, [0.04 * np.eye(2)] * n)
+
+
 def _cell(p: np.ndarray) -> tuple[int, int]:
     return int(p[1] / CELL), int(p[0] / CELL)
 
@@ -53,12 +58,10 @@ def _cell(p: np.ndarray) -> tuple[int, int]:
 def test_scout_point_is_the_last_free_cell_of_an_optimistic_shortest_path() -> None:
     m_k, belief = _wall_maps()
     mean, goal = np.array([[1.0, 1.0]]), np.array([[5.0, 1.0]])
-    points, cells, source = scout_points(mean, m_k, belief, goal, resolution=CELL)
-    assert points.shape == (1, 2) and source.tolist() == [0]
+    points, cells, pairs = scout_points(mean, m_k, belief, goal, resolution=CELL)
+    assert points.shape == (1, 2) and pairs.tolist() == [[0, 0]]
     blocked, _ = coarse_occupancy(m_k, CELL)
-    optimistic, _ = coarse_occupancy(
-        OccupancyGrid(m_k.occupied & ~belief.occupied, RES), CELL
-    )
+    optimistic, _ = coarse_occupancy(OccupancyGrid(m_k.occupied & ~belief.occupied, RES), CELL)
     g_opt, g_bel = _coarse_graph(optimistic), _coarse_graph(blocked)
     start, target, point = _cell(mean[0]), _cell(goal[0]), _cell(points[0])
     d_opt = nx.dijkstra_path_length(g_opt, start, target)
@@ -79,13 +82,13 @@ def test_scout_point_is_the_last_free_cell_of_an_optimistic_shortest_path() -> N
 def test_no_scout_when_the_believed_route_is_already_the_shortest() -> None:
     m_k, belief = _wall_maps()
     pdf = GMM([1.0], [[1.0, 3.8]], [0.04 * np.eye(2)])  # level with the gap: goes straight
-    plan = ScoutPlan(np.array([[5.0, 3.8]]), resolution=CELL, fraction=0.05, sensor_radius=1.0)
+    plan = ScoutPlan(_goal([[5.0, 3.8]]), resolution=CELL, fraction=0.05, sensor_radius=1.0)
     assert plan.augment(pdf, m_k, belief, 100) is pdf
     # and none when nothing is belief-only, or the fraction is 0
     mean_low = GMM([1.0], [[1.0, 1.0]], [0.04 * np.eye(2)])
     empty = OccupancyGrid(np.zeros_like(belief.occupied), RES)
     assert plan.augment(mean_low, m_k, empty, 100) is mean_low
-    off = ScoutPlan(np.array([[5.0, 1.0]]), resolution=CELL, fraction=0.0, sensor_radius=1.0)
+    off = ScoutPlan(_goal([[5.0, 1.0]]), resolution=CELL, fraction=0.0, sensor_radius=1.0)
     assert off.augment(mean_low, m_k, belief, 100) is mean_low
 
 
@@ -102,7 +105,7 @@ def test_scout_components_take_their_share_and_keep_the_mass() -> None:
 
 def test_a_scout_point_is_kept_until_its_belief_cell_is_sensed() -> None:
     m_k, belief = _wall_maps()
-    goal = np.array([[5.0, 1.0]])
+    goal = _goal([[5.0, 1.0]])
     pdf = GMM([1.0], [[1.0, 1.0]], [0.04 * np.eye(2)])
     plan = ScoutPlan(goal, resolution=CELL, fraction=0.02, sensor_radius=1.0)
     first = plan.augment(pdf, m_k, belief, 400)
@@ -124,3 +127,17 @@ def test_a_scout_point_is_kept_until_its_belief_cell_is_sensed() -> None:
     again = plan.augment(moved, m_k, OccupancyGrid(sensed, RES), 400)
     assert not np.any(np.all(plan.points == point, axis=1))
     assert again.n_components == 2 and plan.points[0, 1] >= 2.0 - CELL
+
+
+def test_each_goal_gets_its_own_scout_point_shared_by_the_goal_weights() -> None:
+    """One component bound for two goals: the near goal's believed route is straight (no
+    scout), the far one's goes round the wall; its scout takes f * w_c * w_goal."""
+    m_k, belief = _wall_maps()
+    goal = _goal([[3.5, 3.8], [5.0, 1.0]], [0.3, 0.7])
+    pdf = GMM([1.0], [[1.0, 2.0]], [0.04 * np.eye(2)])
+    points, _, pairs = scout_points(pdf.means, m_k, belief, goal.means, resolution=CELL)
+    assert pairs.tolist() == [[0, 1]]
+    plan = ScoutPlan(goal, resolution=CELL, fraction=0.05, sensor_radius=1.0)
+    out = plan.augment(pdf, m_k, belief, 1000)
+    np.testing.assert_allclose(out.weights[1], 0.05 * 0.7)
+    np.testing.assert_allclose(out.means[1], points[0])

@@ -61,7 +61,7 @@ class ADOCMethod:
             restart_after_steps=params.restart_after_steps,
         )
         self.scouts = ScoutPlan(
-            config.goal.means,
+            config.goal,
             resolution=tracking_params(config).path_grid,
             fraction=params.scout_fraction,
             sensor_radius=config.sensor.radius,

@@ -41,17 +41,23 @@ class ScoutPlan:
 
     Parameters
     ----------
-    goal_means : ndarray, shape (L, 2)
+    goal : GMM
+        :math:`\\varphi_f` (its means are the Dijkstras' sources, its weights share the
+        scouts among the goals).
     resolution : float
         Coarse grid cell (km) of the shortest paths.
     fraction : float
-        :math:`f`: the share of each component's weight sent to its scout point.
+        :math:`f`: the share of a component's weight (times the goal's) sent to the scout
+        point of the pair.
+    sensor_radius : float
+        A new point within this distance (km) of a kept one adds nothing.
     """
 
     def __init__(
-        self, goal_means: np.ndarray, *, resolution: float, fraction: float, sensor_radius: float
+        self, goal: GMM, *, resolution: float, fraction: float, sensor_radius: float
     ) -> None:
-        self.goal_means = np.asarray(goal_means, dtype=float)
+        self.goal_means = goal.means
+        self.goal_weights = goal.weights
         self.sensor_radius = float(sensor_radius)
         self.resolution = float(resolution)
         self.fraction = float(fraction)
@@ -91,7 +97,9 @@ class ScoutPlan:
             near = np.linalg.norm(self.points - points[i], axis=1) <= self.sensor_radius
             if near.any():
                 continue
-            take = max(self.fraction * weights[source[i]], 1.0 / n)
+            mean, goal = source[i]
+            share = self.fraction * weights[mean] * self.goal_weights[goal]
+            take = max(share, 1.0 / n)
             self.points = np.concatenate([self.points, points[i : i + 1]])
             self._cells = np.concatenate([self._cells, cells[i : i + 1]])
             self._weights = np.concatenate([self._weights, [take]])
@@ -101,7 +109,7 @@ class ScoutPlan:
 
 
 class _Fields:
-    """The two multi-source Dijkstras from the goal cells (belief and optimistic map)."""
+    """Dijkstras from each goal cell on the coarse grid of m_k and of the optimistic map."""
 
     def __init__(
         self, obstacle_map: OccupancyGrid, belief_only: OccupancyGrid, goals: np.ndarray, res
@@ -117,10 +125,10 @@ class _Fields:
         self.shape, self.cell, self.origin = believed.shape, cell, obstacle_map.origin
         self.believed = believed.ravel()
         goal_cells = self.cells(goals)
-        self.d_believed = _distances(believed, cell, goal_cells[~self.believed[goal_cells]])
-        self.d_optimistic, self.pred = _distances(
-            optimistic, cell, goal_cells[~optimistic.ravel()[goal_cells]], predecessors=True
-        )
+        #: (L, cells) distances to each goal on m_k and on the optimistic map, whose
+        #: predecessors lead each cell's shortest path toward the goal
+        self.d_believed, _ = _distances(believed, cell, goal_cells)
+        self.d_optimistic, self.pred = _distances(optimistic, cell, goal_cells)
 
     def cells(self, points: np.ndarray) -> np.ndarray:
         cy, cx = self.shape
@@ -130,54 +138,53 @@ class _Fields:
 
     def still_useful(self, points: np.ndarray, cells: np.ndarray, means: np.ndarray) -> np.ndarray:
         """Whether each scout point's belief cell is still belief-only and a hidden gap there
-        could still shorten some component's route (straight line to the point, then the
-        optimistic path on)."""
+        could still shorten the route of some component to some goal (straight line to the
+        point, then the optimistic path on)."""
         if points.shape[0] == 0:
             return np.zeros(0, dtype=bool)
         believed_only = self.believed[cells] & self.belief[cells]
-        here = self.d_optimistic[self.cells(points)]
-        d_b = self.d_believed[self.cells(means)]
-        via = np.linalg.norm(points[:, None, :] - means[None, :, :], axis=2) + here[:, None]
-        return believed_only & np.any(via < d_b[None, :] - 2 * self.cell, axis=1)
+        here = self.d_optimistic[:, self.cells(points)]  # (L, S)
+        d_b = self.d_believed[:, self.cells(means)]  # (L, C)
+        line = np.linalg.norm(points[:, None, :] - means[None, :, :], axis=2)  # (S, C)
+        via = line[None, :, :] + here[:, :, None]  # (L, S, C)
+        gains = via < d_b[:, None, :] - 2 * self.cell
+        return believed_only & np.any(gains, axis=(0, 2))
 
     def scout_points(self, means: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Scout points (S, 2), their belief cells (S,) and the index of the mean each
-        serves (S,)."""
+        """Scout points (S, 2), their belief cells (S,) and the (mean, goal) pair each
+        serves, shape (S, 2)."""
         cells = self.cells(means)
-        d_b = self.d_believed[cells]
+        d_b = self.d_believed[:, cells]  # (L, C)
         finite = np.isfinite(d_b)  # a goal cut off on m_k is the exploration's, not theirs
-        saving = np.where(finite, d_b - np.where(finite, self.d_optimistic[cells], 0.0), 0.0)
-        points, found, source = [], [], []
-        for i in np.flatnonzero(saving > 2 * self.cell):
+        d_o = np.where(finite, self.d_optimistic[:, cells], 0.0)
+        saving = np.where(finite, d_b - d_o, 0.0)
+        points, found, pairs = [], [], []
+        for goal, i in np.argwhere(saving > 2 * self.cell):  # a handful of pairs
             cell, last = int(cells[i]), -1
+            pred = self.pred[goal]
             while cell >= 0 and not self.believed[cell]:  # the path, toward the goal
-                last, cell = cell, int(self.pred[cell])
+                last, cell = cell, int(pred[cell])
             if cell < 0 or last < 0:
                 continue
             r, c = divmod(last, self.shape[1])
             points.append((c + 0.5, r + 0.5))
             found.append(cell)
-            source.append(i)
+            pairs.append((i, goal))
         centres = np.asarray(points, dtype=float).reshape(-1, 2) * self.cell + self.origin
         return (
             centres,
             np.asarray(found, dtype=np.intp),
-            np.asarray(source, dtype=np.intp),
+            np.asarray(pairs, dtype=np.intp).reshape(-1, 2),
         )
 
 
-def _distances(blocked: np.ndarray, cell: float, sources: np.ndarray, *, predecessors=False):
+def _distances(blocked: np.ndarray, cell: float, sources: np.ndarray):
+    """(len(sources), cells) distances and predecessors; a blocked source reaches nothing."""
     graph = grid_graph(blocked, cell)
-    if sources.size == 0:
-        inf = np.full(blocked.size, np.inf)
-        return (inf, np.full(blocked.size, -9999)) if predecessors else inf
-    out = csgraph.dijkstra(
-        graph, directed=False, indices=sources, min_only=True, return_predecessors=predecessors
-    )
-    if predecessors:
-        dist, pred, _ = out
-        return dist, pred
-    return out
+    dist, pred = csgraph.dijkstra(graph, directed=False, indices=sources, return_predecessors=True)
+    dead = blocked.ravel()[sources]
+    dist[dead], pred[dead] = np.inf, -9999
+    return dist, pred
 
 
 def scout_points(
@@ -195,8 +202,8 @@ def scout_points(
     points : ndarray, shape (S, 2)
     cells : ndarray of int, shape (S,)
         The coarse belief cell each point looks at.
-    source : ndarray of int, shape (S,)
-        The row of ``means`` each point serves.
+    pairs : ndarray of int, shape (S, 2)
+        The row of ``means`` and the goal component each point serves.
     """
     return _Fields(obstacle_map, belief_only, goal_means, resolution).scout_points(means)
 

@@ -149,6 +149,21 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     results["distance_field_full"], _ = median_ms(field_full, repeats)
     results["distance_field_updated"], _ = median_ms(field_updated, repeats)
 
+    # the same after a 0.5 km block of a wall vanished (the wall x 7-8 km, y 7-7.5 km)
+    opened = prior.occupied.copy()
+    opened[140:150, 140:150] = False
+
+    def opened_full() -> object:
+        return OccupancyGrid(opened, prior.resolution, prior.origin).distance_field
+
+    def opened_updated() -> object:
+        base = OccupancyGrid(prior.occupied, prior.resolution, prior.origin)
+        base.__dict__["_centre_distance"] = base_distance
+        return base.with_occupied(opened).distance_field
+
+    results["distance_field_removed_full"], _ = median_ms(opened_full, repeats)
+    results["distance_field_removed_updated"], _ = median_ms(opened_updated, repeats)
+
     means = rng.uniform([0.0, 0.0], [20.0, 16.0], size=(600_000, 2))
     cov = 0.5 * np.eye(2)
     results["obstacle_mass_600k_shared"], _ = median_ms(

@@ -559,3 +559,59 @@ def test_distance_field_updated_around_changes_equals_the_full_transform(monkeyp
             fresh = OccupancyGrid(occupied, 0.1)
             np.testing.assert_array_equal(grid.distance_field, fresh.distance_field)
     assert len(windowed) == 480 and sum(windowed) > 200  # the update path did the work
+
+
+@pytest.mark.parametrize("kind", ["remove", "mixed"])
+def test_distance_field_after_removals_is_windowed_and_equals_the_full_transform(
+    monkeypatch, kind: str
+) -> None:
+    # removals (scattered cells, blocks, a whole obstacle, cells at the border) and removals
+    # mixed with additions: the windowed update must be taken and equal the full transform
+    import adoc_cvx.world.grid as grid_module
+
+    real = grid_module._removed_centre_distance
+    windowed = []
+
+    def counted(*args):
+        out = real(*args)
+        windowed.append(out is not None)
+        return out
+
+    monkeypatch.setattr(grid_module, "_removed_centre_distance", counted)
+    rng = np.random.default_rng(11 if kind == "remove" else 12)
+    for _ in range(60):
+        ny, nx = (int(v) for v in rng.integers(8, 120, 2))
+        grid = OccupancyGrid(rng.random((ny, nx)) < rng.choice([0.01, 0.05, 0.3]), 0.1)
+        for _ in range(4):
+            _ = grid.distance_field
+            occupied = grid.occupied.copy()
+            cells = np.flatnonzero(occupied)
+            if cells.size == 0:
+                break
+            pick = rng.choice(cells, size=int(rng.integers(1, min(cells.size, 6) + 1)))
+            occupied.flat[pick] = False  # scattered removals
+            r, c = int(rng.integers(0, ny)), int(rng.integers(0, nx))
+            h, w = (int(v) for v in rng.integers(1, 8, 2))
+            occupied[r : r + h, c : c + w] = False  # a block (possibly at a border)
+            if kind == "mixed":
+                r, c = int(rng.integers(0, ny)), int(rng.integers(0, nx))
+                occupied[r : r + 2, c : c + 3] = True
+            grid = grid.with_occupied(occupied)
+            fresh = OccupancyGrid(occupied, 0.1)
+            np.testing.assert_array_equal(grid._centre_distance, fresh._centre_distance)
+            np.testing.assert_array_equal(grid.distance_field, fresh.distance_field)
+    # every change removed cells; many were updated in a window (the rest, removals spread
+    # over most of a small grid, by the full transform, as cheap there)
+    assert len(windowed) > 150 and sum(windowed) > 50
+
+
+def test_removing_every_obstacle_leaves_the_boundary_distance() -> None:
+    grid = OccupancyGrid(np.zeros((30, 40), dtype=bool), 0.1)
+    occupied = grid.occupied.copy()
+    occupied[10:13, 15:19] = True
+    walled = grid.with_occupied(occupied)
+    _ = walled.distance_field
+    cleared = walled.with_occupied(np.zeros((30, 40), dtype=bool))
+    rows, cols = np.indices((30, 40))
+    to_ring = np.minimum.reduce([rows + 1, 30 - rows, cols + 1, 40 - cols]).astype(float)
+    np.testing.assert_array_equal(cleared._centre_distance, to_ring)

@@ -322,9 +322,8 @@ class OccupancyGrid:
 
     def with_occupied(self, occupied: np.ndarray) -> OccupancyGrid:
         """A grid of this geometry with ``occupied``, whose :attr:`distance_field` is updated
-        from this grid's (when computed and the change only adds cells) around the added
-        cells instead of from scratch (:func:`_updated_centre_distance`; the same values to
-        the bit)."""
+        from this grid's (when computed) around the removed and added cells instead of from
+        scratch (:func:`_updated_centre_distance`; the same values to the bit)."""
         new = OccupancyGrid(occupied, self.resolution, self.origin)
         self.__dict__.pop("_previous", None)  # keep one link: no chain of old grids
         object.__setattr__(new, "_previous", self)
@@ -436,19 +435,36 @@ def _segment_meets_cells(
 def _updated_centre_distance(
     old_occupied: np.ndarray, old_distance: np.ndarray, occupied: np.ndarray
 ) -> np.ndarray | None:
-    """The centre distance transform of ``occupied`` from that of ``old_occupied`` when cells
-    were only added, exactly; None when a cell was removed or the cells that can change are
-    most of the grid (then a full transform is as cheap).
+    """The centre distance transform of ``occupied`` from that of ``old_occupied``, exactly;
+    None when the cells that can change are most of the grid (then a full transform is as
+    cheap).
 
-    With cells only added, the new distance is ``min(old, distance to the added cells)``.
-    That can be smaller than the old one only where a cell's Chebyshev distance to the box of
-    the added cells is below its old distance; there the distance to the added cells is the
-    transform of that window (every added cell lies inside it).
+    Removed cells first (:func:`_removed_centre_distance`), then added ones
+    (:func:`_added_centre_distance`).
     """
     if np.array_equal(old_occupied, occupied):
         return old_distance
+    kept = old_occupied & occupied
+    distance = old_distance
     if np.any(old_occupied & ~occupied):
-        return None
+        distance = _removed_centre_distance(old_occupied, old_distance, kept)
+        if distance is None:
+            return None
+    if np.array_equal(kept, occupied):
+        return distance
+    return _added_centre_distance(kept, distance, occupied)
+
+
+def _added_centre_distance(
+    old_occupied: np.ndarray, old_distance: np.ndarray, occupied: np.ndarray
+) -> np.ndarray | None:
+    """The transform after cells were only added (``occupied`` contains ``old_occupied``).
+
+    The new distance is ``min(old, distance to the added cells)``. That can be smaller than
+    the old one only where a cell's Chebyshev distance to the box of the added cells is below
+    its old distance; there the distance to the added cells is the transform of that window
+    (every added cell lies inside it).
+    """
     added = occupied & ~old_occupied
     ny, nx = occupied.shape
     rows = np.flatnonzero(added.any(axis=1))
@@ -473,3 +489,57 @@ def _updated_centre_distance(
     out = old_distance.copy()
     np.minimum(out[w0:w1, v0:v1], to_added, out=out[w0:w1, v0:v1])
     return out
+
+
+def _removed_centre_distance(
+    old_occupied: np.ndarray, old_distance: np.ndarray, occupied: np.ndarray
+) -> np.ndarray | None:
+    """The transform after cells were only removed (``occupied`` inside ``old_occupied``).
+
+    Distances only grow. A cell whose old distance is below its distance to the removed
+    cells keeps its nearest occupied cell, so its distance; the others (at most as far from
+    the removed cells as the largest old distance) are recomputed by the transform of a
+    window around them, on the padded grid (the padding ring stays occupied), grown until
+    every recomputed distance is at most the distance to the nearest cell outside the window
+    (an occupied cell outside is no nearer), where it is exact.
+    """
+    removed = old_occupied & ~occupied
+    ny, nx = occupied.shape
+    rows = np.flatnonzero(removed.any(axis=1))
+    cols = np.flatnonzero(removed.any(axis=0))
+    reach = int(math.ceil(float(old_distance.max())))
+    r0, r1 = max(rows[0] - reach, 0), min(rows[-1] + reach + 1, ny)
+    c0, c1 = max(cols[0] - reach, 0), min(cols[-1] + reach + 1, nx)
+    if (r1 - r0) * (c1 - c0) > 0.5 * ny * nx:
+        return None
+    to_removed = ndimage.distance_transform_edt(~removed[r0:r1, c0:c1])
+    s_rows, s_cols = np.nonzero(old_distance[r0:r1, c0:c1] >= to_removed)  # the stale cells
+    s_rows += r0
+    s_cols += c0
+    padded = np.pad(occupied, 1, constant_values=True)  # cell (r, c) is padded (r+1, c+1)
+    top, bottom = int(s_rows.min()) + 1, int(s_rows.max()) + 2
+    left, right = int(s_cols.min()) + 1, int(s_cols.max()) + 2
+    margin = int(math.ceil(float(old_distance[s_rows, s_cols].max()))) + 1  # new >= old there
+    while True:
+        w0, w1 = max(top - margin, 0), min(bottom + margin, ny + 2)
+        v0, v1 = max(left - margin, 0), min(right + margin, nx + 2)
+        if (w1 - w0) * (v1 - v0) > 0.5 * (ny + 2) * (nx + 2):
+            return None
+        local = ndimage.distance_transform_edt(~padded[w0:w1, v0:v1])
+        rr, cc = s_rows + 1 - w0, s_cols + 1 - v0
+        inf = np.inf
+        # distance to the nearest cell outside the window (none beyond the padded grid)
+        outside = np.minimum.reduce(
+            [
+                rr + 1 if w0 > 0 else np.full(rr.shape, inf),
+                (w1 - w0) - rr if w1 < ny + 2 else np.full(rr.shape, inf),
+                cc + 1 if v0 > 0 else np.full(cc.shape, inf),
+                (v1 - v0) - cc if v1 < nx + 2 else np.full(cc.shape, inf),
+            ]
+        )
+        values = local[rr, cc]
+        if np.all(values <= outside):
+            out = old_distance.copy()
+            out[s_rows, s_cols] = values
+            return out
+        margin *= 2

@@ -11,7 +11,16 @@ import pytest
 from adoc_cvx.exceptions import UnreachableGoalError
 from adoc_cvx.mapping import MapUpdate, make_mapper
 from adoc_cvx.ot import GMM
-from adoc_cvx.planning import ADOCPlanner, PlannerParams, Roadmap, collocation_components
+from adoc_cvx.planning import (
+    ADOCPlanner,
+    PlannerParams,
+    Roadmap,
+    RouteGeodesics,
+    SuccessParams,
+    SwarmEstimator,
+    SwarmFeedback,
+    collocation_components,
+)
 from adoc_cvx.planning.exploration import enclosed_goals
 from adoc_cvx.planning.segments import cost_to_go_drop
 from adoc_cvx.world import OccupancyGrid, Rect, Region, rasterize
@@ -172,3 +181,69 @@ def test_cost_to_go_drop_is_the_coupled_difference_of_shortest_paths() -> None:
     assert predicted == pytest.approx(weights @ old_table[nodes, goals], rel=1e-12)
     assert drop == pytest.approx(weights @ (old_table[nodes, goals] - new), rel=1e-6)
     assert drop > 0
+
+
+def _feedback(goal: GMM, feedback: str = "measured") -> SwarmFeedback:
+    planner = _planner(goal)
+    estimator = SwarmEstimator(W, H, spacing=1.0, covariance=0.3 * np.eye(2), goal=goal)
+    return SwarmFeedback(
+        planner,
+        estimator,
+        goal,
+        SuccessParams(),
+        feedback=feedback,
+        tolerance=0.5,
+        restart_after_steps=50,
+    )
+
+
+@pytest.mark.parametrize("feedback", ["planned", "measured"])
+def test_an_enclosure_is_judged_from_the_robots_not_from_a_mean_in_the_wall(feedback) -> None:
+    # the ring is sensed closed around goal 0; the robots lag below it, while the component
+    # they follow has its mean in the ring's bottom wall, one cell from its inner face (so
+    # its nearest free cell is inside the ring): judged from that mean the goal looks
+    # reachable and the planner probes; judged from the robots it is enclosed
+    ring = rasterize([Rect(*r) for r in RING], Region(W, H), RES)
+    goal = GMM([0.5, 0.5], [[6.0, 1.8], [2.0, 4.5]], [0.1 * np.eye(2)] * 2)
+    start = GMM([0.5, 0.5], [[6.0, 1.05], [2.0, 3.0]], [0.1 * np.eye(2)] * 2)
+    assert enclosed_goals(ring, start, goal) == ()  # the mean's nearest free cell is inside
+    rng = np.random.default_rng(3)
+    robots = np.vstack(
+        [[6.0, 0.4] + 0.1 * rng.standard_normal((20, 2)), [2.0, 3.0] + rng.random((20, 2))]
+    )
+    assert enclosed_goals(ring, robots, goal) == (0,)
+    swarm = _feedback(goal, feedback)
+    swarm.planner.reset(start, ring)
+    with pytest.raises(UnreachableGoalError, match=r"goal component\(s\) 0 .*flood fill"):
+        swarm.next_target(0, robots, ring, _sensed(ring))
+    # with a hole in the ring the same swarm plans on
+    holed = ring.occupied.copy()
+    holed[8:11, 59:61] = False  # through the bottom wall at x = 5.9-6.1
+    holed_grid = OccupancyGrid(holed, RES)
+    swarm = _feedback(goal, feedback)
+    swarm.planner.reset(start, holed_grid)
+    swarm.next_target(0, robots, holed_grid, _sensed(holed_grid))
+    assert swarm.planner.records
+
+
+def test_the_probe_is_followed_on_the_sensed_obstacles() -> None:
+    # the ring is closed in m_k, but its lower left corner is only inferred (occupied, never
+    # sensed): the cells do not enclose the goal, the planner probes, and the segment is
+    # followed on the sensed obstacles, on which a route into the ring exists (on m_k none)
+    ring = rasterize([Rect(*r) for r in RING], Region(W, H), RES)
+    known = ring.occupied.copy()
+    known[8:14, 50:56] = False  # the corner x 5.0-5.6, y 0.8-1.4 not sensed
+    known_grid = OccupancyGrid(known, RES)
+    empty = OccupancyGrid(np.zeros(ring.shape, dtype=bool), RES)
+    update = MapUpdate(False, None, 0, empty, 1.0, known_grid, empty)
+    goal = GMM([0.5, 0.5], [[6.0, 1.8], [2.0, 4.5]], [0.1 * np.eye(2)] * 2)
+    start = GMM([0.5, 0.5], [[7.6, 1.8], [2.0, 3.0]], [0.1 * np.eye(2)] * 2)
+    planner = _planner(goal)
+    planner.reset(start, ring)
+    planner.next_target(ring, update)
+    assert planner.records[-1].exploring
+    assert planner.route_map is known_grid
+    geodesics = RouteGeodesics()
+    outside, inside = np.array([[7.6, 1.8]]), np.array([[6.0, 1.8]])
+    assert np.isfinite(geodesics.distances(planner.route_map, outside, inside)).all()
+    assert np.isinf(geodesics.distances(ring, outside, inside)).all()

@@ -176,6 +176,7 @@ class ADOCPlanner(_Replanning):
         self._offset = 0  # l of Algorithm 1
         self._check: tuple[OccupancyGrid, int, bool] | None = None
         self._exploring = False  # the segment was planned on the exploration costs
+        self._probing = False  # ... on the sensed obstacles with soft walls (the probe)
         self._sensed: tuple[OccupancyGrid, OccupancyGrid, OccupancyGrid] | None = None
         self._goal_pairs: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
         self._lowered: tuple[OccupancyGrid, bool] | None = None
@@ -210,7 +211,7 @@ class ADOCPlanner(_Replanning):
         self.finished = False
         self.step = 0
         self._bound_warned = False
-        self._exploring = False
+        self._exploring = self._probing = False
         self._goal_pairs = self._lowered = self._belief_term = None
         self.roadmap.set_belief(None)
         self.roadmap.set_hard_walls(True)

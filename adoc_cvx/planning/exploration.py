@@ -103,21 +103,26 @@ def belief_masses(
     return node_mass, node_mass[costs.dst] + sums, fields
 
 
-def enclosed_goals(sensed_occupied: OccupancyGrid, start: GMM, goal: GMM) -> tuple[int, ...]:
+def enclosed_goals(
+    sensed_occupied: OccupancyGrid, start: GMM | np.ndarray, goal: GMM
+) -> tuple[int, ...]:
     r"""Goal components that the sensed obstacles and the region's boundary enclose.
 
     The free cells of ``sensed_occupied`` (everything but the sensed obstacles: unsensed and
     belief-only cells count as passable) are split into 8-connected components
     (``scipy.ndimage.label``); a goal component is enclosed when the cell of its mean lies in
-    no component holding the cell of the mean of a weighted component of ``start``. A mean in
-    a sensed obstacle (or outside the grid) stands for the nearest free cell.
+    no component holding the cell of the mean of a weighted component of ``start`` (or of a
+    point of ``start``). A point in a sensed obstacle (or outside the grid) stands for the
+    nearest free cell.
 
     Parameters
     ----------
     sensed_occupied : OccupancyGrid
         The obstacles known from a sensor.
-    start, goal : GMM
-        :math:`\varphi_k` and :math:`\varphi_f`.
+    start : GMM or ndarray, shape (n, 2)
+        :math:`\varphi_k`, or the points the robots are at.
+    goal : GMM
+        :math:`\varphi_f`.
 
     Returns
     -------
@@ -128,7 +133,8 @@ def enclosed_goals(sensed_occupied: OccupancyGrid, start: GMM, goal: GMM) -> tup
     if not free.any():
         return tuple(int(i) for i in np.flatnonzero(goal.weights > 0))
     labels, _ = ndimage.label(free, structure=np.ones((3, 3), dtype=bool))
-    starts = _labels_at(labels, sensed_occupied, start.means[start.weights > 0])
+    points = start.means[start.weights > 0] if isinstance(start, GMM) else np.asarray(start)
+    starts = _labels_at(labels, sensed_occupied, points)
     goals = _labels_at(labels, sensed_occupied, goal.means)
     enclosed = ~np.isin(goals, starts) & (goal.weights > 0)
     return tuple(int(i) for i in np.flatnonzero(enclosed))

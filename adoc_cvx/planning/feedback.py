@@ -41,12 +41,16 @@ success rule ``restart_after_steps`` steps later, the plan starts again from
 :func:`restart_start`, the refit of :math:`\varphi_f` to the robots *with* their shares (at
 the goal the shares are what is wrong, and no tracking lag biases them), or the robots on the
 roadmap nodes when the refit is out of every node's reach. Under ``feedback: planned`` that
-is the only way the robots' positions enter the plan.
+is the only way the robots' positions enter the plan, besides the enclosure: at every replan
+(and while the plan rests at :math:`\varphi_f`, whenever the sensed obstacles changed) the
+run ends ``unreachable`` when the sensed obstacles enclose a goal component from every robot
+(:func:`~adoc_cvx.planning.exploration.enclosed_goals` on the robots' cells).
 
 Decisions (docs/decisions.md, "planning"):
 
 * measured feedback replans only the components the robots left the route of
 * measured feedback judges detours on the map the plan is followed on
+* "unreachable" is decided on the cells of the sensed obstacles
 
 Decisions (docs/decisions.md, "methods (baselines)"):
 
@@ -60,11 +64,13 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.sparse import csgraph
 
+from adoc_cvx.exceptions import UnreachableGoalError
 from adoc_cvx.mapping import MapUpdate
 from adoc_cvx.ot import GMM, w2_squared
 from adoc_cvx.planning.adoc_planner import ADOCPlanner
 from adoc_cvx.planning.arrival import SuccessParams, check_success
 from adoc_cvx.planning.estimation import SwarmEstimator, hard_em_owner, owner_moments
+from adoc_cvx.planning.exploration import enclosed_error, enclosed_goals
 from adoc_cvx.planning.grid_paths import coarse_occupancy, grid_graph
 from adoc_cvx.world import OccupancyGrid
 
@@ -358,6 +364,7 @@ class SwarmFeedback:
         self.replans = 0
         self.restarts = 0
         self._settled_since = 0
+        self._checked: OccupancyGrid | None = None
 
     def next_target(
         self,
@@ -380,14 +387,36 @@ class SwarmFeedback:
             planner.restart(restart_start(positions, planner.current, self.estimator, planner))
             self._settled_since = step
             self.restarts += 1
+        due = planner.replan_due(obstacle_map, map_update)
+        self._check_enclosure(positions, map_update, due)
         measured = None
-        if self.feedback == "measured" and planner.replan_due(obstacle_map, map_update):
+        if self.feedback == "measured" and due:
             measured = self._measured(positions, obstacle_map, map_update)
             self.replans += measured is not None
         pdf = planner.next_target(obstacle_map, map_update, measured=measured)
         if not planner.finished:
             self._settled_since = step
         return pdf
+
+    def _check_enclosure(self, positions: np.ndarray, map_update: MapUpdate, due: bool) -> None:
+        """Raise :class:`~adoc_cvx.exceptions.UnreachableGoalError` if the sensed obstacles
+        enclose a goal component from every robot (:func:`enclosed_goals` on the robots'
+        cells); asked at every replan, and while the plan rests at :math:`\varphi_f`
+        whenever the sensed obstacles changed (module notes)."""
+        sensed = map_update.sensed_occupied
+        if sensed is None or not (due or self.planner.finished):
+            return
+        if not due and sensed is self._checked:
+            return
+        self._checked = sensed
+        enclosed = enclosed_goals(sensed, positions, self.goal)
+        if enclosed:
+            belief = map_update.belief_only
+            explored = belief is not None and bool(belief.occupied.any())
+            cause = UnreachableGoalError(
+                "the sensed obstacles enclose a goal component", goal_indices=enclosed
+            )
+            raise enclosed_error(cause, self.goal, explored, enclosed)
 
     def _measured(
         self, positions: np.ndarray, obstacle_map: OccupancyGrid, map_update: MapUpdate

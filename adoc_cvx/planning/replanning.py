@@ -40,9 +40,11 @@ class _Replanning:
     attributes used here in its ``__init__`` and ``reset``)."""
 
     def _plan_map(self, obstacle_map: OccupancyGrid, map_update: MapUpdate | None) -> OccupancyGrid:
-        """The map the segment is followed on: :math:`m_k` without the belief-only cells if
-        exploring, else without the doubted ones (module notes of
-        :mod:`adoc_cvx.planning.exploration`)."""
+        """The map the segment is followed on: the sensed obstacles if probing, :math:`m_k`
+        without the belief-only cells if exploring, else without the doubted ones (module
+        notes of :mod:`adoc_cvx.planning.exploration`)."""
+        if self._probing and map_update is not None and map_update.sensed_occupied is not None:
+            return map_update.sensed_occupied
         cells = None if map_update is None else map_update.doubted
         if self._exploring and map_update is not None:
             cells = map_update.belief_only
@@ -133,7 +135,7 @@ class _Replanning:
         belief = None if update is None else update.belief_only
         confidence = 1.0 if update is None else update.prior_confidence
         self.roadmap.set_hard_walls(True)
-        self._exploring = False
+        self._exploring = self._probing = False
         self._use_belief(None, confidence)
         try:
             self._plan(start, self._plan_map(obstacle_map, update), reason, exploring=False)
@@ -155,12 +157,13 @@ class _Replanning:
         if enclosed:
             self._use_belief(None, confidence)
             raise enclosed_error(error, self.goal, explored, enclosed) from error
-        # the cells connect what the roadmap cuts off: probe the gap with soft walls
+        # the cells connect what the roadmap cuts off: probe the gap with soft walls, planned
+        # and followed on the sensed obstacles, through which the cells connect
         self.roadmap.set_hard_walls(False)
         try:
-            self._plan(start, sensed, reason, exploring=True)
+            self._plan(start, sensed if known is None else known, reason, exploring=True)
         except UnreachableGoalError:
             self.roadmap.set_hard_walls(True)
             self._use_belief(None, confidence)
             raise error from None
-        self._exploring = True
+        self._exploring = self._probing = True

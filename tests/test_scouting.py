@@ -141,3 +141,17 @@ def test_each_goal_gets_its_own_scout_point_shared_by_the_goal_weights() -> None
     out = plan.augment(pdf, m_k, belief, 1000)
     np.testing.assert_allclose(out.weights[1], 0.05 * 0.7)
     np.testing.assert_allclose(out.means[1], points[0])
+
+
+def test_a_scout_point_that_becomes_occupied_retires() -> None:
+    m_k, belief = _wall_maps()
+    pdf = GMM([1.0], [[1.0, 1.0]], [0.04 * np.eye(2)])
+    plan = ScoutPlan(_goal([[5.0, 1.0]]), resolution=CELL, fraction=0.02, sensor_radius=0.5)
+    plan.augment(pdf, m_k, belief, 400)
+    point = plan.points[0].copy()
+    grown = m_k.occupied.copy()
+    r, c = int(point[1] / RES), int(point[0] / RES)
+    grown[r - 2 : r + 3, c - 2 : c + 3] = True  # a sensed obstacle now covers the point
+    out = plan.augment(pdf, OccupancyGrid(grown, RES), belief, 400)
+    assert not np.any(np.all(plan.points == point, axis=1))
+    assert np.all(np.linalg.norm(out.means[1:] - point, axis=1) > 0)

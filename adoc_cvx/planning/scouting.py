@@ -4,17 +4,22 @@ An obstacle of :math:`m_k` known only from the prior (a *belief*,
 :meth:`adoc_cvx.mapping.Mapper.belief_only_mask`) may be wrong. The plan trusts it: a route
 that goes around a believed wall never comes within sensor range of a gap the prior hides,
 so the swarm never learns of it. A swarm is many sensors, so the cheap way to learn is to send
-a few of them: for each component :math:`c` of the target PDF, compare the shortest grid
-path to the goal on :math:`m_k` (:math:`d_b`, the belief) with the one on the *optimistic*
-map :math:`m_k \setminus B` (:math:`d_o`, every belief-only cell passable). When
-:math:`d_o < d_b` by more than a grid cell, a hidden gap on the optimistic path would shorten
-the component's route by :math:`d_b - d_o`; the scout point is the last free cell of
-:math:`m_k` before that path enters the first belief-only cell. A component of weight
-:math:`f\,w_c` at the scout point (``fraction`` :math:`f`, at least one robot) is split off
-component :math:`c`; the tracking law sends the robots nearest to it. What they sense either
-opens the gap (the map change lowers the cost to go and the planner replans through it) or
-makes the wall sensed, which moves the optimistic path on (the next scout point) until
-:math:`d_o = d_b`, when the scouts rejoin the plan.
+a few of them. For each component :math:`c` of the target PDF and each goal component
+:math:`j`, compare the shortest grid path from :math:`\mu_c` to :math:`\mu_j` on
+:math:`m_k` (:math:`d_b`, the belief) with the one on the *optimistic* map
+:math:`m_k \setminus B` (:math:`d_o`, every belief-only cell passable; one Dijkstra per goal
+on each map). When :math:`d_b - d_o` exceeds two grid cells, a hidden gap on the optimistic
+path would shorten that route; the scout point is the last free cell of :math:`m_k` on the
+optimistic path before its first belief-only cell. A component of weight
+:math:`\max(f\,w_c\,w_j, 1/N)` (``fraction`` :math:`f`) at the point is added and the other
+weights are scaled to keep the mass, so the tracking law's capacity-constrained assignment
+sends the robots nearest to it. Like a frontier target (Yamauchi 1997), a point is kept until
+its belief cell is sensed (or the point itself becomes occupied), and a new point within the
+sensor radius of a kept one adds nothing. What the scouts sense either opens the gap (the
+map change lowers the cost to go and the planner replans through it) or makes the wall
+sensed, which moves the optimistic path on, and the next point with it, until
+:math:`d_o = d_b`; the scouts then rejoin the plan. A goal cut off on :math:`m_k` is the
+exploration's (:mod:`adoc_cvx.planning.exploration`), not the scouts'.
 
 Decisions (docs/decisions.md, "planning"):
 
@@ -85,7 +90,7 @@ class ScoutPlan:
         f = self._fields
         live = pdf.weights > 0
         means, weights = pdf.means[live], pdf.weights[live]
-        keep = f.still_useful(self.points, self._cells, means)
+        keep = f.still_open(self.points, self._cells)
         self.points, self._cells, self._weights = (
             self.points[keep],
             self._cells[keep],
@@ -136,19 +141,12 @@ class _Fields:
         r = np.clip(((points[:, 1] - self.origin[1]) / self.cell).astype(np.intp), 0, cy - 1)
         return r * cx + c
 
-    def still_useful(self, points: np.ndarray, cells: np.ndarray, means: np.ndarray) -> np.ndarray:
-        """Whether each scout point's belief cell is still belief-only and a hidden gap there
-        could still shorten the route of some component to some goal (straight line to the
-        point, then the optimistic path on)."""
+    def still_open(self, points: np.ndarray, cells: np.ndarray) -> np.ndarray:
+        """Whether each scout point's belief cell is still belief-only and the point itself
+        free on m_k (a frontier target stays until it is reached or invalid)."""
         if points.shape[0] == 0:
             return np.zeros(0, dtype=bool)
-        believed_only = self.believed[cells] & self.belief[cells]
-        here = self.d_optimistic[:, self.cells(points)]  # (L, S)
-        d_b = self.d_believed[:, self.cells(means)]  # (L, C)
-        line = np.linalg.norm(points[:, None, :] - means[None, :, :], axis=2)  # (S, C)
-        via = line[None, :, :] + here[:, :, None]  # (L, S, C)
-        gains = via < d_b[:, None, :] - 2 * self.cell
-        return believed_only & np.any(gains, axis=(0, 2))
+        return self.believed[cells] & self.belief[cells] & ~self.believed[self.cells(points)]
 
     def scout_points(self, means: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Scout points (S, 2), their belief cells (S,) and the (mean, goal) pair each

@@ -212,6 +212,16 @@ def test_wrong_prior_wall_never_ends_unreachable() -> None:
     # shows at y 1-2.5 (closed in truth), so the swarm is cut off there and must explore
     truth = [(3.75, 0.0, 4.25, 4.5), (3.75, 5.5, 4.25, 6.0)]
     prior = [(3.75, 0.0, 4.25, 1.0), (3.75, 2.5, 4.25, 6.0)]
-    result = run(load_config(_small(truth, prior, 600)), method="adoc")
-    assert result.status == "success", result.message
-    assert any(r.exploring for r in result.replan_records)
+    doc = _small(truth, prior, 600)
+    doc["planner"]["scout_fraction"] = 0.0  # no scouts: the swarm finds out at the gap
+    alone = run(load_config(doc), method="adoc")
+    assert alone.status == "success", alone.message
+    assert any(r.exploring for r in alone.replan_records)
+    # with scouts (the default) a scout looks at the wall on the straight way first and
+    # finds the real gap before the swarm reaches the believed one: no exploration stage,
+    # and a shorter run (decision "scouts look at the believed obstacles ...")
+    scouted = run(load_config(_small(truth, prior, 600)), method="adoc")
+    assert scouted.status == "success", scouted.message
+    assert not any(r.exploring for r in scouted.replan_records)
+    assert scouted.metrics["steps"] < alone.metrics["steps"]
+    assert scouted.metrics["mean_distance_km"] < alone.metrics["mean_distance_km"]

@@ -265,7 +265,8 @@ def test_route_detour_spells_out_the_unreachable_cases() -> None:
 def _wrong_prior_wall(feedback: str) -> dict:
     """8 x 6 km: the prior shows the wall's gap at y 1-2.5 (closed in truth) and the wall
     closed where its only real gap is (y 4.5-5.5): once the false gap is sensed, m_k cuts
-    the goal off and the plan explores through the believed wall."""
+    the goal off and the plan explores through the believed wall (no scouts: they would
+    find the real gap first, ``tests/test_exploration.py``)."""
     doc = config_to_dict(load_config("small"))
     doc["obstacles"] = {
         "truth": [{"rect": [3.75, 0.0, 4.25, 4.5]}, {"rect": [3.75, 5.5, 4.25, 6.0]}],
@@ -274,6 +275,7 @@ def _wrong_prior_wall(feedback: str) -> dict:
     doc["time"]["max_steps"] = 600
     doc["planner"]["solver"] = "emd"
     doc["planner"]["feedback"] = feedback
+    doc["planner"]["scout_fraction"] = 0.0
     return load_config(doc)
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from adoc_cvx.planning.interpolants import _CovarianceClasses, _unique_rows
+from adoc_cvx.planning.interpolants import _CovarianceClasses, _InterpolantStore, _unique_rows
 
 
 def test_unique_rows_equal_numpy_unique_along_axis_0() -> None:
@@ -30,3 +30,61 @@ def test_class_assignment_does_not_depend_on_the_order_of_the_input() -> None:
     ids_perm, err_perm = other.assign(covs[perm])
     assert err <= 0.05 + 1e-12 and err_perm == err
     np.testing.assert_array_equal(ids_perm, ids[perm])
+
+
+def _planted_store() -> tuple[_InterpolantStore, np.ndarray, np.ndarray, np.ndarray]:
+    """A store over 60 edges whose interpolants repeat 40 distinct (class, mean) points,
+    with the same mean under two classes planted too."""
+    rng = np.random.default_rng(5)
+    base_means = rng.uniform(0.0, 4.0, size=(20, 2))
+    base = np.concatenate([base_means, base_means])  # the same means ...
+    base_class = np.repeat([0, 1], 20)  # ... under two classes
+    counts = rng.integers(0, 6, size=60)
+    pick = rng.integers(0, 40, size=int(counts.sum()))
+    owner = np.repeat(np.arange(60), counts)
+    return (
+        _InterpolantStore(owner, base[pick], base_class[pick], counts, 2),
+        owner,
+        base[pick],
+        base_class[pick],
+    )
+
+
+def test_store_keeps_each_distinct_interpolant_once_and_every_edge_reads_its_own() -> None:
+    store, owner, means, classes = _planted_store()
+    assert len(store) == len(np.unique(np.column_stack([classes, means]), axis=0))
+    assert store.n_interpolants == owner.size > len(store)
+    # stored points are distinct
+    assert len(np.unique(np.column_stack([store.classes, store.means]), axis=0)) == len(store)
+    # every edge, in edge-major order, reads the point with its own mean and class
+    counts, index = store.edge_index(np.arange(60))
+    np.testing.assert_array_equal(counts, np.bincount(owner, minlength=60))
+    np.testing.assert_array_equal(store.means[index], means)
+    np.testing.assert_array_equal(store.classes[index], classes)
+    # a per-point value summed per edge equals the sum over the repeated interpolants
+    store.mass[:] = np.random.default_rng(6).uniform(size=len(store))
+    direct = np.bincount(owner, weights=store.mass[index], minlength=60)
+    for e in range(60):
+        at = np.flatnonzero(owner == e)
+        brute = sum(
+            store.mass[
+                np.flatnonzero(
+                    np.all(store.means == means[i], axis=1) & (store.classes == classes[i])
+                )[0]
+            ]
+            for i in at
+        )
+        assert direct[e] == brute
+
+
+def test_store_edges_of_points_and_class_slices_match_brute_force() -> None:
+    store, owner, means, classes = _planted_store()
+    _, index = store.edge_index(np.arange(60))
+    for c in (0, 1):
+        idx, pts, _ = store.select(c, None, 0.0, 0.1)
+        assert np.all(store.classes[idx] == c)
+        assert idx.size == np.count_nonzero(store.classes == c)
+        np.testing.assert_array_equal(pts, store.means[idx])
+    some = np.array([0, 3, len(store) - 1])
+    want = set(owner[np.isin(index, some)].tolist())
+    assert set(store.edges_of(some).tolist()) == want

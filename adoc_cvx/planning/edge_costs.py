@@ -146,7 +146,7 @@ class CostUpdate:
     bbox : tuple of float or None
         The changed region used, (x0, y0, x1, y1) km; None for a rebuild or no change.
     n_interpolants : int
-        Interpolant masses recomputed.
+        Interpolant masses recomputed (distinct (class, mean) points).
     n_nodes : int
         Node masses recomputed.
     n_changed_edges : int
@@ -383,7 +383,7 @@ class _EdgeCosts:
         Returns
         -------
         n_interpolants, n_nodes : int
-            Interpolant and node masses recomputed.
+            Interpolant (distinct points) and node masses recomputed.
         changed : ndarray of int
             Edges whose cost changed (``costs`` holds their new values).
         """
@@ -430,7 +430,7 @@ class _EdgeCosts:
             idx, pts, recheck = found
             store.mass[idx] = self.fields.field(c).mass(pts)
             store.occupied[idx[recheck]] = grid.is_occupied(pts[recheck])
-            touched[store.edge[idx]] = True
+            touched[store.edges_of(idx)] = True
             n_done += idx.size
         return n_done, touched
 

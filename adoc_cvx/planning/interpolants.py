@@ -22,9 +22,11 @@ paper's sizes, 13 classes for 586,812 interpolants). Means are never snapped.
 
 Storage
 -------
-:class:`_InterpolantStore` keeps the interpolants in (class, 1 km bucket row, bucket column)
-order, so that one class is one slice (a rebuild) and the interpolants near a changed box are
-a few contiguous slices per class (a local update).
+:class:`_InterpolantStore` keeps the distinct (class, mean) points of the interpolants (about
+half of them repeat exactly, e.g. on the edges i -> j and j -> i: 303,694 points for the
+paper roadmap's 586,812 interpolants) in (class, 1 km bucket row, bucket column) order, so that
+one class is one slice (a rebuild) and the points near a changed box are a few contiguous
+slices per class (a local update). Each point's mass is evaluated once; the edges read it.
 
 Decisions (docs/decisions.md, "planning"):
 
@@ -199,8 +201,15 @@ def _within(
 
 
 class _InterpolantStore:
-    r"""The interior interpolants of every edge, in (class, bucket row, bucket column) order,
-    with their obstacle masses and occupancy under the current map.
+    r"""The interior interpolants of every edge, stored as distinct (class, mean) points in
+    (class, bucket row, bucket column) order, with their obstacle masses and occupancy under
+    the current map.
+
+    About half of the interpolants repeat another one exactly (the same class and mean, e.g.
+    on the edges i -> j and j -> i); the mass and occupancy of each distinct point are
+    evaluated once and every edge reads them through :meth:`edge_index`. The masses are
+    evaluated point by point, so the edge sums equal those over the repeated interpolants
+    bit for bit.
 
     Parameters
     ----------
@@ -216,12 +225,14 @@ class _InterpolantStore:
 
     Attributes
     ----------
-    edge, means, classes : ndarray, shape (M,), (M, 2), (M,)
-        Edge, mean and class of each stored interpolant (storage order).
-    mass : ndarray, shape (M,)
+    means, classes : ndarray, shape (P, 2), (P,)
+        Mean and class of each stored distinct point (storage order), P <= M.
+    mass : ndarray, shape (P,)
         :math:`\langle g_{\iota j}^n, m_k\rangle` (0 before any map).
-    occupied : ndarray of bool, shape (M,)
+    occupied : ndarray of bool, shape (P,)
         Whether the mean lies in an occupied cell of :math:`m_k`.
+    n_interpolants : int
+        M, the interpolants over all edges.
     """
 
     def __init__(
@@ -235,27 +246,44 @@ class _InterpolantStore:
         self.edge_start = np.cumsum(counts) - counts  # edge-major positions
         self.edge_count = counts
         self.n_classes = n_classes
+        self.n_interpolants = int(owner.shape[0])
+        if owner.size:
+            rows = np.column_stack([classes.astype(float), means])
+            points, inverse = _unique_rows(rows)
+            point_means, point_classes = points[:, 1:], points[:, 0].astype(np.intp)
+        else:
+            point_means, point_classes = means, classes
+            inverse = np.zeros(0, dtype=np.intp)
         # storage order: by (class, bucket row, bucket column), so that one class is one
         # slice (a rebuild) and a box is a few slices per class (a local update)
-        self.bucket_origin = means.min(axis=0) if owner.size else np.zeros(2)
-        cells = np.floor((means - self.bucket_origin) / _BUCKET_KM).astype(np.intp)
+        self.bucket_origin = point_means.min(axis=0) if owner.size else np.zeros(2)
+        cells = np.floor((point_means - self.bucket_origin) / _BUCKET_KM).astype(np.intp)
         self.n_buckets = (
             (int(cells[:, 0].max()) + 1, int(cells[:, 1].max()) + 1) if owner.size else (1, 1)
         )
         nbx, nby = self.n_buckets
-        key = (classes * nby + cells[:, 1]) * nbx + cells[:, 0]
+        key = (point_classes * nby + cells[:, 1]) * nbx + cells[:, 0]
         order = np.argsort(key, kind="stable")
         self.bucket_ptr = np.searchsorted(key[order], np.arange(self.n_classes * nbx * nby + 1))
-        self.edge = owner[order]
-        self.means = means[order]
-        self.classes = classes[order]
-        self.edge_to_storage = np.empty_like(order)
-        self.edge_to_storage[order] = np.arange(order.size)
-        self.mass = np.zeros(owner.shape[0])
-        self.occupied = np.zeros(owner.shape[0], dtype=bool)
+        self.means = point_means[order]
+        self.classes = point_classes[order]
+        rank = np.empty_like(order)
+        rank[order] = np.arange(order.size)
+        self.edge_to_storage = rank[inverse]  # edge-major interpolant -> stored point
+        # the edges of each stored point (CSR), for the edges a local update touches
+        by_point = np.argsort(self.edge_to_storage, kind="stable")
+        self._point_edges = owner[by_point]
+        self._point_ptr = np.searchsorted(self.edge_to_storage[by_point], np.arange(order.size + 1))
+        self.mass = np.zeros(order.size)
+        self.occupied = np.zeros(order.size, dtype=bool)
 
     def __len__(self) -> int:
-        return int(self.edge.shape[0])
+        return int(self.means.shape[0])
+
+    def edges_of(self, idx: np.ndarray) -> np.ndarray:
+        """Edges holding the stored points ``idx`` (with repeats), shape (k,)."""
+        starts = self._point_ptr[idx]
+        return self._point_edges[_segment_index(starts, self._point_ptr[idx + 1] - starts)]
 
     def _class_bounds(self, c: int) -> tuple[int, int]:
         per_class = self.n_buckets[0] * self.n_buckets[1]

@@ -257,7 +257,8 @@ class Roadmap:
 
     @property
     def n_interpolants(self) -> int:
-        """Cached interpolants (over all edges whose cost depends on the map)."""
+        """Distinct cached interpolants, (class, mean) points (over all edges whose cost depends
+        on the map; repeats are evaluated once)."""
         return len(self._costs.store)
 
     @property

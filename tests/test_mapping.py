@@ -510,3 +510,22 @@ def test_hilbert_map_releases_a_held_cell_sensed_free_after_a_change() -> None:
     update = mapper.update(robots)
     assert update.changed
     assert not mapper.obstacle_map().occupied[truth.occupied].any()
+
+
+def test_obstacle_field_repeated_local_updates_follow_every_map() -> None:
+    # equal-sized boxes reuse one cached kernel spectrum; the field is updated in place
+    region = Region(8.0, 6.0)
+    cov = np.array([[0.3, 0.1], [0.1, 0.2]])
+    boxes = [(1.0, 1.0, 2.0, 2.0), (5.0, 3.0, 6.0, 4.0), (3.0, 4.0, 4.0, 5.0), (5.0, 3.0, 6.0, 4.0)]
+    shapes: list = []
+    grid = rasterize(shapes, region, 0.05)
+    field = ObstacleField(grid, cov)
+    first = field.field
+    for k, box in enumerate(boxes):
+        # the last box removes the rectangle the second one added
+        shapes = [shapes[0], shapes[2]] if k == 3 else [*shapes, Rect(*box)]
+        new = rasterize(shapes, region, 0.05)
+        field.update(new, box)
+        np.testing.assert_allclose(field.field, ObstacleField(new, cov).field, atol=1e-6)
+    assert not first.any()  # a field taken earlier is a copy: updates leave it alone
+    assert len(field._kernel_spectra) == 1  # four boxes of one size: one FFT shape

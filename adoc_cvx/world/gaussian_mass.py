@@ -117,6 +117,9 @@ class _GridSpectrum:
         self.spectrum = sp_fft.rfft2(np.asarray(image, dtype=np.float32), self.fshape)
 
 
+_KERNEL_SPECTRA = 8  # kernel spectra an ObstacleField keeps (least recently used dropped)
+
+
 class ObstacleField:
     r"""The smoothed obstacle field :math:`F = m * K_\Sigma` for one covariance.
 
@@ -139,15 +142,29 @@ class ObstacleField:
         self.grid = grid
         self.kernel = _cell_kernel(self.covariance, grid.resolution).astype(np.float32)
         self._pad = ((self.kernel.shape[0] - 1) // 2, (self.kernel.shape[1] - 1) // 2)
+        self._kernel_spectra: dict[tuple[int, ...], np.ndarray] = {}
         self._field = self._convolve(grid.occupied, _spectrum)
 
     @property
     def field(self) -> np.ndarray:
         """F on the padded lattice, float32, shape (ny + 2 hy, nx + 2 hx); entry (i, j) is the
-        cell centre (i - hy, j - hx) of the grid. Read-only."""
-        view = self._field.view()
-        view.setflags(write=False)
-        return view
+        cell centre (i - hy, j - hx) of the grid. A read-only copy (:meth:`update` changes
+        the field in place)."""
+        out = self._field.copy()
+        out.setflags(write=False)
+        return out
+
+    def _kernel_spectrum(self, fshape: tuple[int, ...]) -> np.ndarray:
+        """rfft2 of the kernel zero-padded to ``fshape``, cached: local updates of one
+        field mostly meet the same few FFT shapes."""
+        cache = self._kernel_spectra
+        spec = cache.pop(fshape, None)
+        if spec is None:
+            spec = sp_fft.rfft2(self.kernel, fshape)
+            if len(cache) >= _KERNEL_SPECTRA:
+                del cache[next(iter(cache))]  # least recently used
+        cache[fshape] = spec
+        return spec
 
     def _convolve(self, image: np.ndarray, spectrum: _GridSpectrum | None = None) -> np.ndarray:
         """Full linear convolution of ``image`` with the kernel (FFT), clipped to [0, 1]."""
@@ -222,14 +239,12 @@ class ObstacleField:
         ky, kx = self.kernel.shape
         out_shape = (delta.shape[0] + ky - 1, delta.shape[1] + kx - 1)
         fshape = tuple(sp_fft.next_fast_len(n, real=True) for n in out_shape)
-        spec = sp_fft.rfft2(delta.astype(np.float32), fshape) * sp_fft.rfft2(self.kernel, fshape)
+        spec = sp_fft.rfft2(delta.astype(np.float32), fshape) * self._kernel_spectrum(fshape)
         change = sp_fft.irfft2(spec, fshape)[: out_shape[0], : out_shape[1]]
         # Window r0:r1 of the grid maps to rows r0:r1 + ky - 1 of the padded field.
-        field = self._field.copy()
-        window = field[r0 : r0 + out_shape[0], c0 : c0 + out_shape[1]]
+        window = self._field[r0 : r0 + out_shape[0], c0 : c0 + out_shape[1]]
         window += change
         np.clip(window, 0.0, 1.0, out=window)
-        self._field = field
 
 
 def _bbox_to_slices(

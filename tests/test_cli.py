@@ -90,6 +90,21 @@ def test_python_dash_m_runs_the_cli_with_its_exit_codes(tmp_path: Path) -> None:
     assert failed.returncode != 0 and "robots.count" in failed.stderr
 
 
+def test_a_run_without_figures_loads_no_plotting_or_table_library(tmp_path: Path) -> None:
+    # matplotlib only when figures are written; pandas, pyarrow and dask never in a run
+    code = (
+        "import sys\n"
+        "from adoc_cvx.cli import main\n"
+        f"main(['run', 'small', '--out', {str(tmp_path / 'run')!r}, '-q', '--set',"
+        " 'output.figures=false', '--set', 'time.max_steps=2'])\n"
+        "heavy = ('matplotlib', 'pandas', 'pyarrow', 'dask', 'distributed', 'PIL')\n"
+        "print(sorted({m.split('.')[0] for m in sys.modules} & set(heavy)))\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert (tmp_path / "run" / "metrics.json").exists(), done.stderr
+    assert done.stdout.strip().splitlines()[-1] == "[]", done.stdout
+
+
 def test_version_and_help_in_process(capsys) -> None:
     code, out, _ = _main(capsys, "--version")
     assert code == 0 and out.strip() == f"adoc-cvx {__version__}"

@@ -26,7 +26,6 @@ import numpy as np
 
 from adoc_cvx.io import atomic_write
 
-from ._figures import plot_family_boxes, plot_success_heatmap
 from .table import read_results
 
 __all__ = ["build_report", "sweep_statistics", "success_rates", "SweepReport", "REPORT_DIR"]
@@ -241,7 +240,10 @@ def _slug(name: Any) -> str:
 
 
 def _write_figures(table, rates, group: str, out: Path) -> list[Path]:
+    # matplotlib only when figures are drawn (``adoc-cvx run`` imports this package)
     from adoc_cvx.viz import save_figure
+
+    from ._figures import plot_family_boxes, plot_success_heatmap
 
     runs = _runs(table)
     metrics = [(c, label) for c, label in _metrics(table) if c in BOX_METRICS]

@@ -7,14 +7,17 @@ import numbers
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from functools import cached_property
+from typing import TYPE_CHECKING
 
 import numpy as np
-from matplotlib.path import Path
 from numpy.typing import ArrayLike
 
 from adoc_cvx.exceptions import ConfigError
 from adoc_cvx.params import Checks
 from adoc_cvx.world.grid import OccupancyGrid
+
+if TYPE_CHECKING:
+    import matplotlib.path
 
 
 def _is_real(value: object) -> bool:
@@ -278,7 +281,10 @@ class Polygon:
         return abs(self._signed_area(np.asarray(self.vertices)))
 
     @cached_property
-    def _path(self) -> Path:
+    def _path(self) -> matplotlib.path.Path:
+        # imported here: a run without polygons or figures does not load matplotlib
+        from matplotlib.path import Path
+
         return Path(np.asarray(self.vertices), closed=False)
 
     def contains(self, points: ArrayLike) -> np.ndarray:

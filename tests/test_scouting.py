@@ -155,3 +155,16 @@ def test_a_scout_point_that_becomes_occupied_retires() -> None:
     out = plan.augment(pdf, OccupancyGrid(grown, RES), belief, 400)
     assert not np.any(np.all(plan.points == point, axis=1))
     assert np.all(np.linalg.norm(out.means[1:] - point, axis=1) > 0)
+
+
+@pytest.mark.parametrize(("shape", "resolution"), [((40, 60), 0.2), ((37, 41), 0.5), ((9, 7), 0.1)])
+def test_coarse_occupancy_is_the_any_over_each_block(shape, resolution) -> None:
+    """Brute force: a coarse cell is blocked iff some map cell inside it is occupied (the
+    grid padded with free cells to whole blocks)."""
+    occ = np.random.default_rng(3).random(shape) < 0.07
+    blocked, cell = coarse_occupancy(OccupancyGrid(occ, RES), resolution)
+    f = max(1, round(resolution / RES))
+    assert cell == pytest.approx(f * RES)
+    for r in range(blocked.shape[0]):
+        for c in range(blocked.shape[1]):
+            assert blocked[r, c] == occ[r * f : (r + 1) * f, c * f : (c + 1) * f].any()

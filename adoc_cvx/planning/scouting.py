@@ -68,6 +68,7 @@ class ScoutPlan:
         self.fraction = float(fraction)
         self._key: tuple[OccupancyGrid, OccupancyGrid] | None = None
         self._fields: _Fields | None = None
+        self.n_field_updates = 0  # Dijkstra pairs computed (the coarse maps changed)
         #: the scout points being visited, (S, 2), their belief cells (S,) and weights (S,)
         self.points = np.zeros((0, 2))
         self._cells = np.zeros(0, dtype=np.intp)
@@ -85,7 +86,7 @@ class ScoutPlan:
             )
             return pdf
         if self._key is None or self._key[0] is not obstacle_map or self._key[1] is not belief_only:
-            self._fields = _Fields(obstacle_map, belief_only, self.goal_means, self.resolution)
+            self._update_fields(obstacle_map, belief_only)
             self._key = (obstacle_map, belief_only)
         f = self._fields
         live = pdf.weights > 0
@@ -112,28 +113,42 @@ class ScoutPlan:
             return pdf
         return with_scouts(pdf, self.points, self._weights)
 
+    def _update_fields(self, obstacle_map: OccupancyGrid, belief_only: OccupancyGrid) -> None:
+        """The coarse maps of this step; the Dijkstras only when m_k's or the optimistic
+        map's coarse cells changed (fine sensing changes every step, the coarse maps
+        rarely)."""
+        believed, optimistic, belief, cell = _coarse_maps(
+            obstacle_map, belief_only, self.resolution
+        )
+        f = self._fields
+        if f is None or f.shape != believed.shape:
+            f = self._fields = _Fields(cell, obstacle_map.origin, believed.shape, self.goal_means)
+        f.belief = belief.ravel()
+        # each Dijkstra only when its own coarse map changed
+        if not np.array_equal(f.believed, believed.ravel()):
+            f.believed = believed.ravel()
+            f.d_believed, _ = _distances(believed, cell, f.goal_cells)
+            self.n_field_updates += 1
+        if not np.array_equal(f.optimistic, optimistic.ravel()):
+            f.optimistic = optimistic.ravel()
+            f.d_optimistic, f.pred = _distances(optimistic, cell, f.goal_cells)
+            self.n_field_updates += 1
+
 
 class _Fields:
     """Dijkstras from each goal cell on the coarse grid of m_k and of the optimistic map."""
 
     def __init__(
-        self, obstacle_map: OccupancyGrid, belief_only: OccupancyGrid, goals: np.ndarray, res
+        self, cell: float, origin: tuple[float, float], shape: tuple[int, int], goals: np.ndarray
     ) -> None:
-        believed, cell = coarse_occupancy(obstacle_map, res)
-        sensed = OccupancyGrid(
-            obstacle_map.occupied & ~belief_only.occupied,
-            obstacle_map.resolution,
-            obstacle_map.origin,
-        )
-        optimistic, _ = coarse_occupancy(sensed, res)
-        self.belief = coarse_occupancy(belief_only, res)[0].ravel()
-        self.shape, self.cell, self.origin = believed.shape, cell, obstacle_map.origin
-        self.believed = believed.ravel()
-        goal_cells = self.cells(goals)
+        self.shape, self.cell, self.origin = shape, cell, origin
+        self.goal_cells = self.cells(goals)
+        empty = np.full(shape[0] * shape[1], -1, dtype=np.int8)  # equals no coarse map
+        self.believed = self.optimistic = self.belief = empty
         #: (L, cells) distances to each goal on m_k and on the optimistic map, whose
         #: predecessors lead each cell's shortest path toward the goal
-        self.d_believed, _ = _distances(believed, cell, goal_cells)
-        self.d_optimistic, self.pred = _distances(optimistic, cell, goal_cells)
+        self.d_believed = self.d_optimistic = np.zeros((0, shape[0] * shape[1]))
+        self.pred = np.zeros((0, shape[0] * shape[1]), dtype=np.int32)
 
     def cells(self, points: np.ndarray) -> np.ndarray:
         cy, cx = self.shape
@@ -176,6 +191,20 @@ class _Fields:
         )
 
 
+def _coarse_maps(
+    obstacle_map: OccupancyGrid, belief_only: OccupancyGrid, resolution: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """m_k, the optimistic map m_k minus the belief-only cells, and the belief-only cells on
+    the coarse grid (a coarse cell is blocked when a map cell inside is), and its cell."""
+    believed, cell = coarse_occupancy(obstacle_map, resolution)
+    sensed = OccupancyGrid(
+        obstacle_map.occupied & ~belief_only.occupied, obstacle_map.resolution, obstacle_map.origin
+    )
+    optimistic, _ = coarse_occupancy(sensed, resolution)
+    belief, _ = coarse_occupancy(belief_only, resolution)
+    return believed, optimistic, belief, cell
+
+
 def _distances(blocked: np.ndarray, cell: float, sources: np.ndarray):
     """(len(sources), cells) distances and predecessors; a blocked source reaches nothing."""
     graph = grid_graph(blocked, cell)
@@ -203,7 +232,19 @@ def scout_points(
     pairs : ndarray of int, shape (S, 2)
         The row of ``means`` and the goal component each point serves.
     """
-    return _Fields(obstacle_map, belief_only, goal_means, resolution).scout_points(means)
+    plan = ScoutPlan(
+        GMM(
+            np.ones(len(goal_means)),
+            goal_means,
+            np.tile(np.eye(2), (len(goal_means), 1, 1)),
+            normalize=True,
+        ),
+        resolution=resolution,
+        fraction=1.0,
+        sensor_radius=0.0,
+    )
+    plan._update_fields(obstacle_map, belief_only)
+    return plan._fields.scout_points(means)
 
 
 def with_scouts(pdf: GMM, points: np.ndarray, weights: np.ndarray) -> GMM:

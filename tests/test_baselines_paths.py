@@ -7,6 +7,7 @@ import itertools
 import networkx as nx
 import numpy as np
 import pytest
+from _grids import networkx_grid_graph
 
 from adoc_cvx.methods import assign_goals
 from adoc_cvx.planning import GridPathPlanner, grid_graph
@@ -54,24 +55,14 @@ def test_grid_graph_distances_match_networkx() -> None:
     blocked = np.zeros((5, 6), dtype=bool)
     blocked[1:4, 2] = True
     graph = grid_graph(blocked, 0.5)
-    g = nx.Graph()
+    g = networkx_grid_graph(blocked, 0.5)
     cy, cx = blocked.shape
-    for r, c in itertools.product(range(cy), range(cx)):
-        if blocked[r, c]:
-            continue
-        for dr, dc in ((0, 1), (1, 0), (1, 1), (1, -1)):
-            r2, c2 = r + dr, c + dc
-            if not (0 <= r2 < cy and 0 <= c2 < cx) or blocked[r2, c2]:
-                continue
-            if dr and dc and (blocked[r + dr, c] or blocked[r, c + dc]):
-                continue
-            g.add_edge(r * cx + c, r2 * cx + c2, weight=0.5 * np.hypot(dr, dc))
     from scipy.sparse import csgraph
 
     dist = csgraph.dijkstra(graph, directed=False, indices=[0])[0]
-    ref = nx.single_source_dijkstra_path_length(g, 0)
-    for node, d in ref.items():
-        assert dist[node] == pytest.approx(d)
+    ref = nx.single_source_dijkstra_path_length(g, (0, 0))
+    for (r, c), d in ref.items():
+        assert dist[r * cx + c] == pytest.approx(d)
     assert np.isinf(dist[[r * cx + 2 for r in range(1, 4)]]).all()
 
 

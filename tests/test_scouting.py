@@ -6,6 +6,7 @@ from __future__ import annotations
 import networkx as nx
 import numpy as np
 import pytest
+from _grids import networkx_grid_graph
 
 from adoc_cvx.ot import GMM
 from adoc_cvx.planning import ScoutPlan, scout_points, with_scouts
@@ -27,25 +28,6 @@ def _wall_maps(gap_top: bool = True) -> tuple[OccupancyGrid, OccupancyGrid]:
     return OccupancyGrid(occ, RES), OccupancyGrid(occ.copy(), RES)
 
 
-def _coarse_graph(blocked: np.ndarray) -> nx.Graph:
-    """Brute force: the 8-connected coarse grid without corner cutting, in networkx."""
-    g = nx.Graph()
-    cy, cx = blocked.shape
-    for r in range(cy):
-        for c in range(cx):
-            if blocked[r, c]:
-                continue
-            g.add_node((r, c))
-            for dr, dc in ((0, 1), (1, 0), (1, 1), (1, -1)):
-                r2, c2 = r + dr, c + dc
-                if not (0 <= r2 < cy and 0 <= c2 < cx) or blocked[r2, c2]:
-                    continue
-                if dr and dc and (blocked[r + dr, c] or blocked[r, c + dc]):
-                    continue
-                g.add_edge((r, c), (r2, c2), weight=CELL * np.hypot(dr, dc))
-    return g
-
-
 def _goal(means: list[list[float]], weights: list[float] | None = None) -> GMM:
     n = len(means)
     return GMM(weights or [1.0 / n] * n, means, [0.04 * np.eye(2)] * n)
@@ -62,7 +44,7 @@ def test_scout_point_is_the_last_free_cell_of_an_optimistic_shortest_path() -> N
     assert points.shape == (1, 2) and pairs.tolist() == [[0, 0]]
     blocked, _ = coarse_occupancy(m_k, CELL)
     optimistic, _ = coarse_occupancy(OccupancyGrid(m_k.occupied & ~belief.occupied, RES), CELL)
-    g_opt, g_bel = _coarse_graph(optimistic), _coarse_graph(blocked)
+    g_opt, g_bel = networkx_grid_graph(optimistic, CELL), networkx_grid_graph(blocked, CELL)
     start, target, point = _cell(mean[0]), _cell(goal[0]), _cell(points[0])
     d_opt = nx.dijkstra_path_length(g_opt, start, target)
     # the believed route goes round by the gap: a hidden gap on the straight line saves more

@@ -432,6 +432,20 @@ def _segment_meets_cells(
 # --------------------------------------------------------------------------------------
 
 
+def _changed_window(
+    changed: np.ndarray, old_distance: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, tuple[int, int, int, int]]:
+    """The rows and columns holding changed cells, and the window (r0, r1, c0, c1) of the
+    cells within the largest old distance of their box: no other cell can change."""
+    ny, nx = changed.shape
+    rows = np.flatnonzero(changed.any(axis=1))
+    cols = np.flatnonzero(changed.any(axis=0))
+    reach = int(math.ceil(float(old_distance.max())))
+    r0, r1 = max(rows[0] - reach, 0), min(rows[-1] + reach + 1, ny)
+    c0, c1 = max(cols[0] - reach, 0), min(cols[-1] + reach + 1, nx)
+    return rows, cols, (int(r0), int(r1), int(c0), int(c1))
+
+
 def _updated_centre_distance(
     old_occupied: np.ndarray, old_distance: np.ndarray, occupied: np.ndarray
 ) -> np.ndarray | None:
@@ -467,11 +481,7 @@ def _added_centre_distance(
     """
     added = occupied & ~old_occupied
     ny, nx = occupied.shape
-    rows = np.flatnonzero(added.any(axis=1))
-    cols = np.flatnonzero(added.any(axis=0))
-    reach = int(math.ceil(float(old_distance.max())))
-    r0, r1 = max(rows[0] - reach, 0), min(rows[-1] + reach + 1, ny)
-    c0, c1 = max(cols[0] - reach, 0), min(cols[-1] + reach + 1, nx)
+    rows, cols, (r0, r1, c0, c1) = _changed_window(added, old_distance)
     rr = np.arange(r0, r1)[:, None]
     cc = np.arange(c0, c1)[None, :]
     chebyshev = np.maximum(
@@ -505,11 +515,7 @@ def _removed_centre_distance(
     """
     removed = old_occupied & ~occupied
     ny, nx = occupied.shape
-    rows = np.flatnonzero(removed.any(axis=1))
-    cols = np.flatnonzero(removed.any(axis=0))
-    reach = int(math.ceil(float(old_distance.max())))
-    r0, r1 = max(rows[0] - reach, 0), min(rows[-1] + reach + 1, ny)
-    c0, c1 = max(cols[0] - reach, 0), min(cols[-1] + reach + 1, nx)
+    rows, cols, (r0, r1, c0, c1) = _changed_window(removed, old_distance)
     if (r1 - r0) * (c1 - c0) > 0.5 * ny * nx:
         return None
     to_removed = ndimage.distance_transform_edt(~removed[r0:r1, c0:c1])

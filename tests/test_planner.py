@@ -454,6 +454,30 @@ def test_a_stay_costs_one_step_on_goal_nodes_too():
     assert planner.finished and steps <= 1.2 * (8.5 - 1.0) / STEP  # 7.5 km at D per step
 
 
+def test_a_move_shorter_than_half_a_step_costs_a_stay():
+    """A component just off a node (0.4 of a step away): its move onto the node takes a step
+    and moves nothing, so it is charged like a stay; a component a step away is not. Without
+    the charge the move onto the node beat moving on, and a paced segment that replans kept
+    the component there (serpentine seed 0: ~120 steps, decision "staying costs one step")."""
+    goal = GMM([1.0], [[8.5, 4.0]], [0.4 * np.eye(2)])
+    means, covs = collocation_components(REGION.width, REGION.height)
+    params = PlannerParams(d_th=D_TH, step_length=STEP, solver="CLARABEL")
+    roadmap = Roadmap(means, covs, goal, params)
+    planner = ADOCPlanner(roadmap, goal, params)
+    grid = _grid()
+    start = GMM([1.0], [[1.0, 4.0]], [0.4 * np.eye(2)])
+    planner.reset(start, grid)
+    roadmap.update_costs(grid)
+    node = int(np.argmin(np.linalg.norm(roadmap.node_means - [4.5, 4.5], axis=1)))
+    for offset, charged in ((0.4 * STEP, True), (1.0 * STEP, False)):
+        mean = roadmap.node_means[node] + [offset, 0.0]
+        near = GMM([1.0], [mean], roadmap.node_covariances[node][None])
+        costs, _ = planner._stage_costs(near)
+        plain = roadmap.transport_costs(near.means, near.covariances).cost[0, node]
+        extra = planner.stay_penalty if charged else 0.0
+        assert costs.cost[0, node] == pytest.approx(plain + extra, rel=1e-12)
+
+
 # --------------------------------------------------------------- weights that do not fit
 
 

@@ -378,14 +378,20 @@ class ADOCPlanner(_Replanning):
 
     def _stage_costs(self, start: GMM) -> tuple[TransportCosts, np.ndarray]:
         """Stage costs (37) from every component of ``start`` on the active sets (47), a stay
-        on a node (collocation or goal) charged ``stay_penalty``; and the columns J that some
-        component may move to."""
+        on a node (collocation or goal), or a move to a node shorter than half a step,
+        charged ``stay_penalty``; and the columns J that some component may move to."""
         roadmap = self.roadmap
         costs = roadmap.transport_costs(start.means, start.covariances, d_th=self.d_th)
         stage = costs.cost
         match = costs.node_match
         stays = np.flatnonzero(match >= 0)
         stage[stays, match[stays]] += self.stay_penalty
+        # a move shorter than half a step is a stay too (it takes a step and the robots do not
+        # move: the tracking law holds a target within half a step); without the charge a
+        # component just off a node "moves onto it" for ever (decision "staying costs one step")
+        near = (costs.w2_squared > 0) & (costs.w2_squared < (0.5 * self.roadmap.step_length) ** 2)
+        near[stays, match[stays]] = False
+        stage[near] += self.stay_penalty
         cols = np.flatnonzero(np.isfinite(stage).any(axis=0))
         return costs, cols
 

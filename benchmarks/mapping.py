@@ -133,36 +133,25 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     results.update(bench_mapper("grid", truth, prior, 100_000, repeats, args.seed))
 
     # the distance field of a map that changed in a 0.5 km block: from scratch, and updated
-    # from the previous map's (OccupancyGrid.with_occupied), side by side
-    changed = prior.occupied.copy()
-    changed[150:160, 300:310] = True
-
-    def field_full() -> object:
-        return OccupancyGrid(changed, prior.resolution, prior.origin).distance_field
-
-    def field_updated() -> object:
-        base = OccupancyGrid(prior.occupied, prior.resolution, prior.origin)
-        base.__dict__["_centre_distance"] = base_distance  # as if computed at the last step
-        return base.with_occupied(changed).distance_field
-
+    # from the previous map's (OccupancyGrid.with_occupied), side by side; a block added,
+    # then a 0.5 km block of a wall removed (the wall x 7-8 km, y 7-7.5 km)
     base_distance = OccupancyGrid(prior.occupied, prior.resolution)._centre_distance
-    results["distance_field_full"], _ = median_ms(field_full, repeats)
-    results["distance_field_updated"], _ = median_ms(field_updated, repeats)
+    added = prior.occupied.copy()
+    added[150:160, 300:310] = True
+    removed = prior.occupied.copy()
+    removed[140:150, 140:150] = False
+    for key, changed in (("distance_field", added), ("distance_field_removed", removed)):
 
-    # the same after a 0.5 km block of a wall vanished (the wall x 7-8 km, y 7-7.5 km)
-    opened = prior.occupied.copy()
-    opened[140:150, 140:150] = False
+        def field_full(changed=changed) -> object:
+            return OccupancyGrid(changed, prior.resolution, prior.origin).distance_field
 
-    def opened_full() -> object:
-        return OccupancyGrid(opened, prior.resolution, prior.origin).distance_field
+        def field_updated(changed=changed) -> object:
+            base = OccupancyGrid(prior.occupied, prior.resolution, prior.origin)
+            base.__dict__["_centre_distance"] = base_distance  # as if computed at the last step
+            return base.with_occupied(changed).distance_field
 
-    def opened_updated() -> object:
-        base = OccupancyGrid(prior.occupied, prior.resolution, prior.origin)
-        base.__dict__["_centre_distance"] = base_distance
-        return base.with_occupied(opened).distance_field
-
-    results["distance_field_removed_full"], _ = median_ms(opened_full, repeats)
-    results["distance_field_removed_updated"], _ = median_ms(opened_updated, repeats)
+        results[f"{key}_full"], _ = median_ms(field_full, repeats)
+        results[f"{key}_updated"], _ = median_ms(field_updated, repeats)
 
     means = rng.uniform([0.0, 0.0], [20.0, 16.0], size=(600_000, 2))
     cov = 0.5 * np.eye(2)

@@ -427,20 +427,26 @@ def test_pace_bounds_how_fast_each_planned_component_moves(pace):
 # ----------------------------------------------------------------------- goal in transit
 
 
+def _planner_from_the_left(goal: GMM) -> tuple[ADOCPlanner, Roadmap, OccupancyGrid]:
+    """A CLARABEL planner on the test map, reset with one component at (1, 4) and its edge
+    costs computed."""
+    means, covs = collocation_components(REGION.width, REGION.height)
+    params = PlannerParams(d_th=D_TH, step_length=STEP, solver="CLARABEL")
+    roadmap = Roadmap(means, covs, goal, params)
+    planner = ADOCPlanner(roadmap, goal, params)
+    grid = _grid()
+    planner.reset(GMM([1.0], [[1.0, 4.0]], [0.4 * np.eye(2)]), grid)
+    roadmap.update_costs(grid)
+    return planner, roadmap, grid
+
+
 def test_a_stay_costs_one_step_on_goal_nodes_too():
     # goals at x = 4.5 and 8.5 on one line, the near one on the far one's route: mass bound
     # for the far goal that reaches the near goal's node must go on. A free stay there ties
     # with moving on (the cost to go drops by the hop's cost), so the LP may park it
     # (measured on the five-goal scenario: docs/decisions.md, "staying costs one step").
     goal = GMM([0.3, 0.7], [[4.5, 4.0], [8.5, 4.0]], [0.4 * np.eye(2)] * 2)
-    start = GMM([1.0], [[1.0, 4.0]], [0.4 * np.eye(2)])
-    means, covs = collocation_components(REGION.width, REGION.height)
-    params = PlannerParams(d_th=D_TH, step_length=STEP, solver="CLARABEL")
-    roadmap = Roadmap(means, covs, goal, params)
-    planner = ADOCPlanner(roadmap, goal, params)
-    grid = _grid()
-    planner.reset(start, grid)
-    roadmap.update_costs(grid)
+    planner, roadmap, grid = _planner_from_the_left(goal)
     on_goal = GMM([1.0], goal.means[:1], goal.covariances[:1])  # exactly the near goal's node
     costs, _ = planner._stage_costs(on_goal)
     node = roadmap.n_collocation  # the near goal's node
@@ -460,14 +466,7 @@ def test_a_move_shorter_than_half_a_step_costs_a_stay():
     the charge the move onto the node beat moving on, and a paced segment that replans kept
     the component there (serpentine seed 0: ~120 steps, decision "staying costs one step")."""
     goal = GMM([1.0], [[8.5, 4.0]], [0.4 * np.eye(2)])
-    means, covs = collocation_components(REGION.width, REGION.height)
-    params = PlannerParams(d_th=D_TH, step_length=STEP, solver="CLARABEL")
-    roadmap = Roadmap(means, covs, goal, params)
-    planner = ADOCPlanner(roadmap, goal, params)
-    grid = _grid()
-    start = GMM([1.0], [[1.0, 4.0]], [0.4 * np.eye(2)])
-    planner.reset(start, grid)
-    roadmap.update_costs(grid)
+    planner, roadmap, grid = _planner_from_the_left(goal)
     node = int(np.argmin(np.linalg.norm(roadmap.node_means - [4.5, 4.5], axis=1)))
     for offset, charged in ((0.4 * STEP, True), (1.0 * STEP, False)):
         mean = roadmap.node_means[node] + [offset, 0.0]

@@ -529,21 +529,28 @@ def test_segment_fractions_bound_the_sample_spacing() -> None:
         grid.segments_blocked(steps, steps[:2])
 
 
-def test_distance_field_updated_around_changes_equals_the_full_transform(monkeypatch) -> None:
-    # OccupancyGrid.with_occupied updates the distance transform in a window around the
-    # changed cells; it must equal the transform from scratch to the bit, on random maps
-    # with added and removed blocks (including the only obstacle, and changes at borders)
+def _count_windowed(monkeypatch, name: str) -> list[bool]:
+    """Wrap the windowed update ``adoc_cvx.world.grid.<name>``; the list records, per call,
+    whether the window was taken (the update returned a field, not None)."""
     import adoc_cvx.world.grid as grid_module
 
-    real = grid_module._updated_centre_distance
-    windowed = []
+    real = getattr(grid_module, name)
+    windowed: list[bool] = []
 
     def counted(*args):
         out = real(*args)
         windowed.append(out is not None)
         return out
 
-    monkeypatch.setattr(grid_module, "_updated_centre_distance", counted)
+    monkeypatch.setattr(grid_module, name, counted)
+    return windowed
+
+
+def test_distance_field_updated_around_changes_equals_the_full_transform(monkeypatch) -> None:
+    # OccupancyGrid.with_occupied updates the distance transform in a window around the
+    # changed cells; it must equal the transform from scratch to the bit, on random maps
+    # with added and removed blocks (including the only obstacle, and changes at borders)
+    windowed = _count_windowed(monkeypatch, "_updated_centre_distance")
     rng = np.random.default_rng(7)
     for _ in range(120):
         ny, nx = (int(v) for v in rng.integers(5, 90, 2))
@@ -567,17 +574,7 @@ def test_distance_field_after_removals_is_windowed_and_equals_the_full_transform
 ) -> None:
     # removals (scattered cells, blocks, a whole obstacle, cells at the border) and removals
     # mixed with additions: the windowed update must be taken and equal the full transform
-    import adoc_cvx.world.grid as grid_module
-
-    real = grid_module._removed_centre_distance
-    windowed = []
-
-    def counted(*args):
-        out = real(*args)
-        windowed.append(out is not None)
-        return out
-
-    monkeypatch.setattr(grid_module, "_removed_centre_distance", counted)
+    windowed = _count_windowed(monkeypatch, "_removed_centre_distance")
     rng = np.random.default_rng(11 if kind == "remove" else 12)
     for _ in range(60):
         ny, nx = (int(v) for v in rng.integers(8, 120, 2))

@@ -68,7 +68,7 @@ class ScoutPlan:
         self.fraction = float(fraction)
         self._key: tuple[OccupancyGrid, OccupancyGrid] | None = None
         self._fields: _Fields | None = None
-        self.n_field_updates = 0  # Dijkstra pairs computed (the coarse maps changed)
+        self.n_field_updates = 0  # Dijkstra sets computed (their coarse map changed)
         #: the scout points being visited, (S, 2), their belief cells (S,) and weights (S,)
         self.points = np.zeros((0, 2))
         self._cells = np.zeros(0, dtype=np.intp)
@@ -79,11 +79,7 @@ class ScoutPlan:
     ) -> GMM:
         """``pdf`` with the scout components (``pdf`` itself when none)."""
         if self.fraction <= 0 or belief_only is None or not belief_only.occupied.any():
-            self.points, self._cells, self._weights = (
-                self.points[:0],
-                self._cells[:0],
-                self._weights[:0],
-            )
+            self._keep(np.zeros(self.points.shape[0], dtype=bool))
             return pdf
         if self._key is None or self._key[0] is not obstacle_map or self._key[1] is not belief_only:
             self._update_fields(obstacle_map, belief_only)
@@ -91,12 +87,7 @@ class ScoutPlan:
         f = self._fields
         live = pdf.weights > 0
         means, weights = pdf.means[live], pdf.weights[live]
-        keep = f.still_open(self.points, self._cells)
-        self.points, self._cells, self._weights = (
-            self.points[keep],
-            self._cells[keep],
-            self._weights[keep],
-        )
+        self._keep(f.still_open(self.points, self._cells))
         points, cells, source = f.scout_points(means)
         for i in range(points.shape[0]):  # a handful of components
             # a scout at a point senses its disk: a new point within it adds nothing
@@ -114,25 +105,19 @@ class ScoutPlan:
         return with_scouts(pdf, self.points, self._weights)
 
     def _update_fields(self, obstacle_map: OccupancyGrid, belief_only: OccupancyGrid) -> None:
-        """The coarse maps of this step; the Dijkstras only when m_k's or the optimistic
-        map's coarse cells changed (fine sensing changes every step, the coarse maps
-        rarely)."""
-        believed, optimistic, belief, cell = _coarse_maps(
-            obstacle_map, belief_only, self.resolution
+        """The coarse maps of this step and the Dijkstras whose map changed."""
+        self._fields = _Fields.refreshed(
+            self._fields, obstacle_map, belief_only, self.goal_means, self.resolution
         )
-        f = self._fields
-        if f is None or f.shape != believed.shape:
-            f = self._fields = _Fields(cell, obstacle_map.origin, believed.shape, self.goal_means)
-        f.belief = belief.ravel()
-        # each Dijkstra only when its own coarse map changed
-        if not np.array_equal(f.believed, believed.ravel()):
-            f.believed = believed.ravel()
-            f.d_believed, _ = _distances(believed, cell, f.goal_cells)
-            self.n_field_updates += 1
-        if not np.array_equal(f.optimistic, optimistic.ravel()):
-            f.optimistic = optimistic.ravel()
-            f.d_optimistic, f.pred = _distances(optimistic, cell, f.goal_cells)
-            self.n_field_updates += 1
+        self.n_field_updates = self._fields.n_updates
+
+    def _keep(self, keep: np.ndarray) -> None:
+        """Keep the scout points (and their cells and weights) where ``keep``."""
+        self.points, self._cells, self._weights = (
+            self.points[keep],
+            self._cells[keep],
+            self._weights[keep],
+        )
 
 
 class _Fields:
@@ -149,6 +134,34 @@ class _Fields:
         #: predecessors lead each cell's shortest path toward the goal
         self.d_believed = self.d_optimistic = np.zeros((0, shape[0] * shape[1]))
         self.pred = np.zeros((0, shape[0] * shape[1]), dtype=np.int32)
+        self.n_updates = 0  # Dijkstra sets computed
+
+    @classmethod
+    def refreshed(
+        cls,
+        fields: _Fields | None,
+        obstacle_map: OccupancyGrid,
+        belief_only: OccupancyGrid,
+        goals: np.ndarray,
+        resolution: float,
+    ) -> _Fields:
+        """``fields`` (new ones if None or of another shape) on this step's coarse maps;
+        each Dijkstra only when its own coarse map changed (fine sensing changes every
+        step, the coarse maps rarely)."""
+        believed, optimistic, belief, cell = _coarse_maps(obstacle_map, belief_only, resolution)
+        f = fields
+        if f is None or f.shape != believed.shape:
+            f = cls(cell, obstacle_map.origin, believed.shape, goals)
+        f.belief = belief.ravel()
+        if not np.array_equal(f.believed, believed.ravel()):
+            f.believed = believed.ravel()
+            f.d_believed, _ = _distances(believed, cell, f.goal_cells)
+            f.n_updates += 1
+        if not np.array_equal(f.optimistic, optimistic.ravel()):
+            f.optimistic = optimistic.ravel()
+            f.d_optimistic, f.pred = _distances(optimistic, cell, f.goal_cells)
+            f.n_updates += 1
+        return f
 
     def cells(self, points: np.ndarray) -> np.ndarray:
         cy, cx = self.shape
@@ -232,19 +245,8 @@ def scout_points(
     pairs : ndarray of int, shape (S, 2)
         The row of ``means`` and the goal component each point serves.
     """
-    plan = ScoutPlan(
-        GMM(
-            np.ones(len(goal_means)),
-            goal_means,
-            np.tile(np.eye(2), (len(goal_means), 1, 1)),
-            normalize=True,
-        ),
-        resolution=resolution,
-        fraction=1.0,
-        sensor_radius=0.0,
-    )
-    plan._update_fields(obstacle_map, belief_only)
-    return plan._fields.scout_points(means)
+    fields = _Fields.refreshed(None, obstacle_map, belief_only, goal_means, resolution)
+    return fields.scout_points(np.asarray(means, dtype=float).reshape(-1, 2))
 
 
 def with_scouts(pdf: GMM, points: np.ndarray, weights: np.ndarray) -> GMM:

@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 from _grids import networkx_grid_graph
 
+from adoc_cvx.exceptions import ParameterError
 from adoc_cvx.ot import GMM
-from adoc_cvx.planning import ScoutPlan, scout_points, with_scouts
+from adoc_cvx.planning import PlannerParams, ScoutPlan, scout_points, with_scouts
 from adoc_cvx.planning.grid_paths import coarse_occupancy
 from adoc_cvx.world import OccupancyGrid
 
@@ -150,3 +151,9 @@ def test_coarse_occupancy_is_the_any_over_each_block(shape, resolution) -> None:
     for r in range(blocked.shape[0]):
         for c in range(blocked.shape[1]):
             assert blocked[r, c] == occ[r * f : (r + 1) * f, c * f : (c + 1) * f].any()
+
+
+@pytest.mark.parametrize("bad", [-0.01, 0.3])
+def test_scout_fraction_outside_its_range_is_rejected(bad: float) -> None:
+    with pytest.raises(ParameterError, match="scout_fraction"):
+        PlannerParams(scout_fraction=bad)

@@ -389,8 +389,8 @@ class ADOCPlanner(_Replanning):
         # a move shorter than half a step is a stay too (it takes a step and the robots do not
         # move: the tracking law holds a target within half a step); without the charge a
         # component just off a node "moves onto it" for ever (decision "staying costs one step")
+        # (an exact stay has W2 = 0 and is charged above)
         near = (costs.w2_squared > 0) & (costs.w2_squared < (0.5 * self.roadmap.step_length) ** 2)
-        near[stays, match[stays]] = False
         stage[near] += self.stay_penalty
         cols = np.flatnonzero(np.isfinite(stage).any(axis=0))
         return costs, cols

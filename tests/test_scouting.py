@@ -75,15 +75,27 @@ def test_no_scout_when_the_believed_route_is_already_the_shortest() -> None:
     assert off.augment(mean_low, m_k, belief, 100) is mean_low
 
 
-def test_scout_components_take_their_share_and_keep_the_mass() -> None:
+def test_scout_components_take_their_weight_from_the_nearest_component() -> None:
+    """Both points are nearest to the second component, which can spare 0.03: it alone pays."""
     pdf = GMM([0.25, 0.75], [[0.0, 0.0], [1.0, 1.0]], [np.eye(2), np.eye(2)])
     points, weights = np.array([[2.0, 2.0], [3.0, 3.0]]), np.array([0.01, 0.02])
     out = with_scouts(pdf, points, weights)
     assert out.n_components == 4
     np.testing.assert_allclose(out.weights.sum(), 1.0)
     np.testing.assert_allclose(out.weights[2:], weights)
-    np.testing.assert_allclose(out.weights[:2], pdf.weights * (1 - 0.03))
+    np.testing.assert_allclose(out.weights[:2], [0.25, 0.75 - 0.03])
     np.testing.assert_allclose(out.means[2:], points)
+
+
+def test_scouts_a_component_cannot_spare_come_from_every_component() -> None:
+    """The first point's nearest component (weight 0.02) would lose more than half: its scout
+    is paid by both in proportion; the second point's by its nearest alone."""
+    pdf = GMM([0.02, 0.98], [[0.0, 0.0], [5.0, 5.0]], [np.eye(2), np.eye(2)])
+    points, weights = np.array([[0.5, 0.0], [5.5, 5.0]]), np.array([0.015, 0.01])
+    out = with_scouts(pdf, points, weights)
+    kept = np.array([0.02, 0.98 - 0.01])
+    np.testing.assert_allclose(out.weights[:2], kept * (1 - 0.015 / kept.sum()))
+    np.testing.assert_allclose(out.weights.sum(), 1.0)
 
 
 def test_a_scout_point_is_kept_until_its_belief_cell_is_sensed() -> None:

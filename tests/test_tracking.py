@@ -71,6 +71,46 @@ def test_assignment_marginals_equal_the_capacities_and_the_cost_is_optimal() -> 
     assert ours == pytest.approx(best, rel=1e-12, abs=1e-9)
 
 
+def _surplus_swarm() -> tuple[np.ndarray, GMM]:
+    """19 robots near (1, 2) and 31 near (1, 6) for components of 19.5 and 29.5 robots and a
+    one-robot scout at (8, 2): the upper group has a surplus robot to send somewhere."""
+    rng = np.random.default_rng(5)
+    p = np.concatenate(
+        [rng.normal((1.0, 2.0), 0.1, size=(19, 2)), rng.normal((1.0, 6.0), 0.1, size=(31, 2))]
+    )
+    cov = [0.05 * np.eye(2), 0.05 * np.eye(2), 0.01 * np.eye(2)]
+    return p, GMM([0.39, 0.59, 0.02], [[1.5, 2.0], [1.5, 6.0], [8.0, 2.0]], cov)
+
+
+def test_a_scout_component_takes_its_nearest_robot_and_the_rest_is_optimal() -> None:
+    """The summed transport sends the upper surplus robot (8.1 km) rather than a lower robot
+    (6.5 km) whose place the surplus would take; flagged as a scout, the component gets the
+    nearest robot, and the others are the optimal transport of the remaining capacities."""
+    grid = open_map()
+    p, target = _surplus_swarm()
+    summed = TransportController(APFParams(), TrackingParams(switching_cost=0.0))
+    summed.step(p, grid, target_pdf=target)
+    assert np.flatnonzero(summed.assignment == 2).tolist() != [] and np.all(
+        np.flatnonzero(summed.assignment == 2) >= 19
+    )
+    ctrl = TransportController(APFParams(), TrackingParams(switching_cost=0.0))
+    ctrl.step(p, grid, target_pdf=target, scouts=[False, False, True])
+    cap = component_capacities(target.weights, p.shape[0])
+    assert np.array_equal(np.bincount(ctrl.assignment, minlength=3), cap)
+    fields = ctrl._fields
+    mean_cells = fields.nearest_free(fields.cells(target.means))
+    cost = fields.fields(mean_cells)[:, fields.nearest_free(fields.cells(p))].T  # (N, C)
+    scout = np.flatnonzero(ctrl.assignment == 2)
+    assert scout.tolist() == [int(np.argmin(cost[:, 2]))] and scout[0] < 19
+    rest = np.flatnonzero(ctrl.assignment != 2)
+    slots = np.repeat(np.arange(2), cap[:2])
+    rows, cols = linear_sum_assignment(cost[rest][:, slots])
+    best = cost[rest][rows, slots[cols]].sum()
+    assert cost[rest, ctrl.assignment[rest]].sum() == pytest.approx(best, rel=1e-12, abs=1e-9)
+    with pytest.raises(ValueError, match="one flag per component"):
+        ctrl.step(p, grid, target_pdf=target, scouts=[True])
+
+
 def test_switching_cost_bounds_the_swaps_on_a_moving_plan() -> None:
     rng = np.random.default_rng(2)
     grid = open_map(14.0)

@@ -370,6 +370,7 @@ class APFController:
         target_pdf: GMM | None = None,
         target_points: ArrayLike | None = None,
         final_target: bool = False,
+        scouts: ArrayLike | None = None,
     ) -> ControlStep:
         """One control step (57) with the speed rule, the stop rule and the projection.
 
@@ -386,6 +387,9 @@ class APFController:
         final_target : bool, keyword-only
             ``target_pdf`` is the final goal (decision 10d): the far-field rule counts a
             component as filled only by the robots inside its 99 % ellipse.
+        scouts : array_like of bool, keyword-only, optional
+            Accepted for the common interface and not used: in the paper's APF a scout
+            component draws robots through the density like any other.
 
         Returns
         -------

@@ -370,15 +370,33 @@ class TransportController:
         successor[d2[np.arange(successor.size), successor] > reach**2] = -1
         return successor[self.assignment]
 
-    def _assign(self, cells: np.ndarray, target: GMM, mean_rows: np.ndarray) -> np.ndarray:
+    def _assign(
+        self, cells: np.ndarray, target: GMM, mean_rows: np.ndarray, scouts: np.ndarray | None
+    ) -> np.ndarray:
         """Exact transport of robot groups (same coarse cell ``cells``, same kept component)
-        to the components (distance fields in rows ``mean_rows`` of the table); returns each
-        robot's component."""
-        n, n_comp = cells.shape[0], target.n_components
+        to the components (distance fields in rows ``mean_rows`` of the table), after the
+        scout components took their nearest robots; returns each robot's component."""
+        n = cells.shape[0]
         kept = self._kept_components(target.means, n)
         due = self._steps % self.tracking.reassign_every == 0
         if not due and self.assignment is not None and np.all(kept >= 0):
             return kept
+        capacity = component_capacities(target.weights, n)
+        assignment = np.full(n, -1, dtype=np.intp)
+        if scouts is not None and np.any(scouts):
+            _serve_scouts(assignment, self._fields.table, mean_rows, capacity, cells, scouts)
+            capacity = np.where(scouts, 0, capacity)
+        rest = np.flatnonzero(assignment < 0)
+        assignment[rest] = self._transport(cells[rest], kept[rest], capacity, mean_rows)
+        self.n_switches = int(np.count_nonzero((kept >= 0) & (assignment != kept)))
+        self.total_switches += self.n_switches
+        return assignment
+
+    def _transport(
+        self, cells: np.ndarray, kept: np.ndarray, capacity: np.ndarray, mean_rows: np.ndarray
+    ) -> np.ndarray:
+        """Each robot's component by the exact group transport (module notes)."""
+        n, n_comp = cells.shape[0], capacity.size
         key = cells * (n_comp + 1) + (kept + 1)
         # one stable sort gives the groups, their sizes and the robots in group order
         order = np.argsort(key, kind="stable")
@@ -395,7 +413,6 @@ class TransportController:
         cost = np.where(finite, geodesic, big) + self.tracking.switching_cost
         has = g_kept >= 0
         cost[np.flatnonzero(has), g_kept[has]] -= self.tracking.switching_cost
-        capacity = component_capacities(target.weights, n)
         flows = np.rint(self._group_plan(counts, capacity, cost)).astype(np.intp)
         # deal each group's flows to its robots in index order
         comp_sorted = np.repeat(np.tile(np.arange(n_comp), groups.size), flows.ravel())
@@ -403,8 +420,6 @@ class TransportController:
             raise RuntimeError("the transport plan is not integral")
         assignment = np.empty(n, dtype=np.intp)
         assignment[order] = comp_sorted  # the robots of a group are interchangeable
-        self.n_switches = int(np.count_nonzero((kept >= 0) & (assignment != kept)))
-        self.total_switches += self.n_switches
         return assignment
 
     def _group_plan(self, counts: np.ndarray, capacity: np.ndarray, cost: np.ndarray):
@@ -453,10 +468,13 @@ class TransportController:
         target_pdf: GMM | None = None,
         target_points: ArrayLike | None = None,
         final_target: bool = False,
+        scouts: ArrayLike | None = None,
     ) -> ControlStep:
         """One step toward the planned PDF (``target_points`` are not supported: per-robot
         targets are the APF's). In transit (``final_target`` False) the target points are
-        pulled toward the component means by ``TRANSIT_SPREAD``.
+        pulled toward the component means by ``TRANSIT_SPREAD``. ``scouts`` (bool, one per
+        component of ``target_pdf``) marks the components served first, each by its nearest
+        robots (:func:`_serve_scouts`).
 
         Returns
         -------
@@ -476,7 +494,13 @@ class TransportController:
             self._fields.nearest_free(self._fields.cells(target_pdf.means))
         )
         cells = self._fields.nearest_free(self._fields.cells(p))
-        assignment = self._assign(cells, target_pdf, mean_rows)
+        scouts = None if scouts is None else np.asarray(scouts, dtype=bool)
+        if scouts is not None and scouts.shape != (target_pdf.n_components,):
+            raise ValueError(
+                f"scouts must have one flag per component ({target_pdf.n_components}), "
+                f"got shape {scouts.shape}"
+            )
+        assignment = self._assign(cells, target_pdf, mean_rows, scouts)
         self.assignment = assignment
         self._followed_means = target_pdf.means
         self._steps += 1
@@ -549,3 +573,27 @@ class TransportController:
             direction[around] = np.where(norm[:, None] > 0, unit, 0.0)
             reach[around[stuck]] = length[around[stuck]]
         return direction, reach
+
+
+def _serve_scouts(
+    assignment: np.ndarray,
+    table: np.ndarray,
+    mean_rows: np.ndarray,
+    capacity: np.ndarray,
+    cells: np.ndarray,
+    scouts: np.ndarray,
+) -> None:
+    """Give each scout component (``scouts``) its ``capacity`` nearest robots by geodesic
+    distance (``table[mean_rows[c], cells]``; ties by robot index), writing them into
+    ``assignment``.
+
+    A scout is there to look before the swarm arrives: what counts is when the first robot
+    gets there, not the sum of the distances the transport minimises. With a sum, the robot
+    sent can be a far one (another component's surplus that would otherwise move anyway),
+    which reaches the point later (decision "scouts look at the believed obstacles the
+    route goes around").
+    """
+    for c in np.flatnonzero(scouts):  # a handful of scout components
+        distance = np.where(assignment >= 0, np.inf, table[mean_rows[c], cells])
+        nearest = np.argsort(distance, kind="stable")[: int(capacity[c])]
+        assignment[nearest] = c

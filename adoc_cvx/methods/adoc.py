@@ -100,13 +100,17 @@ class ADOCMethod:
         map_update: MapUpdate,
     ) -> MethodTarget:
         pdf = self.feedback.next_target(step, positions, obstacle_map, map_update)
+        scouts = None
         if not self.planner.finished:
+            planned = pdf.n_components
             pdf = self.scouts.augment(
                 pdf, obstacle_map, map_update.belief_only, np.asarray(positions).shape[0]
             )
+            if pdf.n_components > planned:  # the scout components come last
+                scouts = np.arange(pdf.n_components) >= planned
         route = self.planner.route_map
         route = None if route is obstacle_map else route
-        return MethodTarget(pdf=pdf, final=self.planner.finished, route_map=route)
+        return MethodTarget(pdf=pdf, final=self.planner.finished, route_map=route, scouts=scouts)
 
 
 # --------------------------------------------------------------------------------------

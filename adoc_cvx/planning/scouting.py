@@ -11,9 +11,9 @@ a few of them. For each component :math:`c` of the target PDF and each goal comp
 on each map). When :math:`d_b - d_o` exceeds two grid cells, a hidden gap on the optimistic
 path would shorten that route; the scout point is the last free cell of :math:`m_k` on the
 optimistic path before its first belief-only cell. A component of weight
-:math:`\max(f\,w_c\,w_j, 1/N)` (``fraction`` :math:`f`) at the point is added and the other
-weights are scaled to keep the mass, so the tracking law's capacity-constrained assignment
-sends the robots nearest to it. Like a frontier target (Yamauchi 1997), a point is kept until
+:math:`\max(f\,w_c\,w_j, 1/N)` (``fraction`` :math:`f`) at the point is added, its weight taken
+from the component nearest to the point (:func:`with_scouts`), and flagged as a scout: the
+tracking law serves it first, by its nearest robots. Like a frontier target (Yamauchi 1997), a point is kept until
 its belief cell is sensed (or the point itself becomes occupied), and a new point within the
 sensor radius of a kept one adds nothing. What the scouts sense either opens the gap (the
 map change lowers the cost to go and the planner replans through it) or makes the wall
@@ -250,12 +250,27 @@ def scout_points(
 
 
 def with_scouts(pdf: GMM, points: np.ndarray, weights: np.ndarray) -> GMM:
-    """``pdf`` scaled to ``1 - sum(weights)`` with a component of weight ``weights[s]`` at
-    each scout point."""
-    scale = 1.0 - float(np.sum(weights))
+    """``pdf`` with a component of weight ``weights[s]`` at each scout point, the mass kept.
+
+    Each scout's weight is taken from the component (of positive weight) whose mean is
+    nearest to its point: its robots are the nearest, and the tracking law's
+    capacity-constrained assignment fills each component's capacity, so the component that
+    gives up the weight is the one whose robot goes (decision "scouts look at the believed
+    obstacles the route goes around"). Where that would take more than half of a
+    component, its scouts' weight is taken from every component in proportion.
+    """
+    w = np.asarray(pdf.weights, dtype=float)
+    weights = np.asarray(weights, dtype=float)
+    d2 = ((points[:, None, :] - pdf.means[None, :, :]) ** 2).sum(-1)  # (S, C)
+    d2[:, w <= 0] = np.inf
+    take = np.bincount(np.argmin(d2, axis=1), weights=weights, minlength=w.size)
+    spare = take <= 0.5 * w
+    kept = np.where(spare, w - take, w)
+    rest = float(take[~spare].sum())  # from every component in proportion
+    kept = kept * (1.0 - rest / float(kept.sum()))
     cov = np.broadcast_to(SCOUT_COVARIANCE * np.eye(2), (points.shape[0], 2, 2))
     return GMM(
-        np.concatenate([pdf.weights * scale, weights]),
+        np.concatenate([kept, weights]),
         np.concatenate([pdf.means, points]),
         np.concatenate([pdf.covariances, cov]),
         normalize=True,

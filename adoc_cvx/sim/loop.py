@@ -414,6 +414,7 @@ def _step(
                 target_pdf=target.pdf,
                 target_points=_free_points(target.points, free),
                 final_target=target.final,
+                scouts=target.scouts,
             )
             proposed = swarm.positions.copy()
             proposed[free] = step.new_positions

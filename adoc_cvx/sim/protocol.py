@@ -29,6 +29,9 @@ class MethodTarget:
     #: the map the controller routes the robots on (None: the learned map m_k); the safety
     #: layer always keeps them off the obstacles of m_k
     route_map: OccupancyGrid | None = None
+    #: one flag per component of ``pdf``: the scouts' components, which the transport law
+    #: serves first, each by its nearest robots (None: no scouts)
+    scouts: np.ndarray | None = None
 
 
 class SwarmMethod(Protocol):

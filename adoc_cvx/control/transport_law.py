@@ -20,6 +20,7 @@ Decisions (docs/decisions.md, "control"):
 * the transport tracking law (`control.law: transport`, ADOC's default)
 * the transport law steers moving robots apart (`control.separation`)
 * the transport law's group transport is warm-started from 2000 groups on
+* the transport law serves the scouts first, by their nearest robots
 
 Symbols
 -------

@@ -20,10 +20,11 @@ from typing import Any
 import numpy as np
 
 from adoc_cvx.exceptions import ConfigError
-from adoc_cvx.io import load_run, save_run
+from adoc_cvx.io import atomic_write, load_run, save_run
 from adoc_cvx.methods import method_factory
 from adoc_cvx.sim import SimulationResult, StepInfo
 from adoc_cvx.sim import simulate as simulate_with
+from adoc_cvx.viz import FigureJob, FigureWorkers, PendingFigures
 
 __all__ = [
     "RunResult",
@@ -85,18 +86,24 @@ class RunResult:
         return self.sim.replan_records
 
     # --- figures ----------------------------------------------------------------------
+    # each figure is a FigureJob (a plotting function of adoc_cvx.viz and its arguments), so
+    # that the CLI can have it drawn in a worker process; ``cost`` is the drawing time in
+    # seconds measured on the paper scenario (it only shares the jobs between workers)
     def plot_scenario(self):
         """Fig. 1: initial and goal PDFs, prior and true maps."""
-        from adoc_cvx.viz import plot_scenario
+        return self._scenario_job().draw()
 
+    def _scenario_job(self) -> FigureJob:
         if self.config is None:
             raise ValueError("plot_scenario needs the configuration (not stored on disk)")
-        return plot_scenario(self.config.initial, self.config.goal, self.sim.prior, self.sim.truth)
+        args = (self.config.initial, self.config.goal, self.sim.prior, self.sim.truth)
+        return FigureJob("plot_scenario", args, cost=0.36)
 
     def plot_snapshots(self, n: int = 4):
         """Fig. 2: the planned PDF over the learned map at ``n`` moments."""
-        from adoc_cvx.viz import plot_pdf_snapshots
+        return self._snapshots_job(n).draw()
 
+    def _snapshots_job(self, n: int = 4) -> FigureJob:
         pdfs = self.sim.planned_pdfs
         if not pdfs:
             raise ValueError(f"method {self.method!r} plans no PDF (it targets points)")
@@ -110,39 +117,41 @@ class RunResult:
             steps.append(step)
             gmms.append(gmm)
             maps.append(snaps[j][1])
-        return plot_pdf_snapshots(gmms, maps, steps, dt=self._dt())
+        return FigureJob("plot_pdf_snapshots", (gmms, maps, steps), {"dt": self._dt()}, cost=0.32)
 
     def plot_trajectories(self, **kwargs: Any):
         """Robot trajectories over the final learned map (start circles, end diamonds)."""
-        from adoc_cvx.viz import plot_trajectories
+        return self._trajectories_job(**kwargs).draw()
 
+    def _trajectories_job(self, **kwargs: Any) -> FigureJob:
         kwargs.setdefault("title", self.method)
-        return plot_trajectories(self.positions, self.sim.map_snapshots[-1][1], **kwargs)
+        args = (self.positions, self.sim.map_snapshots[-1][1])
+        return FigureJob("plot_trajectories", args, kwargs, cost=0.22)
 
     def plot_time_series(self):
         """WG distance to the goal and fraction of robots arrived over time."""
-        from adoc_cvx.viz import plot_time_series
+        return self._time_series_job().draw()
 
-        return plot_time_series(
-            self.sim.series_steps,
-            self.sim.wg_distance_series,
-            self.sim.arrived_series,
-            dt=self._dt(),
-        )
+    def _time_series_job(self) -> FigureJob:
+        args = (self.sim.series_steps, self.sim.wg_distance_series, self.sim.arrived_series)
+        return FigureJob("plot_time_series", args, {"dt": self._dt()}, cost=0.08)
 
     def plot_distances(self):
         """The robots' mean distance so far, the planned PDF's path length so far and the
         oracle distance, against time: how much the plan loses, and how much the tracking."""
-        from adoc_cvx.sim import cumulative_mean_distance_km
-        from adoc_cvx.viz import plot_distances
+        return self._distances_job().draw()
 
-        return plot_distances(
-            cumulative_mean_distance_km(self.positions),
-            dt=self._dt(),
-            planned_steps=self.sim.series_steps[: self.sim.planned_distance_series.size],
-            planned_km=self.sim.planned_distance_series,
-            oracle_km=self.metrics.get("oracle_distance_km"),
-        )
+    def _distances_job(self) -> FigureJob:
+        from adoc_cvx.sim import cumulative_mean_distance_km
+
+        kwargs = {
+            "dt": self._dt(),
+            "planned_steps": self.sim.series_steps[: self.sim.planned_distance_series.size],
+            "planned_km": self.sim.planned_distance_series,
+            "oracle_km": self.metrics.get("oracle_distance_km"),
+        }
+        args = (cumulative_mean_distance_km(self.positions),)
+        return FigureJob("plot_distances", args, kwargs, cost=0.07)
 
     def _dt(self) -> float:
         if self.config is not None:
@@ -153,17 +162,25 @@ class RunResult:
 
     # --- disk -------------------------------------------------------------------------
     def save(
-        self, out_dir: str | os.PathLike, *, figures: bool = True, animation: bool = False
+        self,
+        out_dir: str | os.PathLike,
+        *,
+        figures: bool = True,
+        animation: bool = False,
+        workers: FigureWorkers | None = None,
     ) -> Path:
         """Write the run as the CLI does; returns the directory.
 
         The data files (see :mod:`adoc_cvx.io.results`) are written first, all or none; then
         the figures, each atomically. Figures of an earlier run in the same directory that
-        this run does not draw are removed, so the directory describes one run.
+        this run does not draw are removed, so the directory describes one run. With
+        ``workers`` (:class:`adoc_cvx.viz.FigureWorkers`), the figures are drawn in their
+        processes while the data files are written; the files are the same.
         """
         out = Path(out_dir)
+        pending = _submit_figures(self, workers) if figures else None
         save_run(self.sim, self.config_yaml, out)
-        written = _write_figures(self, out, animation=animation) if figures else set()
+        written = _write_figures(self, pending, out, animation=animation) if figures else set()
         for name in FIGURE_FILES:
             if name not in written:
                 with contextlib.suppress(FileNotFoundError):
@@ -206,25 +223,34 @@ FIGURE_FILES = (
 )
 
 
-def _write_figures(result: RunResult, out: Path, *, animation: bool) -> set[str]:
-    """Draw and save the run's figures; returns the names written."""
+def _submit_figures(result: RunResult, workers: FigureWorkers | None) -> PendingFigures:
+    """Start drawing the run's figures (in ``workers``, or here when they are collected)."""
+    jobs = {"trajectories.png": result._trajectories_job}
+    if result.sim.series_steps.size:  # empty when interrupted before the first step
+        jobs["time_series.png"] = result._time_series_job
+        jobs["distances.png"] = result._distances_job
+    if result.config is not None:
+        jobs["fig1_scenario.png"] = result._scenario_job
+    if result.sim.planned_pdfs:
+        jobs["fig2_snapshots.png"] = result._snapshots_job
+    return (workers or FigureWorkers(0)).submit({name: job() for name, job in jobs.items()})
+
+
+def _write_figures(
+    result: RunResult, pending: PendingFigures, out: Path, *, animation: bool
+) -> set[str]:
+    """Write the figures of ``result`` that ``pending`` draws (and the GIF); returns the
+    names written."""
     # the figures are plain matplotlib Figures (no pyplot state): nothing to close, and
     # importing pyplot (its backend machinery) cost more than drawing the time series
-    from adoc_cvx.viz import save_animation, save_figure
-
-    figures = {"trajectories.png": result.plot_trajectories}
-    if result.sim.series_steps.size:  # empty when interrupted before the first step
-        figures["time_series.png"] = result.plot_time_series
-        figures["distances.png"] = result.plot_distances
-    if result.config is not None:
-        figures["fig1_scenario.png"] = result.plot_scenario
-    if result.sim.planned_pdfs:
-        figures["fig2_snapshots.png"] = result.plot_snapshots
     written = set()
-    for name, make in figures.items():
-        save_figure(make(), out / name)
+    for name, image in pending.result().items():
+        with atomic_write(out / name, "wb") as handle:
+            handle.write(image)
         written.add(name)
     if animation:
+        from adoc_cvx.viz import save_animation
+
         save_animation(
             result.positions,
             [m for _, m in result.sim.map_snapshots],
@@ -300,11 +326,13 @@ def save_result(
     *,
     figures: bool = True,
     animation: bool = False,
+    workers: FigureWorkers | None = None,
 ) -> Path:
-    """Write ``result`` to ``out_dir`` (what ``adoc-cvx run`` writes)."""
+    """Write ``result`` to ``out_dir`` (what ``adoc-cvx run`` writes); ``workers`` draw the
+    figures (see :meth:`RunResult.save`)."""
     if result.config is None:
         result = replace(result, config=config)
-    return result.save(out_dir, figures=figures, animation=animation)
+    return result.save(out_dir, figures=figures, animation=animation, workers=workers)
 
 
 def load_result(out_dir: str | os.PathLike) -> RunResult:

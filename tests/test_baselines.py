@@ -121,7 +121,8 @@ def test_compare_writes_one_directory_per_method_and_table_one(comparison, tmp_p
 def test_compare_writes_fig3(comparison, tmp_path, monkeypatch) -> None:
     drawn = []
 
-    def per_run_figures(result, out, *, animation):  # tested in test_results; slow to render
+    # tested in test_results; slow to render
+    def per_run_figures(result, pending, out, *, animation):
         drawn.append(result.method)
         return set()
 

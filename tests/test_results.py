@@ -6,6 +6,7 @@ import dataclasses
 import json
 import os
 import stat
+import sys
 
 import numpy as np
 import pytest
@@ -293,3 +294,20 @@ def test_a_loaded_result_draws_its_figures(small_result, tmp_path) -> None:
         plt.close(fig)
     with pytest.raises(ValueError, match="configuration"):
         loaded.plot_scenario()
+
+
+def test_figures_drawn_by_worker_processes_are_the_same_files(small_result, tmp_path) -> None:
+    from adoc_cvx.viz import FigureWorkers, save_figure
+
+    with FigureWorkers(2) as workers:
+        assert workers.processes == (2 if sys.platform.startswith("linux") else 0)
+        small_result.save(tmp_path / "workers", workers=workers)
+    small_result.save(tmp_path / "here")
+    names = {p.name for p in (tmp_path / "here").iterdir()}
+    assert {p.name for p in (tmp_path / "workers").iterdir()} == names
+    for name in names:
+        assert (tmp_path / "workers" / name).read_bytes() == (tmp_path / "here" / name).read_bytes()
+    # and the bytes are what save_figure writes to a file name
+    save_figure(small_result.plot_trajectories(), tmp_path / "direct.png")
+    direct = (tmp_path / "direct.png").read_bytes()
+    assert direct == (tmp_path / "workers" / "trajectories.png").read_bytes()

@@ -84,26 +84,36 @@ def _summary(result: Any, out: Path | None) -> str:
 # --- commands ----------------------------------------------------------------------------
 
 
+#: Worker processes drawing the figures of ``adoc-cvx run`` (the machine's second core).
+FIGURE_PROCESSES = 2
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     from adoc_cvx.api import run_config, save_result
+    from adoc_cvx.viz import FigureWorkers
 
     config = _resolve_config(args)
     out = _check_out_dir(config.output.dir)
-    bar, callback = progress_bar(
-        config.time.max_steps, label=config.planner.method, quiet=args.quiet
-    )
-    try:
-        result = run_config(config, progress=callback)
-    finally:
-        if bar is not None:
-            bar.close()
-    save_result(
-        result,
-        config,
-        out,
-        figures=config.output.figures and not args.no_figures,
-        animation=config.output.animation or args.animation,
-    )
+    figures = config.output.figures and not args.no_figures
+    # the figures are drawn by two processes forked now, which load matplotlib on the core
+    # the simulation leaves idle (docs/decisions.md, "figures drawn in forked worker processes")
+    with FigureWorkers(FIGURE_PROCESSES if figures else 0) as workers:
+        bar, callback = progress_bar(
+            config.time.max_steps, label=config.planner.method, quiet=args.quiet
+        )
+        try:
+            result = run_config(config, progress=callback)
+        finally:
+            if bar is not None:
+                bar.close()
+        save_result(
+            result,
+            config,
+            out,
+            figures=figures,
+            animation=config.output.animation or args.animation,
+            workers=workers,
+        )
     print(_summary(result, out))
     if result.status == "interrupted":
         print(f"{PROG}: interrupted; partial results written to {out}", file=sys.stderr)

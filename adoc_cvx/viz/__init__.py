@@ -1,17 +1,29 @@
 """Figures and animations of runs: static figures in :mod:`.figures`, the GIF in
-:mod:`.animation`, both written atomically through :mod:`adoc_cvx.io`."""
+:mod:`.animation`, both written atomically through :mod:`adoc_cvx.io`; figures drawn in worker
+processes in :mod:`.workers`.
 
-from .animation import save_animation
-from .figures import (
-    pdf_grid,
-    plot_distances,
-    plot_method_comparison,
-    plot_pdf_snapshots,
-    plot_scenario,
-    plot_time_series,
-    plot_trajectories,
-    save_figure,
-)
+The names of :mod:`.figures` and :mod:`.animation` are loaded on first use (PEP 562), so
+importing this package, e.g. for :class:`FigureWorkers`, does not import matplotlib.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+from .workers import FigureJob, FigureWorkers, PendingFigures, render_figure
+
+_LAZY = {
+    "pdf_grid": "figures",
+    "plot_scenario": "figures",
+    "plot_pdf_snapshots": "figures",
+    "plot_trajectories": "figures",
+    "plot_method_comparison": "figures",
+    "plot_time_series": "figures",
+    "plot_distances": "figures",
+    "save_figure": "figures",
+    "save_animation": "animation",
+}
 
 __all__ = [
     "pdf_grid",
@@ -23,4 +35,21 @@ __all__ = [
     "plot_distances",
     "save_figure",
     "save_animation",
+    "FigureJob",
+    "FigureWorkers",
+    "PendingFigures",
+    "render_figure",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{module}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(__all__)

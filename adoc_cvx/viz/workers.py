@@ -1,0 +1,237 @@
+"""Figures drawn in worker processes while the caller does other work.
+
+A :class:`FigureJob` names a plotting function of :mod:`adoc_cvx.viz` and holds its
+(picklable) arguments; :func:`render_figure` draws one job into the bytes of its file.
+:class:`FigureWorkers` forks worker processes when it is created; each imports matplotlib
+and draws one small figure (which loads the font cache) at once, i.e. while the caller is
+still simulating on the other core, then waits for jobs. :meth:`FigureWorkers.submit`
+hands the jobs out (longest first, each to the least loaded worker) and returns at once;
+:meth:`PendingFigures.result` collects the bytes. The workers never touch the result
+directory: the caller writes the bytes after its data files, as it did when it drew them
+itself, so the all-or-nothing order of a result directory is unchanged and a terminated
+worker leaves no file behind. With ``processes=0``, or where ``fork`` is not the safe
+default (only Linux forks here), the jobs are drawn in the calling process, on
+:meth:`~PendingFigures.result`. This module imports no matplotlib itself.
+
+Decisions (docs/decisions.md, "io, api and CLI"):
+
+* figures drawn in forked worker processes
+"""
+
+from __future__ import annotations
+
+import io
+import multiprocessing
+import signal
+import sys
+import warnings
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+__all__ = ["FigureJob", "FigureWorkers", "PendingFigures", "render_figure", "PLOT_FUNCTIONS"]
+
+#: The functions of :mod:`adoc_cvx.viz` a :class:`FigureJob` may name.
+PLOT_FUNCTIONS = (
+    "plot_scenario",
+    "plot_pdf_snapshots",
+    "plot_trajectories",
+    "plot_method_comparison",
+    "plot_time_series",
+    "plot_distances",
+)
+_JOIN_TIMEOUT_S = 5.0
+
+
+@dataclass(frozen=True)
+class FigureJob:
+    """One figure: ``adoc_cvx.viz.<function>(*args, **kwargs)``, saved as ``fmt``.
+
+    Attributes
+    ----------
+    function : str
+        One of :data:`PLOT_FUNCTIONS`.
+    args : tuple
+    kwargs : mapping
+    cost : float
+        Expected drawing time (any unit), only used to share jobs between workers.
+    fmt : str
+        File format, e.g. ``"png"``.
+    dpi : float
+    """
+
+    function: str
+    args: tuple = ()
+    kwargs: Mapping[str, Any] = field(default_factory=dict)
+    cost: float = 1.0
+    fmt: str = "png"
+    dpi: float = 150
+
+    def __post_init__(self) -> None:
+        if self.function not in PLOT_FUNCTIONS:
+            raise ValueError(
+                f"FigureJob.function must be one of {list(PLOT_FUNCTIONS)}, got {self.function!r}"
+            )
+
+    def draw(self):
+        """The :class:`matplotlib.figure.Figure` of this job."""
+        from adoc_cvx import viz
+
+        return getattr(viz, self.function)(*self.args, **dict(self.kwargs))
+
+
+def render_figure(job: FigureJob) -> bytes:
+    """Draw ``job`` and return the bytes ``Figure.savefig`` writes for it."""
+    fig = job.draw()
+    supported = fig.canvas.get_supported_filetypes()
+    if job.fmt not in supported:
+        raise ValueError(f"figure format {job.fmt!r} is not one of {sorted(supported)}")
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format=job.fmt, dpi=job.dpi)
+    return buffer.getvalue()
+
+
+def _warm_up() -> None:
+    """Import matplotlib and draw a figure with text, so fonts and Agg are loaded."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(1.0, 1.0))
+    fig.add_subplot().set_title("warm-up")
+    fig.savefig(io.BytesIO(), format="png", dpi=10)
+
+
+def _serve(connection) -> None:
+    """A worker: warm up, then draw each list of ``(name, job)`` it receives."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
+    try:
+        _warm_up()
+    except Exception:  # noqa: BLE001 - a job then raises the same error, which is sent back
+        pass
+    while True:
+        try:
+            jobs = connection.recv()
+        except EOFError:
+            return
+        if jobs is None:
+            return
+        try:
+            connection.send(("ok", [(name, render_figure(job)) for name, job in jobs]))
+        except Exception as exc:  # noqa: BLE001 - re-raised by the parent
+            connection.send(("error", _picklable(exc)))
+
+
+def _picklable(exc: Exception) -> Exception:
+    import pickle
+
+    try:
+        pickle.loads(pickle.dumps(exc))
+    except Exception:  # noqa: BLE001 - any failure to round-trip
+        return RuntimeError(f"{type(exc).__name__}: {exc}")
+    return exc
+
+
+class PendingFigures:
+    """Figures being drawn; :meth:`result` waits for them."""
+
+    def __init__(
+        self, names: list[str], local: list[tuple[str, FigureJob]], connections: list
+    ) -> None:
+        self._names = names
+        self._local = local
+        self._connections = connections
+
+    def result(self) -> dict[str, bytes]:
+        """The bytes of every figure, by name, in the order the jobs were given.
+
+        Raises
+        ------
+        Exception
+            The first error a job raised (in a worker or here); ``RuntimeError`` if a worker
+            died.
+        """
+        images = {name: render_figure(job) for name, job in self._local}
+        for connection in self._connections:
+            try:
+                status, payload = connection.recv()
+            except EOFError:
+                raise RuntimeError("a figure worker process exited before its figures") from None
+            if status == "error":
+                raise payload
+            images.update(payload)
+        return {name: images[name] for name in self._names}
+
+
+class FigureWorkers:
+    """Worker processes that draw figures (a context manager).
+
+    Parameters
+    ----------
+    processes : int
+        How many to fork now; 0 draws every job in the calling process.
+    """
+
+    def __init__(self, processes: int = 2) -> None:
+        if processes < 0:
+            raise ValueError(f"processes must be >= 0, got {processes}")
+        self._workers: list[tuple[Any, Any]] = []
+        if processes == 0 or not sys.platform.startswith("linux"):
+            return
+        context = multiprocessing.get_context("fork")
+        sys.stdout.flush()
+        sys.stderr.flush()
+        with warnings.catch_warnings():
+            # Python >= 3.12 warns on fork in a process with threads (BLAS); a worker only
+            # imports matplotlib and draws
+            warnings.filterwarnings("ignore", category=DeprecationWarning, message=".*fork")
+            for _ in range(processes):
+                parent, child = context.Pipe()
+                process = context.Process(target=_serve, args=(child,), daemon=True)
+                process.start()
+                child.close()
+                self._workers.append((process, parent))
+
+    @property
+    def processes(self) -> int:
+        """The number of worker processes (0: figures are drawn in the calling process)."""
+        return len(self._workers)
+
+    def submit(self, jobs: Mapping[str, FigureJob]) -> PendingFigures:
+        """Start drawing ``jobs`` (name -> job); returns at once."""
+        items = list(jobs.items())
+        if not self._workers:
+            return PendingFigures(list(jobs), items, [])
+        shares: list[list[tuple[str, FigureJob]]] = [[] for _ in self._workers]
+        loads = [0.0] * len(self._workers)
+        for name, job in sorted(items, key=lambda item: -item[1].cost):
+            k = loads.index(min(loads))
+            shares[k].append((name, job))
+            loads[k] += job.cost
+        used = []
+        for (_, connection), share in zip(self._workers, shares, strict=True):
+            if share:
+                connection.send(share)
+                used.append(connection)
+        return PendingFigures(list(jobs), [], used)
+
+    def close(self, *, terminate: bool = False) -> None:
+        """Stop the workers (``terminate``: at once, without waiting for their jobs)."""
+        for process, connection in self._workers:
+            if terminate:
+                process.terminate()
+            else:
+                try:
+                    connection.send(None)
+                except (BrokenPipeError, OSError):
+                    pass
+            process.join(_JOIN_TIMEOUT_S)
+            if process.is_alive():
+                process.kill()
+                process.join()
+            connection.close()
+        self._workers = []
+
+    def __enter__(self) -> FigureWorkers:
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        self.close(terminate=exc_type is not None)

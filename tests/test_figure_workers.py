@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import contextlib
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -50,10 +52,34 @@ def test_an_error_in_a_worker_is_raised_in_the_caller() -> None:
             pending.result()
 
 
-def test_leaving_on_an_exception_stops_the_workers() -> None:
-    with pytest.raises(KeyboardInterrupt), FigureWorkers(2) as workers:
-        processes = [p for p, _ in workers._workers]
-        workers.submit({"a.png": _series_job(50), "b.png": _series_job(60)})
-        raise KeyboardInterrupt
+def _running(pid: int) -> bool:
+    """Whether process ``pid`` exists and is not a zombie (Linux /proc)."""
+    try:
+        with open(f"/proc/{pid}/stat") as handle:
+            return handle.read().rsplit(")", 1)[1].split()[0] not in ("Z", "X")
+    except FileNotFoundError:
+        return False
+
+
+def _all_stopped(pids, timeout_s: float = 10.0) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while any(_running(p) for p in pids):
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.05)
+    return True
+
+
+@pytest.mark.skipif(not FORKS, reason="figure workers fork only on Linux")
+@pytest.mark.parametrize("failing", [False, True])
+def test_every_worker_process_stops_when_the_workers_are_left(failing) -> None:
+    jobs = {"a.png": _series_job(50), "b.png": _series_job(60)}
+    with pytest.raises(KeyboardInterrupt) if failing else contextlib.nullcontext():
+        with FigureWorkers(2) as workers:
+            workers.submit(jobs)  # two processes, a different one for each job
+            pids = dict(workers.pids)
+            if failing:
+                raise KeyboardInterrupt
     assert workers.processes == 0
-    assert not any(p.is_alive() for p in processes)
+    assert len(set(pids.values())) == 2
+    assert _all_stopped(pids.values())

@@ -2,9 +2,10 @@
 
 A :class:`FigureJob` names a plotting function of :mod:`adoc_cvx.viz` and holds its
 (picklable) arguments; :func:`render_figure` draws one job into the bytes of its file.
-:class:`FigureWorkers` forks worker processes when it is created; each imports matplotlib
-and draws one small figure (which loads the font cache) at once, i.e. while the caller is
-still simulating on the other core, then waits for jobs. :meth:`FigureWorkers.submit`
+:class:`FigureWorkers` forks one worker process when it is created, which imports
+matplotlib and draws one small figure (which loads the font cache) at once, i.e. while the
+caller is still simulating on the other core, then forks the other workers from itself (so
+matplotlib is imported once) and waits for jobs. :meth:`FigureWorkers.submit`
 hands the jobs out (longest first, each to the least loaded worker) and returns at once;
 :meth:`PendingFigures.result` collects the bytes. The workers never touch the result
 directory: the caller writes the bytes after its data files, as it did when it drew them
@@ -20,8 +21,10 @@ Decisions (docs/decisions.md, "io, api and CLI"):
 
 from __future__ import annotations
 
+import contextlib
 import io
 import multiprocessing
+import os
 import signal
 import sys
 import warnings
@@ -100,13 +103,42 @@ def _warm_up() -> None:
     fig.savefig(io.BytesIO(), format="png", dpi=10)
 
 
-def _serve(connection) -> None:
-    """A worker: warm up, then draw each list of ``(name, job)`` it receives."""
+def _serve(ends: list, parent_ends: list) -> None:
+    """The first worker: warm up, fork the others from itself (matplotlib already loaded, so
+    it is imported once), then serve ``ends[0]``; worker k serves ``ends[k]``."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
+    for end in parent_ends:  # else the workers would never see the parent close its ends
+        end.close()
     try:
         _warm_up()
     except Exception:  # noqa: BLE001 - a job then raises the same error, which is sent back
         pass
+    helpers = []
+    for k in range(1, len(ends)):
+        pid = os.fork()
+        if pid == 0:
+            status = 1
+            try:
+                for j, end in enumerate(ends):
+                    if j != k:
+                        end.close()
+                _loop(ends[k])
+                status = 0
+            finally:
+                os._exit(status)
+        helpers.append(pid)
+        ends[k].close()
+    try:
+        _loop(ends[0])
+    finally:
+        for pid in helpers:
+            os.waitpid(pid, 0)
+
+
+def _loop(connection) -> None:
+    """Say which process serves ``connection``, then draw each list of ``(name, job)`` it
+    receives, until ``None`` or the parent closes its end."""
+    connection.send(("ready", os.getpid()))
     while True:
         try:
             jobs = connection.recv()
@@ -115,9 +147,13 @@ def _serve(connection) -> None:
         if jobs is None:
             return
         try:
-            connection.send(("ok", [(name, render_figure(job)) for name, job in jobs]))
+            reply = ("ok", [(name, render_figure(job)) for name, job in jobs])
         except Exception as exc:  # noqa: BLE001 - re-raised by the parent
-            connection.send(("error", _picklable(exc)))
+            reply = ("error", _picklable(exc))
+        try:
+            connection.send(reply)
+        except (BrokenPipeError, OSError):
+            return
 
 
 def _picklable(exc: Exception) -> Exception:
@@ -173,62 +209,83 @@ class FigureWorkers:
     def __init__(self, processes: int = 2) -> None:
         if processes < 0:
             raise ValueError(f"processes must be >= 0, got {processes}")
-        self._workers: list[tuple[Any, Any]] = []
+        self._process = None
+        self._connections: list[Any] = []
+        self.pids: dict[int, int] = {}
         if processes == 0 or not sys.platform.startswith("linux"):
             return
         context = multiprocessing.get_context("fork")
+        pipes = [context.Pipe() for _ in range(processes)]
+        self._connections = [parent for parent, _ in pipes]
+        ends = [child for _, child in pipes]
         sys.stdout.flush()
         sys.stderr.flush()
         with warnings.catch_warnings():
             # Python >= 3.12 warns on fork in a process with threads (BLAS); a worker only
             # imports matplotlib and draws
             warnings.filterwarnings("ignore", category=DeprecationWarning, message=".*fork")
-            for _ in range(processes):
-                parent, child = context.Pipe()
-                process = context.Process(target=_serve, args=(child,), daemon=True)
-                process.start()
-                child.close()
-                self._workers.append((process, parent))
+            self._process = context.Process(
+                target=_serve, args=(ends, self._connections), daemon=True
+            )
+            self._process.start()
+        for end in ends:
+            end.close()
 
     @property
     def processes(self) -> int:
         """The number of worker processes (0: figures are drawn in the calling process)."""
-        return len(self._workers)
+        return len(self._connections)
+
+    def _ready(self, k: int) -> None:
+        """Wait until worker k has warmed up (and learn its process id)."""
+        if k in self.pids:
+            return
+        try:
+            _, self.pids[k] = self._connections[k].recv()
+        except EOFError:
+            raise RuntimeError("a figure worker process exited before its figures") from None
 
     def submit(self, jobs: Mapping[str, FigureJob]) -> PendingFigures:
-        """Start drawing ``jobs`` (name -> job); returns at once."""
+        """Start drawing ``jobs`` (name -> job); returns once the workers are warm."""
         items = list(jobs.items())
-        if not self._workers:
+        if not self._connections:
             return PendingFigures(list(jobs), items, [])
-        shares: list[list[tuple[str, FigureJob]]] = [[] for _ in self._workers]
-        loads = [0.0] * len(self._workers)
+        shares: list[list[tuple[str, FigureJob]]] = [[] for _ in self._connections]
+        loads = [0.0] * len(self._connections)
         for name, job in sorted(items, key=lambda item: -item[1].cost):
             k = loads.index(min(loads))
             shares[k].append((name, job))
             loads[k] += job.cost
         used = []
-        for (_, connection), share in zip(self._workers, shares, strict=True):
+        for k, share in enumerate(shares):
             if share:
-                connection.send(share)
-                used.append(connection)
+                self._ready(k)
+                self._connections[k].send(share)
+                used.append(self._connections[k])
         return PendingFigures(list(jobs), [], used)
 
     def close(self, *, terminate: bool = False) -> None:
         """Stop the workers (``terminate``: at once, without waiting for their jobs)."""
-        for process, connection in self._workers:
+        if self._process is None:
+            return
+        for k, connection in enumerate(self._connections):
             if terminate:
-                process.terminate()
+                if k in self.pids and k > 0:
+                    with contextlib.suppress(ProcessLookupError):
+                        os.kill(self.pids[k], signal.SIGTERM)
             else:
-                try:
+                with contextlib.suppress(BrokenPipeError, OSError):
                     connection.send(None)
-                except (BrokenPipeError, OSError):
-                    pass
-            process.join(_JOIN_TIMEOUT_S)
-            if process.is_alive():
-                process.kill()
-                process.join()
+        if terminate:
+            self._process.terminate()
+        for connection in self._connections:  # the others then see the end of their pipe
             connection.close()
-        self._workers = []
+        self._process.join(_JOIN_TIMEOUT_S)
+        if self._process.is_alive():
+            self._process.kill()
+            self._process.join()
+        self._process = None
+        self._connections = []
 
     def __enter__(self) -> FigureWorkers:
         return self

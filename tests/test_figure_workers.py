@@ -1,0 +1,85 @@
+"""Tests for adoc_cvx.viz.workers: figures drawn in forked processes."""
+
+from __future__ import annotations
+
+import contextlib
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from adoc_cvx.viz import FigureJob, FigureWorkers, render_figure
+
+FORKS = sys.platform.startswith("linux")
+
+
+def _series_job(n: int, cost: float = 1.0) -> FigureJob:
+    steps = np.arange(n)
+    return FigureJob(
+        "plot_time_series", (steps, 1.0 / (1.0 + steps), steps / n), {"dt": 0.01}, cost=cost
+    )
+
+
+def test_unknown_plot_function_is_rejected_with_its_name() -> None:
+    with pytest.raises(ValueError, match="'plot_nothing'"):
+        FigureJob("plot_nothing")
+
+
+def test_negative_process_count_is_rejected() -> None:
+    with pytest.raises(ValueError, match="processes must be >= 0, got -1"):
+        FigureWorkers(-1)
+
+
+def test_workers_return_every_figure_in_order_and_equal_to_drawing_here() -> None:
+    jobs = {f"f{n}.png": _series_job(n, cost=float(n)) for n in (3, 9, 5, 7, 4)}
+    with FigureWorkers(2) as workers:
+        assert workers.processes == (2 if FORKS else 0)
+        images = workers.submit(jobs).result()
+        # a second batch on the same workers
+        again = workers.submit({"g.png": _series_job(6)}).result()
+    assert list(images) == list(jobs)
+    for name, job in jobs.items():
+        assert images[name] == render_figure(job)
+    assert again["g.png"] == render_figure(_series_job(6))
+
+
+def test_an_error_in_a_worker_is_raised_in_the_caller() -> None:
+    bad = FigureJob("plot_time_series", ([0, 1], [1.0], [0.0, 1.0]), {"dt": 0.01})
+    with FigureWorkers(1) as workers:
+        pending = workers.submit({"ok.png": _series_job(3), "bad.png": bad})
+        with pytest.raises(ValueError, match="equal length"):
+            pending.result()
+
+
+def _running(pid: int) -> bool:
+    """Whether process ``pid`` exists and is not a zombie (Linux /proc)."""
+    try:
+        with open(f"/proc/{pid}/stat") as handle:
+            return handle.read().rsplit(")", 1)[1].split()[0] not in ("Z", "X")
+    except FileNotFoundError:
+        return False
+
+
+def _all_stopped(pids, timeout_s: float = 10.0) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while any(_running(p) for p in pids):
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.05)
+    return True
+
+
+@pytest.mark.skipif(not FORKS, reason="figure workers fork only on Linux")
+@pytest.mark.parametrize("failing", [False, True])
+def test_every_worker_process_stops_when_the_workers_are_left(failing) -> None:
+    jobs = {"a.png": _series_job(50), "b.png": _series_job(60)}
+    with pytest.raises(KeyboardInterrupt) if failing else contextlib.nullcontext():
+        with FigureWorkers(2) as workers:
+            workers.submit(jobs)  # two processes, a different one for each job
+            pids = dict(workers.pids)
+            if failing:
+                raise KeyboardInterrupt
+    assert workers.processes == 0
+    assert len(set(pids.values())) == 2
+    assert _all_stopped(pids.values())

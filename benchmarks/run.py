@@ -164,7 +164,6 @@ def oracle_timings(scenarios=_ORACLE_SCENARIOS) -> dict:
         goals = sample_free_positions(cfg.goal, cfg.robots.count, world.grid, rng)
         blocked, res = oracle._oracle_grid(world.grid, oracle.ORACLE_RESOLUTION_KM)
         graph = grid_graph(blocked, res)
-        graph = (graph + graph.T).tocsr()
         rows = oracle._free_cells(starts, blocked, res, world.grid.origin)
         cols = oracle._free_cells(goals, blocked, res, world.grid.origin)
         sep = oracle._separator(blocked, np.unique(rows), np.unique(cols))

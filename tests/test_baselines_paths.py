@@ -59,11 +59,33 @@ def test_grid_graph_distances_match_networkx() -> None:
     cy, cx = blocked.shape
     from scipy.sparse import csgraph
 
-    dist = csgraph.dijkstra(graph, directed=False, indices=[0])[0]
+    dist = csgraph.dijkstra(graph, directed=True, indices=[0])[0]
     ref = nx.single_source_dijkstra_path_length(g, (0, 0))
     for (r, c), d in ref.items():
         assert dist[r * cx + c] == pytest.approx(d)
     assert np.isinf(dist[[r * cx + 2 for r in range(1, 4)]]).all()
+
+
+def test_grid_graph_is_symmetric_and_its_directed_dijkstra_is_the_undirected_one() -> None:
+    """Both directions are stored (each edge joins a cell to a later one, so one direction is
+    the upper triangle): a directed Dijkstra on the graph gives scipy's undirected answer on
+    one direction, distances and predecessors to the bit."""
+    from scipy import sparse
+    from scipy.sparse import csgraph
+
+    rng = np.random.default_rng(3)
+    for _ in range(10):
+        blocked = rng.random((30, 40)) < 0.2
+        factor = 1.0 + rng.random(blocked.shape)
+        graph = grid_graph(blocked, 0.2, node_factor=factor)
+        assert (graph != graph.T).nnz == 0
+        sources = rng.choice(np.flatnonzero(~blocked.ravel()), 3, replace=False)
+        d, p = csgraph.dijkstra(graph, directed=True, indices=sources, return_predecessors=True)
+        one_way = sparse.triu(graph).tocsr()
+        d1, p1 = csgraph.dijkstra(
+            one_way, directed=False, indices=sources, return_predecessors=True
+        )
+        assert np.array_equal(d, d1) and np.array_equal(p, p1)
 
 
 def test_following_waypoints_goes_through_the_gap_and_reaches_goal() -> None:

@@ -122,7 +122,6 @@ def test_separator_geodesics_equal_one_dijkstra_per_cell() -> None:
     blocked[:, 18:20] = True
     blocked[5:9, 18:20] = False  # gap of 4 cells in the wall between the sides
     graph = grid_graph(blocked, 0.1)
-    graph = (graph + graph.T).tocsr()
     free = np.flatnonzero(~blocked.ravel())
     left = rng.choice(free[free % 40 < 12], 25)
     right = rng.choice(free[free % 40 > 26], 30)

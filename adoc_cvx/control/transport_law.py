@@ -218,8 +218,7 @@ class _GeodesicFields:
             else np.full(blocked.shape, np.inf)
         )
         factor_field = 1.0 + self.clearance_penalty * near
-        one_sided = grid_graph(blocked, self.res, node_factor=factor_field)
-        self._graph = (one_sided + one_sided.T).tocsr()
+        self._graph = grid_graph(blocked, self.res, node_factor=factor_field)
         self._row_of.clear()
         self._buffer = np.zeros((0, blocked.size))
 

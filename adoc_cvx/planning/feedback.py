@@ -141,7 +141,7 @@ class RouteGeodesics:
         routable.flat[np.concatenate([src, dst])] = False
         graph = grid_graph(routable, self._res)
         unique, inverse = np.unique(src, return_inverse=True)
-        dist = csgraph.dijkstra(graph, directed=False, indices=unique)
+        dist = csgraph.dijkstra(graph, directed=True, indices=unique)
         return dist[inverse][:, dst]
 
 

@@ -146,7 +146,7 @@ class GridPathPlanner:
         factor = 1.0 + self.clearance_penalty * near
         graph = grid_graph(routable, self._res, node_factor=factor)
         sources, inverse = np.unique(goal_cells, return_inverse=True)
-        self._dist = csgraph.dijkstra(graph, directed=False, indices=sources)
+        self._dist = csgraph.dijkstra(graph, directed=True, indices=sources)
         self._goal_cell_source = inverse
         self._goal_cells = goal_cells
         return True
@@ -260,12 +260,17 @@ def grid_graph(
     blocked: np.ndarray, res: float, *, node_factor: np.ndarray | None = None
 ) -> sparse.csr_matrix:
     """8-connected graph over free cells (no corner cutting); edge weight = centre distance
-    times the mean of its end cells' ``node_factor`` (1 when not given)."""
+    times the mean of its end cells' ``node_factor`` (1 when not given).
+
+    The matrix holds both directions of every edge (it is symmetric), so shortest paths are
+    a directed :func:`scipy.sparse.csgraph.dijkstra`: the same distances and predecessors as
+    scipy's undirected mode on one direction, which transposes the graph on every call
+    (about 10 times slower on the coarse grids here)."""
     cy, cx = blocked.shape
     free = ~blocked
     rows_i, cols_i = np.nonzero(free)
     src_list, dst_list, w_list = [], [], []
-    for dr, dc in ((0, 1), (1, 0), (1, 1), (1, -1)):  # four directions; symmetric graph
+    for dr, dc in ((0, 1), (1, 0), (1, 1), (1, -1)):  # four directions, then both ways
         r2, c2 = rows_i + dr, cols_i + dc
         ok = (r2 >= 0) & (r2 < cy) & (c2 >= 0) & (c2 < cx)
         r1, c1, r2, c2 = rows_i[ok], cols_i[ok], r2[ok], c2[ok]
@@ -283,4 +288,5 @@ def grid_graph(
     dst = np.concatenate(dst_list)
     w = np.concatenate(w_list)
     n = cy * cx
-    return sparse.csr_matrix((w, (src, dst)), shape=(n, n))
+    one_way = sparse.csr_matrix((w, (src, dst)), shape=(n, n))
+    return (one_way + one_way.T).tocsr()

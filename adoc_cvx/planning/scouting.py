@@ -13,9 +13,9 @@ path would shorten that route; the scout point is the last free cell of :math:`m
 optimistic path before its first belief-only cell. A component of weight
 :math:`\max(f\,w_c\,w_j, 1/N)` (``fraction`` :math:`f`) at the point is added, its weight taken
 from the component nearest to the point (:func:`with_scouts`), and flagged as a scout: the
-tracking law serves it first, by its nearest robots. Like a frontier target (Yamauchi 1997), a point is kept until
-its belief cell is sensed (or the point itself becomes occupied), and a new point within the
-sensor radius of a kept one adds nothing. What the scouts sense either opens the gap (the
+tracking law serves it first, by its nearest robots. Like a frontier target (Yamauchi
+1997), a point is kept until its belief cell is sensed (or the point itself becomes
+occupied), and a new point within the sensor radius of a kept one adds nothing. What the scouts sense either opens the gap (the
 map change lowers the cost to go and the planner replans through it) or makes the wall
 sensed, which moves the optimistic path on, and the next point with it, until
 :math:`d_o = d_b`; the scouts then rejoin the plan. A goal cut off on :math:`m_k` is the
@@ -221,7 +221,7 @@ def _coarse_maps(
 def _distances(blocked: np.ndarray, cell: float, sources: np.ndarray):
     """(len(sources), cells) distances and predecessors; a blocked source reaches nothing."""
     graph = grid_graph(blocked, cell)
-    dist, pred = csgraph.dijkstra(graph, directed=False, indices=sources, return_predecessors=True)
+    dist, pred = csgraph.dijkstra(graph, directed=True, indices=sources, return_predecessors=True)
     dead = blocked.ravel()[sources]
     dist[dead], pred[dead] = np.inf, -9999
     return dist, pred

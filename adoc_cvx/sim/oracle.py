@@ -176,8 +176,7 @@ def oracle_bound(
     goal_points = sample_free_positions(goal, n, truth, rng)
 
     blocked, res = _oracle_grid(truth, _check_positive("resolution", resolution))
-    graph = grid_graph(blocked, res)
-    graph = (graph + graph.T).tocsr()  # symmetric: directed Dijkstra, faster than undirected
+    graph = grid_graph(blocked, res)  # symmetric: a directed Dijkstra
     robot_cells = _free_cells(points, blocked, res, truth.origin)
     goal_cells = _free_cells(goal_points, blocked, res, truth.origin)
     relaxed_distance, relaxed_longest = _relaxation(graph, robot_cells, goal_cells)

@@ -15,9 +15,10 @@ optimistic path before its first belief-only cell. A component of weight
 from the component nearest to the point (:func:`with_scouts`), and flagged as a scout: the
 tracking law serves it first, by its nearest robots. Like a frontier target (Yamauchi
 1997), a point is kept until its belief cell is sensed (or the point itself becomes
-occupied), and a new point within the sensor radius of a kept one adds nothing. What the scouts sense either opens the gap (the
-map change lowers the cost to go and the planner replans through it) or makes the wall
-sensed, which moves the optimistic path on, and the next point with it, until
+occupied), and a new point within the sensor radius of a kept one adds nothing. What the
+scouts sense either opens the gap (the map change lowers the cost to go and the planner
+replans through it) or makes the wall sensed, which moves the optimistic path on, and the
+next point with it, until
 :math:`d_o = d_b`; the scouts then rejoin the plan. A goal cut off on :math:`m_k` is the
 exploration's (:mod:`adoc_cvx.planning.exploration`), not the scouts'.
 

@@ -85,6 +85,9 @@ class MapUpdate:
         The belief-only cells of the prior obstacles (8-connected components of the prior's
         occupied cells) of which some cell was sensed free (:meth:`_BaseMapper.doubted_mask`);
         None when the mapper does not tell.
+    observed : OccupancyGrid or None
+        The cells sensed at least once, free or occupied (:meth:`_BaseMapper.sensed_mask`);
+        None when the mapper does not tell.
 
     Equality compares ``changed``, ``bbox`` and ``n_changed_cells`` only.
     """
@@ -96,6 +99,7 @@ class MapUpdate:
     prior_confidence: float = field(default=1.0, compare=False)
     sensed_occupied: OccupancyGrid | None = field(default=None, compare=False)
     doubted: OccupancyGrid | None = field(default=None, compare=False)
+    observed: OccupancyGrid | None = field(default=None, compare=False)
 
 
 class Mapper(Protocol):
@@ -166,6 +170,7 @@ class _BaseMapper:
         self._sensed_grid: OccupancyGrid | None = None
         self._doubted: np.ndarray | None = None  # doubted_mask() as of the last update
         self._doubted_grid: OccupancyGrid | None = None
+        self._observed_grid: OccupancyGrid | None = None
         self._near_box: tuple[int, int, int, int] | None = None  # window of _near_freed
         self._parts: tuple[np.ndarray, int] | None = None  # components of known | m
 
@@ -278,6 +283,8 @@ class _BaseMapper:
             self._belief_grid = None
         if map_changed or (new & self._map).any():
             self._sensed_grid = None
+        if new.any():
+            self._observed_grid = None
         # doubted_mask() changes with m, the components, the contradictions and the labels
         # (doubt_inputs_changed), and otherwise only at the cells sensed now: their seen_at
         # is now at least "since", so such a cell is doubted iff it was doubted before (an
@@ -300,6 +307,8 @@ class _BaseMapper:
             self._sensed_grid = OccupancyGrid(self._map & self._observed, res, origin)
         if self._doubted_grid is None:
             self._doubted_grid = OccupancyGrid(self._doubted, res, origin)
+        if self._observed_grid is None:
+            self._observed_grid = OccupancyGrid(self._observed.copy(), res, origin)
         return MapUpdate(
             changed,
             bbox,
@@ -308,6 +317,7 @@ class _BaseMapper:
             self.prior_confidence,
             self._sensed_grid,
             self._doubted_grid,
+            self._observed_grid,
         )
 
     def set_truth(self, truth: OccupancyGrid) -> None:

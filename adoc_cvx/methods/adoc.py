@@ -104,7 +104,11 @@ class ADOCMethod:
         if not self.planner.finished:
             planned = pdf.n_components
             pdf = self.scouts.augment(
-                pdf, obstacle_map, map_update.belief_only, np.asarray(positions).shape[0]
+                pdf,
+                obstacle_map,
+                map_update.belief_only,
+                np.asarray(positions).shape[0],
+                observed=map_update.observed,
             )
             if pdf.n_components > planned:  # the scout components come last
                 scouts = np.arange(pdf.n_components) >= planned

@@ -30,6 +30,7 @@ Decisions (docs/decisions.md, "planning"):
 from __future__ import annotations
 
 import numpy as np
+from scipy import ndimage
 from scipy.sparse import csgraph
 
 from adoc_cvx.ot import GMM
@@ -67,29 +68,52 @@ class ScoutPlan:
         self.sensor_radius = float(sensor_radius)
         self.resolution = float(resolution)
         self.fraction = float(fraction)
-        self._key: tuple[OccupancyGrid, OccupancyGrid] | None = None
+        self._key: tuple | None = None
         self._fields: _Fields | None = None
         self.n_field_updates = 0  # Dijkstra sets computed (their coarse map changed)
         #: the scout points being visited, (S, 2), their belief cells (S,) and weights (S,)
         self.points = np.zeros((0, 2))
         self._cells = np.zeros(0, dtype=np.intp)
         self._weights = np.zeros(0)
+        self._pinch = np.zeros(0, dtype=bool)  # a point at a narrow unsensed passage
 
     def augment(
-        self, pdf: GMM, obstacle_map: OccupancyGrid, belief_only: OccupancyGrid | None, n: int
+        self,
+        pdf: GMM,
+        obstacle_map: OccupancyGrid,
+        belief_only: OccupancyGrid | None,
+        n: int,
+        *,
+        observed: OccupancyGrid | None = None,
     ) -> GMM:
-        """``pdf`` with the scout components (``pdf`` itself when none)."""
-        if self.fraction <= 0 or belief_only is None or not belief_only.occupied.any():
+        """``pdf`` with the scout components (``pdf`` itself when none); ``observed`` (the
+        cells sensed at least once) adds the scouts of the narrow passages."""
+        has_belief = belief_only is not None and belief_only.occupied.any()
+        if self.fraction <= 0 or not (has_belief or observed is not None):
             self._keep(np.zeros(self.points.shape[0], dtype=bool))
             return pdf
-        if self._key is None or self._key[0] is not obstacle_map or self._key[1] is not belief_only:
-            self._update_fields(obstacle_map, belief_only)
-            self._key = (obstacle_map, belief_only)
+        if belief_only is None:
+            belief_only = OccupancyGrid(
+                np.zeros_like(obstacle_map.occupied), obstacle_map.resolution, obstacle_map.origin
+            )
+        key = (obstacle_map, belief_only, observed)
+        if self._key is None or any(a is not b for a, b in zip(self._key, key, strict=True)):
+            self._fields = _Fields.refreshed(
+                self._fields,
+                obstacle_map,
+                belief_only,
+                observed,
+                self.goal_means,
+                self.resolution,
+                pinch_radius=self.sensor_radius,
+            )
+            self.n_field_updates = self._fields.n_updates
+            self._key = key
         f = self._fields
         live = pdf.weights > 0
         means, weights = pdf.means[live], pdf.weights[live]
-        self._keep(f.still_open(self.points, self._cells))
-        points, cells, source = f.scout_points(means)
+        self._keep(f.still_open(self.points, self._cells, self._pinch))
+        points, cells, source, pinch = f.scout_points(means)
         for i in range(points.shape[0]):  # a handful of components
             # a scout at a point senses its disk: a new point within it adds nothing
             near = np.linalg.norm(self.points - points[i], axis=1) <= self.sensor_radius
@@ -101,54 +125,57 @@ class ScoutPlan:
             self.points = np.concatenate([self.points, points[i : i + 1]])
             self._cells = np.concatenate([self._cells, cells[i : i + 1]])
             self._weights = np.concatenate([self._weights, [take]])
+            self._pinch = np.concatenate([self._pinch, pinch[i : i + 1]])
         if self.points.shape[0] == 0:
             return pdf
         return with_scouts(pdf, self.points, self._weights)
 
-    def _update_fields(self, obstacle_map: OccupancyGrid, belief_only: OccupancyGrid) -> None:
-        """The coarse maps of this step and the Dijkstras whose map changed."""
-        self._fields = _Fields.refreshed(
-            self._fields, obstacle_map, belief_only, self.goal_means, self.resolution
-        )
-        self.n_field_updates = self._fields.n_updates
-
     def _keep(self, keep: np.ndarray) -> None:
-        """Keep the scout points (and their cells and weights) where ``keep``."""
-        self.points, self._cells, self._weights = (
+        """Keep the scout points (and their cells, weights and kinds) where ``keep``."""
+        self.points, self._cells, self._weights, self._pinch = (
             self.points[keep],
             self._cells[keep],
             self._weights[keep],
+            self._pinch[keep],
         )
 
 
 class _Fields:
-    """Dijkstras from each goal cell on the coarse grid of m_k and of the optimistic map."""
+    """Dijkstras from each goal cell on the coarse grid of m_k, of the optimistic map and of
+    the pessimistic map."""
 
     def __init__(
         self, cell: float, origin: tuple[float, float], shape: tuple[int, int], goals: np.ndarray
     ) -> None:
         self.shape, self.cell, self.origin = shape, cell, origin
         self.goal_cells = self.cells(goals)
-        empty = np.full(shape[0] * shape[1], -1, dtype=np.int8)  # equals no coarse map
-        self.believed = self.optimistic = self.belief = empty
-        #: (L, cells) distances to each goal on m_k and on the optimistic map, whose
-        #: predecessors lead each cell's shortest path toward the goal
-        self.d_believed = self.d_optimistic = np.zeros((0, shape[0] * shape[1]))
-        self.pred = np.zeros((0, shape[0] * shape[1]), dtype=np.int32)
+        size = shape[0] * shape[1]
+        empty = np.full(size, -1, dtype=np.int8)  # equals no coarse map
+        self.believed = self.optimistic = self.pessimistic = self.belief = empty
+        self.observed = np.ones(size, dtype=bool)
+        #: (L, cells) distances to each goal on m_k, on the optimistic and on the pessimistic
+        #: map, and the predecessors leading each cell's shortest path toward the goal on m_k
+        #: (``pred_believed``) and on the optimistic map (``pred``)
+        self.d_believed = self.d_optimistic = self.d_pessimistic = np.zeros((0, size))
+        self.pred = self.pred_believed = np.zeros((0, size), dtype=np.int32)
         self.n_updates = 0  # Dijkstra sets computed
 
+    # long: one refresh per coarse map, each a short comparison and a Dijkstra set
     @classmethod
     def refreshed(
         cls,
         fields: _Fields | None,
         obstacle_map: OccupancyGrid,
         belief_only: OccupancyGrid,
+        observed: OccupancyGrid | None,
         goals: np.ndarray,
         resolution: float,
+        *,
+        pinch_radius: float,
     ) -> _Fields:
         """``fields`` (new ones if None or of another shape) on this step's coarse maps;
         each Dijkstra only when its own coarse map changed (fine sensing changes every
-        step, the coarse maps rarely)."""
+        step, the coarse maps rarely). Without ``observed`` there is no pessimistic map."""
         believed, optimistic, belief, cell = _coarse_maps(obstacle_map, belief_only, resolution)
         f = fields
         if f is None or f.shape != believed.shape:
@@ -156,11 +183,24 @@ class _Fields:
         f.belief = belief.ravel()
         if not np.array_equal(f.believed, believed.ravel()):
             f.believed = believed.ravel()
-            f.d_believed, _ = _distances(believed, cell, f.goal_cells)
+            f.d_believed, f.pred_believed = _distances(believed, cell, f.goal_cells)
             f.n_updates += 1
         if not np.array_equal(f.optimistic, optimistic.ravel()):
             f.optimistic = optimistic.ravel()
             f.d_optimistic, f.pred = _distances(optimistic, cell, f.goal_cells)
+            f.n_updates += 1
+        if observed is None:
+            f.observed = np.ones(believed.size, dtype=bool)
+            f.pessimistic = f.believed
+            f.d_pessimistic = f.d_believed
+            return f
+        seen, _ = coarse_occupancy(observed, resolution)  # a cell with a sensed part
+        pessimistic = _pessimistic_map(believed, seen, pinch_radius / cell)
+        pessimistic.flat[f.goal_cells] = False
+        f.observed = seen.ravel()
+        if not np.array_equal(f.pessimistic, pessimistic.ravel()):
+            f.pessimistic = pessimistic.ravel()
+            f.d_pessimistic, _ = _distances(pessimistic, cell, f.goal_cells)
             f.n_updates += 1
         return f
 
@@ -170,22 +210,29 @@ class _Fields:
         r = np.clip(((points[:, 1] - self.origin[1]) / self.cell).astype(np.intp), 0, cy - 1)
         return r * cx + c
 
-    def still_open(self, points: np.ndarray, cells: np.ndarray) -> np.ndarray:
-        """Whether each scout point's belief cell is still belief-only and the point itself
-        free on m_k (a frontier target stays until it is reached or invalid)."""
+    def still_open(self, points: np.ndarray, cells: np.ndarray, pinch: np.ndarray) -> np.ndarray:
+        """Whether each scout point is still to be visited (a frontier target stays until it
+        is reached or invalid): a belief point while its belief cell is belief-only and the
+        point free on m_k, a passage point while its cell is free on m_k and unsensed."""
         if points.shape[0] == 0:
             return np.zeros(0, dtype=bool)
-        return self.believed[cells] & self.belief[cells] & ~self.believed[self.cells(points)]
+        belief = self.believed[cells] & self.belief[cells] & ~self.believed[self.cells(points)]
+        passage = ~self.believed[cells] & ~self.observed[cells]
+        return np.where(pinch, passage, belief)
 
-    def scout_points(self, means: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Scout points (S, 2), their belief cells (S,) and the (mean, goal) pair each
-        serves, shape (S, 2)."""
+    def scout_points(
+        self, means: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Scout points (S, 2), the cell each looks at (S,), the (mean, goal) pair each
+        serves, shape (S, 2), and whether it is a passage point (S,)."""
         cells = self.cells(means)
         d_b = self.d_believed[:, cells]  # (L, C)
         finite = np.isfinite(d_b)  # a goal cut off on m_k is the exploration's, not theirs
         d_o = np.where(finite, self.d_optimistic[:, cells], 0.0)
         saving = np.where(finite, d_b - d_o, 0.0)
-        points, found, pairs = [], [], []
+        # a route that a closed narrow passage would lengthen (inf: cut off)
+        risk = np.where(finite, self.d_pessimistic[:, cells] - np.where(finite, d_b, 0.0), 0.0)
+        points, found, pairs, kinds = [], [], [], []
         for goal, i in np.argwhere(saving > 2 * self.cell):  # a handful of pairs
             cell, last = int(cells[i]), -1
             pred = self.pred[goal]
@@ -193,16 +240,41 @@ class _Fields:
                 last, cell = cell, int(pred[cell])
             if cell < 0 or last < 0:
                 continue
-            r, c = divmod(last, self.shape[1])
-            points.append((c + 0.5, r + 0.5))
+            points.append(last)
             found.append(cell)
             pairs.append((i, goal))
-        centres = np.asarray(points, dtype=float).reshape(-1, 2) * self.cell + self.origin
+            kinds.append(False)
+        for goal, i in np.argwhere(risk > 2 * self.cell):  # a handful of pairs
+            cell = int(cells[i])
+            pred = self.pred_believed[goal]
+            while cell >= 0 and not self.pessimistic[cell]:  # the path on m_k, toward the goal
+                cell = int(pred[cell])
+            if cell < 0:
+                continue
+            points.append(cell)
+            found.append(cell)
+            pairs.append((i, goal))
+            kinds.append(True)
+        r, c = np.divmod(np.asarray(points, dtype=np.intp), self.shape[1])
+        centres = np.column_stack([c + 0.5, r + 0.5]) * self.cell + self.origin
         return (
-            centres,
+            centres.reshape(-1, 2),
             np.asarray(found, dtype=np.intp),
             np.asarray(pairs, dtype=np.intp).reshape(-1, 2),
+            np.asarray(kinds, dtype=bool),
         )
+
+
+def _pessimistic_map(believed: np.ndarray, seen: np.ndarray, radius_cells: float) -> np.ndarray:
+    """m_k with every unsensed free cell within ``radius_cells`` of one of its obstacles
+    blocked: the narrow passages nobody has looked at closed."""
+    reach = int(np.floor(radius_cells))
+    if reach < 1 or not believed.any():
+        return believed.copy()
+    y, x = np.mgrid[-reach : reach + 1, -reach : reach + 1]
+    disk = x * x + y * y <= radius_cells * radius_cells
+    near = ndimage.binary_dilation(believed, structure=disk)
+    return believed | (near & ~seen)
 
 
 def _coarse_maps(
@@ -246,8 +318,11 @@ def scout_points(
     pairs : ndarray of int, shape (S, 2)
         The row of ``means`` and the goal component each point serves.
     """
-    fields = _Fields.refreshed(None, obstacle_map, belief_only, goal_means, resolution)
-    return fields.scout_points(np.asarray(means, dtype=float).reshape(-1, 2))
+    fields = _Fields.refreshed(
+        None, obstacle_map, belief_only, None, goal_means, resolution, pinch_radius=0.0
+    )
+    points, cells, pairs, _ = fields.scout_points(np.asarray(means, dtype=float).reshape(-1, 2))
+    return points, cells, pairs
 
 
 def with_scouts(pdf: GMM, points: np.ndarray, weights: np.ndarray) -> GMM:

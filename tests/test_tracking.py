@@ -111,6 +111,21 @@ def test_a_scout_component_takes_its_nearest_robot_and_the_rest_is_optimal() -> 
         ctrl.step(p, grid, target_pdf=target, scouts=[True])
 
 
+def test_scouts_nobody_can_reach_still_get_their_robots_and_the_marginals_hold() -> None:
+    """Two one-robot scouts behind a closed wall (infinite geodesic from every robot): each
+    takes a distinct robot (none counted twice) and every capacity is met."""
+    occ = np.zeros((160, 200), dtype=bool)
+    occ[:, 140:144] = True  # a wall from border to border at x = 7.0-7.2 km
+    grid = OccupancyGrid(occ, 0.05)
+    p, base = _surplus_swarm()
+    cov = [0.05 * np.eye(2), 0.05 * np.eye(2), 0.01 * np.eye(2), 0.01 * np.eye(2)]
+    target = GMM([0.39, 0.57, 0.02, 0.02], [[1.5, 2.0], [1.5, 6.0], [8.0, 2.0], [9.0, 6.0]], cov)
+    ctrl = TransportController(APFParams(), TrackingParams(switching_cost=0.0))
+    ctrl.step(p, grid, target_pdf=target, scouts=[False, False, True, True])
+    cap = component_capacities(target.weights, p.shape[0])
+    assert np.array_equal(np.bincount(ctrl.assignment, minlength=4), cap)
+
+
 def test_switching_cost_bounds_the_swaps_on_a_moving_plan() -> None:
     rng = np.random.default_rng(2)
     grid = open_map(14.0)

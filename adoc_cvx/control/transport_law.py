@@ -594,6 +594,6 @@ def _serve_scouts(
     route goes around").
     """
     for c in np.flatnonzero(scouts):  # a handful of scout components
-        distance = np.where(assignment >= 0, np.inf, table[mean_rows[c], cells])
-        nearest = np.argsort(distance, kind="stable")[: int(capacity[c])]
-        assignment[nearest] = c
+        free = np.flatnonzero(assignment < 0)  # robots no other scout took
+        order = np.argsort(table[mean_rows[c], cells[free]], kind="stable")  # inf last
+        assignment[free[order[: int(capacity[c])]]] = c

@@ -12,6 +12,7 @@ from adoc_cvx.exceptions import ParameterError
 from adoc_cvx.ot import GMM
 from adoc_cvx.planning import PlannerParams, ScoutPlan, scout_points, with_scouts
 from adoc_cvx.planning.grid_paths import coarse_occupancy
+from adoc_cvx.planning.scouting import _pessimistic_map
 from adoc_cvx.world import OccupancyGrid
 
 RES = 0.1
@@ -169,3 +170,53 @@ def test_coarse_occupancy_is_the_any_over_each_block(shape, resolution) -> None:
 def test_scout_fraction_outside_its_range_is_rejected(bad: float) -> None:
     with pytest.raises(ParameterError, match="scout_fraction"):
         PlannerParams(scout_fraction=bad)
+
+
+def test_pessimistic_map_closes_the_unsensed_cells_within_the_radius_of_an_obstacle() -> None:
+    """Brute force: a cell is blocked iff m_k blocks it, or it is unsensed and some blocked
+    cell lies within the radius (in cells, centre to centre)."""
+    rng = np.random.default_rng(11)
+    believed = rng.random((18, 23)) < 0.06
+    seen = rng.random(believed.shape) < 0.4
+    radius = 2.6
+    out = _pessimistic_map(believed, seen, radius)
+    obstacles = np.argwhere(believed)
+    for (r, c), value in np.ndenumerate(out):
+        near = np.any(np.hypot(obstacles[:, 0] - r, obstacles[:, 1] - c) <= radius)
+        assert value == (believed[r, c] or (near and not seen[r, c]))
+    assert np.array_equal(_pessimistic_map(believed, seen, 0.5), believed)
+
+
+def _gap_wall() -> OccupancyGrid:
+    """A 6 x 4 km region, a wall at x in [2.9, 3.1] with a 1 km gap at y in [1.5, 2.5]."""
+    occ = np.zeros((40, 60), dtype=bool)
+    occ[:, 29:31] = True
+    occ[15:25, 29:31] = False
+    return OccupancyGrid(occ, RES)
+
+
+def test_a_scout_goes_ahead_to_a_narrow_passage_nobody_has_sensed() -> None:
+    """The only route crosses a 1 km gap (narrower than two sensor radii) that nobody sensed:
+    a passage scout goes to the route's first cell within a sensor radius of the wall; once
+    the robots' side and the gap are sensed, the point moves on past the gap; when every
+    cell is sensed, no passage scout is left."""
+    m_k = _gap_wall()
+    none = OccupancyGrid(np.zeros_like(m_k.occupied), RES)
+    seen = np.zeros_like(m_k.occupied)
+    seen[:, :10] = True  # around the start only
+    pdf = GMM([1.0], [[0.5, 2.0]], [0.04 * np.eye(2)])
+    plan = ScoutPlan(_goal([[5.5, 2.0]]), resolution=CELL, fraction=0.05, sensor_radius=1.0)
+    # without the sensed cells there are only belief scouts, and no cell is belief-only here
+    assert plan.augment(pdf, m_k, none, 100) is pdf
+    out = plan.augment(pdf, m_k, none, 100, observed=OccupancyGrid(seen, RES))
+    assert out.n_components == 2 and plan.points.shape == (1, 2)
+    point = plan.points[0]
+    # on the straight route (coarse row y 2.0-2.2), at its first cell within a sensor radius
+    # (five cells) of a wall cell: (2.1, 2.1) is 4.5 cells from the wall end at (2.9, 1.5)
+    assert point == pytest.approx([2.1, 2.1])
+    seen[:, :31] = True  # the left side and the gap are sensed
+    plan.augment(pdf, m_k, none, 100, observed=OccupancyGrid(seen.copy(), RES))
+    assert plan.points.shape == (1, 2) and plan.points[0, 0] > 3.0  # past the gap
+    everything = OccupancyGrid(np.ones_like(m_k.occupied), RES)
+    assert plan.augment(pdf, m_k, none, 100, observed=everything) is pdf
+    assert plan.points.shape == (0, 2)

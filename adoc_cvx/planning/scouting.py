@@ -18,13 +18,25 @@ tracking law serves it first, by its nearest robots. Like a frontier target (Yam
 occupied), and a new point within the sensor radius of a kept one adds nothing. What the
 scouts sense either opens the gap (the map change lowers the cost to go and the planner
 replans through it) or makes the wall sensed, which moves the optimistic path on, and the
-next point with it, until
-:math:`d_o = d_b`; the scouts then rejoin the plan. A goal cut off on :math:`m_k` is the
-exploration's (:mod:`adoc_cvx.planning.exploration`), not the scouts'.
+next point with it, until :math:`d_o = d_b`; the scouts then rejoin the plan. A goal cut
+off on :math:`m_k` is the exploration's (:mod:`adoc_cvx.planning.exploration`), not the
+scouts'.
+
+The prior can be wrong the other way too: a passage it shows open may be closed. Given the
+cells sensed at least once (``observed``, :attr:`adoc_cvx.mapping.MapUpdate.observed`), a
+third Dijkstra per goal runs on the *pessimistic* map: :math:`m_k` with every unsensed free
+cell within a sensor radius of one of its obstacles blocked (the narrow passages nobody
+has looked at closed; a passage narrower than two sensor radii is one that a scout standing
+in it sees across). When it lengthens the route of a pair by more than two cells
+(:math:`d_p - d_b`), a *passage* point goes to the first cell of the route on :math:`m_k`
+that the pessimistic map blocks, kept until that cell is sensed or occupied. The points
+walk ahead along the route as its cells are sensed, so the scouts see each narrow passage
+before the swarm commits to it.
 
 Decisions (docs/decisions.md, "planning"):
 
 * scouts look at the believed obstacles the route goes around
+* scouts also look at the narrow passages of the route nobody has sensed
 """
 
 from __future__ import annotations

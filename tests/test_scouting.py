@@ -88,6 +88,17 @@ def test_scout_components_take_their_weight_from_the_nearest_component() -> None
     np.testing.assert_allclose(out.means[2:], points)
 
 
+def test_scouts_of_a_tiny_swarm_never_take_more_than_a_quarter_of_it() -> None:
+    """One robot and three points: one robot per point would be three swarms; the scouts'
+    weights are scaled to a quarter together and the mass is kept."""
+    pdf = GMM([0.4, 0.6], [[0.0, 0.0], [5.0, 5.0]], [np.eye(2), np.eye(2)])
+    points = np.array([[0.5, 0.0], [5.5, 5.0], [4.0, 4.0]])
+    out = with_scouts(pdf, points, np.ones(3))
+    np.testing.assert_allclose(out.weights[2:], [0.25 / 3] * 3)
+    np.testing.assert_allclose(out.weights.sum(), 1.0)
+    assert np.all(out.weights >= 0)
+
+
 def test_scouts_a_component_cannot_spare_come_from_every_component() -> None:
     """The first point's nearest component (weight 0.02) would lose more than half: its scout
     is paid by both in proportion; the second point's by its nearest alone."""

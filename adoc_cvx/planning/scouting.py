@@ -53,6 +53,9 @@ __all__ = ["ScoutPlan", "scout_points", "with_scouts"]
 
 #: covariance (km^2) of a scout component: the scouts gather within about 0.1 km of the point
 SCOUT_COVARIANCE = 0.01
+#: the scouts' weights together never exceed this share of the swarm (the largest
+#: ``scout_fraction``; with a handful of robots one robot per point would take them all)
+MAX_SCOUT_SHARE = 0.25
 
 
 class ScoutPlan:
@@ -345,10 +348,14 @@ def with_scouts(pdf: GMM, points: np.ndarray, weights: np.ndarray) -> GMM:
     capacity-constrained assignment fills each component's capacity, so the component that
     gives up the weight is the one whose robot goes (decision "scouts look at the believed
     obstacles the route goes around"). Where that would take more than half of a
-    component, its scouts' weight is taken from every component in proportion.
+    component, its scouts' weight is taken from every component in proportion. Weights
+    summing to more than :data:`MAX_SCOUT_SHARE` are scaled down to it.
     """
     w = np.asarray(pdf.weights, dtype=float)
     weights = np.asarray(weights, dtype=float)
+    total = float(weights.sum())
+    if total > MAX_SCOUT_SHARE:
+        weights = weights * (MAX_SCOUT_SHARE / total)
     d2 = ((points[:, None, :] - pdf.means[None, :, :]) ** 2).sum(-1)  # (S, C)
     d2[:, w <= 0] = np.inf
     take = np.bincount(np.argmin(d2, axis=1), weights=weights, minlength=w.size)

@@ -157,3 +157,27 @@ def test_goal_index_set_goals_and_line_of_sight() -> None:
         cut.tolist() == [True]
         and not planner.line_of_sight(np.array([[1.0, 1.0]]), np.array([[5.0, 1.0]]))[0]
     )
+
+
+def test_grid_graphs_give_the_shortest_paths_of_grid_graph() -> None:
+    """GridGraphs (one structure per shape, left-out edges at infinite weight): the same
+    distances and predecessors as grid_graph of each map, to the bit; a map of another
+    shape is refused."""
+    from scipy.sparse import csgraph
+
+    from adoc_cvx.planning import GridGraphs
+
+    rng = np.random.default_rng(4)
+    graphs = GridGraphs((25, 33), 0.25)
+    for _ in range(10):
+        blocked = rng.random((25, 33)) < 0.25
+        sources = rng.choice(np.flatnonzero(~blocked.ravel()), 3, replace=False)
+        d, p = csgraph.dijkstra(
+            grid_graph(blocked, 0.25), directed=True, indices=sources, return_predecessors=True
+        )
+        d2, p2 = csgraph.dijkstra(
+            graphs.graph(blocked), directed=True, indices=sources, return_predecessors=True
+        )
+        assert np.array_equal(d, d2) and np.array_equal(p, p2)
+    with pytest.raises(ValueError, match="shape"):
+        graphs.graph(np.zeros((5, 5), dtype=bool))

@@ -21,7 +21,7 @@ from .collocation import collocation_components
 from .edge_costs import CostUpdate, TransportCosts, changed_bbox
 from .estimation import SwarmEstimator, estimate_component_weights
 from .feedback import FeedbackStart, RouteGeodesics, SwarmFeedback, measured_start, restart_start
-from .grid_paths import GridPathPlanner, grid_graph
+from .grid_paths import GridGraphs, GridPathPlanner, grid_graph
 from .pacing import mass_quantile_length
 from .params import (
     FEEDBACK_RULES,
@@ -60,6 +60,7 @@ __all__ = [
     "estimate_component_weights",
     "GridPathPlanner",
     "grid_graph",
+    "GridGraphs",
     "changed_bbox",
     "Roadmap",
     "ScoutPlan",

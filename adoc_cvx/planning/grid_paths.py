@@ -21,7 +21,7 @@ from scipy.sparse import csgraph
 
 from adoc_cvx.world import OccupancyGrid
 
-__all__ = ["GridPathPlanner", "grid_graph"]
+__all__ = ["GridGraphs", "GridPathPlanner", "grid_graph"]
 
 _NEIGHBOUR_OFFSETS = np.array(
     [(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)], dtype=np.intp
@@ -290,3 +290,46 @@ def grid_graph(
     n = cy * cx
     one_way = sparse.csr_matrix((w, (src, dst)), shape=(n, n))
     return (one_way + one_way.T).tocsr()
+
+
+class GridGraphs:
+    """The :func:`grid_graph` of many maps of one grid shape, built fast.
+
+    The candidate edges of the free grid are computed once; each map's graph keeps their
+    structure and gives the edges that :func:`grid_graph` leaves out (a blocked end, or a
+    blocked corner of a diagonal) an infinite weight, which no shortest path relaxes: a
+    directed :func:`scipy.sparse.csgraph.dijkstra` gives the same distances and predecessors
+    as on :func:`grid_graph` of the map (the neighbours are visited in the same order), in
+    about a third of the building time.
+
+    Parameters
+    ----------
+    shape : tuple of int
+        (rows, columns) of the grids.
+    res : float
+        Cell size (km).
+    """
+
+    def __init__(self, shape: tuple[int, int], res: float) -> None:
+        self.shape = (int(shape[0]), int(shape[1]))
+        full = grid_graph(np.zeros(self.shape, dtype=bool), res)
+        self._indptr, self._indices, self._lengths = full.indptr, full.indices, full.data
+        cx = self.shape[1]
+        self._src = np.repeat(np.arange(full.shape[0]), np.diff(full.indptr))
+        self._dst = full.indices
+        r1, c1 = np.divmod(self._src, cx)
+        r2, c2 = np.divmod(self._dst, cx)
+        diagonal = (r1 != r2) & (c1 != c2)
+        self._diagonal = np.flatnonzero(diagonal)
+        self._corners = ((r2 * cx + c1)[diagonal], (r1 * cx + c2)[diagonal])
+
+    def graph(self, blocked: np.ndarray) -> sparse.csr_matrix:
+        """The graph of ``blocked`` (shape ``shape``), left-out edges at infinite weight."""
+        if blocked.shape != self.shape:
+            raise ValueError(f"blocked has shape {blocked.shape}, the graphs {self.shape}")
+        free = ~blocked.ravel()
+        ok = free[self._src] & free[self._dst]
+        ok[self._diagonal] &= free[self._corners[0]] & free[self._corners[1]]
+        weights = np.where(ok, self._lengths, np.inf)
+        n = free.size
+        return sparse.csr_matrix((weights, self._indices, self._indptr), shape=(n, n))

@@ -46,7 +46,7 @@ from scipy import ndimage
 from scipy.sparse import csgraph
 
 from adoc_cvx.ot import GMM
-from adoc_cvx.planning.grid_paths import coarse_occupancy, grid_graph
+from adoc_cvx.planning.grid_paths import GridGraphs, coarse_occupancy
 from adoc_cvx.world import OccupancyGrid
 
 __all__ = ["ScoutPlan", "scout_points", "with_scouts"]
@@ -174,6 +174,7 @@ class _Fields:
         self.d_believed = self.d_optimistic = self.d_pessimistic = np.zeros((0, size))
         self.pred = self.pred_believed = np.zeros((0, size), dtype=np.int32)
         self.n_updates = 0  # Dijkstra sets computed
+        self.graphs = GridGraphs(shape, cell)
 
     # long: one refresh per coarse map, each a short comparison and a Dijkstra set
     @classmethod
@@ -198,11 +199,11 @@ class _Fields:
         f.belief = belief.ravel()
         if not np.array_equal(f.believed, believed.ravel()):
             f.believed = believed.ravel()
-            f.d_believed, f.pred_believed = _distances(believed, cell, f.goal_cells)
+            f.d_believed, f.pred_believed = _distances(f.graphs, believed, f.goal_cells)
             f.n_updates += 1
         if not np.array_equal(f.optimistic, optimistic.ravel()):
             f.optimistic = optimistic.ravel()
-            f.d_optimistic, f.pred = _distances(optimistic, cell, f.goal_cells)
+            f.d_optimistic, f.pred = _distances(f.graphs, optimistic, f.goal_cells)
             f.n_updates += 1
         if observed is None:
             f.observed = np.ones(believed.size, dtype=bool)
@@ -215,7 +216,7 @@ class _Fields:
         f.observed = seen.ravel()
         if not np.array_equal(f.pessimistic, pessimistic.ravel()):
             f.pessimistic = pessimistic.ravel()
-            f.d_pessimistic, _ = _distances(pessimistic, cell, f.goal_cells)
+            f.d_pessimistic, _ = _distances(f.graphs, pessimistic, f.goal_cells)
             f.n_updates += 1
         return f
 
@@ -306,9 +307,9 @@ def _coarse_maps(
     return believed, optimistic, belief, cell
 
 
-def _distances(blocked: np.ndarray, cell: float, sources: np.ndarray):
+def _distances(graphs: GridGraphs, blocked: np.ndarray, sources: np.ndarray):
     """(len(sources), cells) distances and predecessors; a blocked source reaches nothing."""
-    graph = grid_graph(blocked, cell)
+    graph = graphs.graph(blocked)
     dist, pred = csgraph.dijkstra(graph, directed=True, indices=sources, return_predecessors=True)
     dead = blocked.ravel()[sources]
     dist[dead], pred[dead] = np.inf, -9999

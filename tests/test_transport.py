@@ -685,3 +685,38 @@ def test_warm_transport_rejects_bad_inputs() -> None:
         warm_transport_plan([1.0, 1.0], [2.0], [[1.0], [np.inf]])
     with pytest.raises(ValueError, match="v_init"):
         warm_transport_plan([1.0, 1.0], [2.0], [[1.0], [2.0]], v_init=[0.0, 0.0])
+
+
+def test_a_barely_infeasible_lp_is_reported_infeasible_by_every_solver() -> None:
+    """Goals 0 and 1 (0.772 of the mass) are reachable only from rows carrying 0.770: the LP
+    misses Hall's condition by 0.0014. Clarabel ended 'user_limit' or failed on it; every
+    solver must report 'infeasible' (a hypothesis example of the test above)."""
+    inf = np.inf
+    w_now = np.array([0.26201501, 0.21078497, 0.2787249, 0.22967789, 0.01879722])
+    w_goal = np.array([0.35602552, 0.41573752, 0.22823696])
+    stage = np.array(
+        [
+            [inf, inf, 3.54838245, inf, 9.9338473, inf, 8.70631055],
+            [1.36433785, inf, inf, 7.38291574, inf, inf, inf],
+            [inf, 1.35066409, inf, 2.29156437, 8.7305546, 1.12746479, inf],
+            [3.29757545, inf, inf, inf, inf, inf, inf],
+            [inf, inf, inf, inf, 4.09964572, 4.94935349, 5.54900437],
+        ]
+    )
+    ctg = np.array(
+        [
+            [inf, inf, 5.9307522],
+            [inf, inf, 2.60766149],
+            [inf, inf, inf],
+            [3.3655811, inf, 2.36732812],
+            [2.1470024, 7.06659277, 5.41944471],
+            [2.42343986, 9.5674082, inf],
+            [inf, inf, 8.10068035],
+        ]
+    )
+    w_now, w_goal = w_now / w_now.sum(), w_goal / w_goal.sum()
+    assert dense_linprog(w_now, w_goal, stage, ctg)[0] is None
+    for solver in ("emd", "CLARABEL", "HIGHS"):
+        with pytest.raises(SolverError) as info:
+            solve_transport_lp(w_now, w_goal, stage, ctg, solver=solver)
+        assert info.value.status == "infeasible" and info.value.solver == solver

@@ -68,6 +68,7 @@ Decisions (docs/decisions.md, "ot"):
 * round-off in plans clipped to 0
 * solver options go to the first solver only
 * LP (48) drops one redundant row
+* a CVXPY solver's failure on LP (48) is checked for infeasibility
 """
 
 from __future__ import annotations
@@ -294,6 +295,32 @@ def _solve_step_emd(
     )
 
 
+def _raise_if_infeasible(
+    w_now: np.ndarray,
+    w_goal: np.ndarray,
+    stage: np.ndarray,
+    ctg: np.ndarray,
+    solver: str,
+    failure: SolverError,
+) -> None:
+    """Raise ``SolverError(status="infeasible")`` when LP (48) has no feasible point.
+
+    Called when a CVXPY solver ended without an optimum: on an infeasible LP that is only
+    just infeasible (a Hall condition missed by 1e-3 of the mass) an interior-point solver
+    may end "user_limit" or fail instead of certifying infeasibility. The exact transport of
+    the ``"emd"`` path decides it.
+    """
+    try:
+        _solve_step_emd(w_now, w_goal, stage, ctg, {})
+    except SolverError as exact:
+        if exact.status == "infeasible":
+            raise SolverError(
+                f"{exact} (solver {solver} ended with status {failure.status!r})",
+                status="infeasible",
+                solver=solver,
+            ) from failure
+
+
 class _StepProblem:
     """CVXPY model of LP (48) for one sparsity pattern.
 
@@ -465,7 +492,12 @@ def _solve_step_cvxpy(
             # CVXPY picks its COO canonicalisation backend only for DPP problems with >= 1000
             # parameter entries; below that its default (CPP) was measured 4x slower here
             options = {"canon_backend": "COO", **options}
-        compile_time, solve_time = _solve_cvxpy(model.problem, solver, options)
+        try:
+            compile_time, solve_time = _solve_cvxpy(model.problem, solver, options)
+        except SolverError as exc:
+            if exc.status != "infeasible":
+                _raise_if_infeasible(w_now, w_goal, stage, ctg, solver, exc)
+            raise
         plan, plan_to_goal = model.plans()
         objective = float(model.problem.value)
     finally:

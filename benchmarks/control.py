@@ -26,6 +26,7 @@ step of ``paper`` (seed 0) are recorded and replayed (``--no-paper`` skips it).
 from __future__ import annotations
 
 import argparse
+import inspect
 import platform
 import subprocess
 import sys
@@ -190,12 +191,17 @@ def time_paper_run(reference: str | None = None) -> dict:
     if reference is not None:
         laws["reference"] = reference_law(reference)(params)
     times: dict[str, list[float]] = {name: [] for name in laws}
+    # a reference older than the scouts' flags takes the same step without them
+    accepts = {
+        name: set(inspect.signature(type(law).step).parameters) for name, law in laws.items()
+    }
     identical = True
     for k, (positions, obstacle_map, kw) in enumerate(recorded):
         outs = {}
         for name in list(laws)[:: 1 if k % 2 else -1]:
+            args = {key: value for key, value in kw.items() if key in accepts[name]}
             t0 = time.perf_counter()
-            outs[name] = laws[name].step(positions, obstacle_map, **kw)
+            outs[name] = laws[name].step(positions, obstacle_map, **args)
             times[name].append(time.perf_counter() - t0)
         if "reference" in outs:
             identical &= bool(

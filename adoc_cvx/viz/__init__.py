@@ -11,30 +11,16 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
-from .workers import FigureJob, FigureWorkers, PendingFigures, render_figure
+from .workers import PLOT_FUNCTIONS, FigureJob, FigureWorkers, PendingFigures, render_figure
 
+#: the lazily loaded names and their module
 _LAZY = {
-    "pdf_grid": "figures",
-    "plot_scenario": "figures",
-    "plot_pdf_snapshots": "figures",
-    "plot_trajectories": "figures",
-    "plot_method_comparison": "figures",
-    "plot_time_series": "figures",
-    "plot_distances": "figures",
-    "save_figure": "figures",
+    **{name: "figures" for name in ("pdf_grid", *PLOT_FUNCTIONS, "save_figure")},
     "save_animation": "animation",
 }
 
 __all__ = [
-    "pdf_grid",
-    "plot_scenario",
-    "plot_pdf_snapshots",
-    "plot_trajectories",
-    "plot_method_comparison",
-    "plot_time_series",
-    "plot_distances",
-    "save_figure",
-    "save_animation",
+    *_LAZY,
     "FigureJob",
     "FigureWorkers",
     "PendingFigures",

@@ -51,17 +51,9 @@ from ._drawing import (
     robot_subset,
     style_axes,
 )
+from .workers import PLOT_FUNCTIONS
 
-__all__ = [
-    "pdf_grid",
-    "plot_scenario",
-    "plot_pdf_snapshots",
-    "plot_trajectories",
-    "plot_method_comparison",
-    "plot_time_series",
-    "plot_distances",
-    "save_figure",
-]
+__all__ = ["pdf_grid", *PLOT_FUNCTIONS, "save_figure"]
 
 _DENSITY_CMAP = "viridis"
 _PANEL_LETTERS = "abcdefghijklmnopqrstuvwxyz"

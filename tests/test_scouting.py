@@ -231,3 +231,18 @@ def test_a_scout_goes_ahead_to_a_narrow_passage_nobody_has_sensed() -> None:
     everything = OccupancyGrid(np.ones_like(m_k.occupied), RES)
     assert plan.augment(pdf, m_k, none, 100, observed=everything) is pdf
     assert plan.points.shape == (0, 2)
+
+
+def test_without_belief_cells_the_fields_are_not_recomputed_for_the_same_maps() -> None:
+    """A mapper that reports no belief cells (None): the same maps twice refresh nothing."""
+    m_k = _gap_wall()
+    seen = np.zeros_like(m_k.occupied)
+    seen[:, :10] = True
+    observed = OccupancyGrid(seen, RES)
+    pdf = GMM([1.0], [[0.5, 2.0]], [0.04 * np.eye(2)])
+    plan = ScoutPlan(_goal([[5.5, 2.0]]), resolution=CELL, fraction=0.05, sensor_radius=1.0)
+    plan.augment(pdf, m_k, None, 100, observed=observed)
+    first = plan.n_field_updates
+    assert first > 0 and plan.points.shape == (1, 2)
+    plan.augment(pdf, m_k, None, 100, observed=observed)
+    assert plan.n_field_updates == first

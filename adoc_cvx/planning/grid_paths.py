@@ -263,9 +263,9 @@ def grid_graph(
     times the mean of its end cells' ``node_factor`` (1 when not given).
 
     The matrix holds both directions of every edge (it is symmetric), so shortest paths are
-    a directed :func:`scipy.sparse.csgraph.dijkstra`: the same distances and predecessors as
-    scipy's undirected mode on one direction, which transposes the graph on every call
-    (about 10 times slower on the coarse grids here)."""
+    a directed :func:`scipy.sparse.csgraph.dijkstra`, with the same distances and
+    predecessors as scipy's undirected mode on one direction (the callers used to
+    symmetrise it each on their own)."""
     cy, cx = blocked.shape
     free = ~blocked
     rows_i, cols_i = np.nonzero(free)

@@ -91,6 +91,7 @@ class ScoutPlan:
         self._cells = np.zeros(0, dtype=np.intp)
         self._weights = np.zeros(0)
         self._pinch = np.zeros(0, dtype=bool)  # a point at a narrow unsensed passage
+        self._no_belief: OccupancyGrid | None = None
 
     def augment(
         self,
@@ -107,10 +108,16 @@ class ScoutPlan:
         if self.fraction <= 0 or not (has_belief or observed is not None):
             self._keep(np.zeros(self.points.shape[0], dtype=bool))
             return pdf
-        if belief_only is None:
-            belief_only = OccupancyGrid(
-                np.zeros_like(obstacle_map.occupied), obstacle_map.resolution, obstacle_map.origin
-            )
+        if belief_only is None:  # one empty grid kept, so the fields' cache key holds
+            empty = self._no_belief
+            if empty is None or empty.shape != obstacle_map.shape:
+                empty = OccupancyGrid(
+                    np.zeros_like(obstacle_map.occupied),
+                    obstacle_map.resolution,
+                    obstacle_map.origin,
+                )
+                self._no_belief = empty
+            belief_only = empty
         key = (obstacle_map, belief_only, observed)
         if self._key is None or any(a is not b for a, b in zip(self._key, key, strict=True)):
             self._fields = _Fields.refreshed(
@@ -347,8 +354,8 @@ def with_scouts(pdf: GMM, points: np.ndarray, weights: np.ndarray) -> GMM:
     Each scout's weight is taken from the component (of positive weight) whose mean is
     nearest to its point: its robots are the nearest, and the tracking law's
     capacity-constrained assignment fills each component's capacity, so the component that
-    gives up the weight is the one whose robot goes (decision "scouts look at the believed
-    obstacles the route goes around"). Where that would take more than half of a
+    gives up the weight is the one whose robot goes (decision "the transport law serves
+    the scouts first, by their nearest robots"). Where that would take more than half of a
     component, its scouts' weight is taken from every component in proportion. Weights
     summing to more than :data:`MAX_SCOUT_SHARE` are scaled down to it.
     """

@@ -233,8 +233,18 @@ def test_a_scout_goes_ahead_to_a_narrow_passage_nobody_has_sensed() -> None:
     assert plan.points.shape == (0, 2)
 
 
-def test_without_belief_cells_the_fields_are_not_recomputed_for_the_same_maps() -> None:
-    """A mapper that reports no belief cells (None): the same maps twice refresh nothing."""
+def test_without_belief_cells_the_fields_are_not_refreshed_for_the_same_maps(monkeypatch) -> None:
+    """A mapper that reports no belief cells (None): the same maps twice refresh once."""
+    from adoc_cvx.planning import scouting
+
+    calls = []
+    original = scouting._Fields.refreshed.__func__
+
+    def counted(cls, *args, **kwargs):
+        calls.append(1)
+        return original(cls, *args, **kwargs)
+
+    monkeypatch.setattr(scouting._Fields, "refreshed", classmethod(counted))
     m_k = _gap_wall()
     seen = np.zeros_like(m_k.occupied)
     seen[:, :10] = True
@@ -242,7 +252,5 @@ def test_without_belief_cells_the_fields_are_not_recomputed_for_the_same_maps() 
     pdf = GMM([1.0], [[0.5, 2.0]], [0.04 * np.eye(2)])
     plan = ScoutPlan(_goal([[5.5, 2.0]]), resolution=CELL, fraction=0.05, sensor_radius=1.0)
     plan.augment(pdf, m_k, None, 100, observed=observed)
-    first = plan.n_field_updates
-    assert first > 0 and plan.points.shape == (1, 2)
     plan.augment(pdf, m_k, None, 100, observed=observed)
-    assert plan.n_field_updates == first
+    assert len(calls) == 1 and plan.points.shape == (1, 2)

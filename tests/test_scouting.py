@@ -63,6 +63,32 @@ def test_scout_point_is_the_last_free_cell_of_an_optimistic_shortest_path() -> N
     assert points[0, 0] < 2.9  # before the wall, on the robots' side
 
 
+def test_a_goal_only_beliefs_cut_off_gets_a_scout_at_the_first_belief_on_the_way() -> None:
+    """m_k shows the wall closed from end to end, all of it belief-only: the goal is cut off
+    on m_k (d_b infinite) but not on the optimistic map, so a scout goes to the last free
+    cell of an optimistic shortest path, next to its first belief cell; with the wall
+    sensed (nothing belief-only) there is none (the enclosure is proven)."""
+    m_k, belief = _wall_maps(gap_top=False)
+    mean, goal = np.array([[1.0, 1.0]]), np.array([[5.0, 1.0]])
+    blocked, _ = coarse_occupancy(m_k, CELL)
+    g_bel = networkx_grid_graph(blocked, CELL)
+    start, target = _cell(mean[0]), _cell(goal[0])
+    assert not nx.has_path(g_bel, start, target)
+    points, cells, pairs = scout_points(mean, m_k, belief, goal, resolution=CELL)
+    assert points.shape == (1, 2) and pairs.tolist() == [[0, 0]]
+    optimistic, _ = coarse_occupancy(OccupancyGrid(m_k.occupied & ~belief.occupied, RES), CELL)
+    g_opt = networkx_grid_graph(optimistic, CELL)
+    point = _cell(points[0])
+    via = nx.dijkstra_path_length(g_opt, start, point) + nx.dijkstra_path_length(
+        g_opt, point, target
+    )
+    assert via == pytest.approx(nx.dijkstra_path_length(g_opt, start, target))
+    r, c = divmod(int(cells[0]), blocked.shape[1])
+    assert blocked[r, c] and not blocked[point] and max(abs(r - point[0]), abs(c - point[1])) == 1
+    sensed = OccupancyGrid(np.zeros_like(belief.occupied), RES)
+    assert scout_points(mean, m_k, sensed, goal, resolution=CELL)[0].shape == (0, 2)
+
+
 def test_no_scout_when_the_believed_route_is_already_the_shortest() -> None:
     m_k, belief = _wall_maps()
     pdf = GMM([1.0], [[1.0, 3.8]], [0.04 * np.eye(2)])  # level with the gap: goes straight

@@ -256,21 +256,50 @@ def test_control_law_key_is_validated_and_reaches_the_params() -> None:
         load_config(data)
 
 
-def test_separation_steering_turns_close_robots_apart_and_nothing_else() -> None:
-    """Two robots 50 m apart (within rho_robot = 0.1 km) heading the same way are turned away
-    from each other; a robot far from both, a robot that is not moving, and separation 0 keep
-    their directions."""
+def test_separation_steering_turns_closing_robots_sideways_and_held_back_robots_away() -> None:
+    """rho_robot = 0.1 km. Two converging robots are turned apart; a robot closing in on a
+    robot that stays is turned across its heading by the push weighted by the closing
+    speed (hand-computed); two robots moving in parallel are left alone unless the safety
+    layer held one back, which then takes the whole push, backwards part included; a
+    robot far from all, a robot that is not moving, and separation 0 keep their
+    directions."""
     from adoc_cvx.control import APFParams, TrackingParams, TransportController
 
-    p = np.array([[1.0, 1.0], [1.05, 1.0], [5.0, 5.0], [1.0, 1.08]])
-    direction = np.tile([[0.0, 1.0]], (4, 1))
-    moving = np.array([True, True, True, False])
+    s = np.sqrt(0.5)
+    p = np.array(
+        [
+            [1.0, 1.0],  # 0, 1: converging (heading up and toward each other)
+            [1.05, 1.0],
+            [5.0, 5.0],  # 2: nobody within rho_robot
+            [3.0, 3.0],  # 3: closing in on 4, which stays, 60 m ahead and 10 m aside
+            [3.01, 3.06],
+            [7.0, 1.0],  # 5, 6: side by side, both heading up (parallel)
+            [7.05, 1.0],
+        ]
+    )
+    direction = np.array([[s, s], [-s, s], [0, 1], [0, 1], [0, 1], [0, 1], [0, 1]], float)
+    moving = np.array([True, True, True, True, False, True, True])
     steer = TransportController(APFParams(), TrackingParams(separation=1.0))
     out = steer._separated(p, direction, moving)
     np.testing.assert_allclose(np.linalg.norm(out, axis=1), 1.0)
-    assert out[0, 0] < 0 < out[1, 0]  # apart along x
+    assert out[0, 0] < direction[0, 0] and out[1, 0] > direction[1, 0]  # apart along x
     np.testing.assert_array_equal(out[2], direction[2])  # no neighbour within rho_robot
-    np.testing.assert_array_equal(out[3], direction[3])  # not moving: left as it is
+    # robot 3: offset to 4 is (-0.01, -0.06); closing speed 0.06 / d; push across (0, 1)
+    d = np.hypot(0.01, 0.06)
+    push_x = -0.01 / d * (1 - d / 0.1) * min(1.0, 0.06 / d)
+    np.testing.assert_allclose(out[3], np.array([push_x, 1.0]) / np.hypot(push_x, 1.0))
+    np.testing.assert_array_equal(out[4], direction[4])  # not moving: left as it is
+    np.testing.assert_array_equal(out[5:], direction[5:])  # parallel: not closing in
+    # the safety layer held robot 5 back at the last step: the whole push of robot 6
+    steer._sent = p.copy()
+    steer._sent[5, 1] += 0.05
+    held = steer._separated(p, direction, moving)
+    np.testing.assert_allclose(held[5], np.array([-0.5, 1.0]) / np.hypot(0.5, 1.0))
+    np.testing.assert_array_equal(held[6], direction[6])
+    diagonal = direction.copy()
+    diagonal[5] = [s, s]  # toward 6 as well: the push is not cut to the part across it
+    held = steer._separated(p, diagonal, moving)
+    np.testing.assert_allclose(held[5], np.array([s - 0.5, s]) / np.hypot(s - 0.5, s))
     off = TransportController(APFParams(), TrackingParams(separation=0.0))
     np.testing.assert_array_equal(off._separated(p, direction, moving), direction)
 

@@ -172,7 +172,8 @@ Control (:class:`~adoc_cvx.control.APFParams`; ``robots.speed`` and ``time.dt`` 
 ``control.target_quantile`` = ``0.9``
     Ellipse probability of the per-robot target points (``transport``).
 ``control.separation`` = ``1.0``
-    Weight of the separation steering away from robots within ``rho_robot`` (``transport``).
+    Weight of the sideways separation steering away from the robots within ``rho_robot``
+    that a robot is closing in on (``transport``).
 ``control.gamma`` = ``1``
     :math:`\gamma` (53) (the paper's 0.85 over-fills the heaviest goal components).
 ``control.rho_obstacle`` = ``0.3``

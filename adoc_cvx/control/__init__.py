@@ -41,6 +41,9 @@ Modules
 ``transport_law``      :class:`TransportController` (``control.law: transport``, the
                        default): exact robot → component transport, then paths to
                        per-robot quantile points of the components
+``geodesic_fields``    :class:`~adoc_cvx.control.geodesic_fields.GeodesicFields`: the
+                       transport law's coarse-grid distance fields, line of sight and
+                       next path cells
 ``laws``               :func:`make_controller`: ``transport``, ``apf`` (the paper's APF,
                        no rules beyond it), ``apf-assisted`` (with them)
 ``safety``             :func:`enforce_safety`, :class:`SafetyParams`: robot bodies and

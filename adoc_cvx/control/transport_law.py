@@ -48,15 +48,13 @@ from typing import Literal, get_args
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy import ndimage
-from scipy.sparse import csgraph
 from scipy.spatial import cKDTree
 
+from adoc_cvx.control.geodesic_fields import GeodesicFields
 from adoc_cvx.control.params import APFParams, ControlStep, _as_positions
 from adoc_cvx.control.projection import clearance_map, project_steps
 from adoc_cvx.ot import GMM, exact_transport_plan, warm_transport_plan
 from adoc_cvx.params import Checks
-from adoc_cvx.planning import grid_graph
 from adoc_cvx.world import OccupancyGrid
 
 __all__ = [
@@ -71,14 +69,14 @@ ControlLaw = Literal["transport", "apf", "apf-assisted"]
 #: The values of ``control.law``.
 CONTROL_LAWS: tuple[str, ...] = get_args(ControlLaw)
 
-_NEIGHBOURS = np.array(
-    [(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)], dtype=np.intp
-)
 #: a robot goes straight when the segment to its target is clear this far (km) ...
 _LINE_OF_SIGHT_KM = 2.0
 #: ... and the geodesic to the component is at most this much longer than the straight line
 #: (8-connected grid paths exceed the straight line by up to 8.2 %)
 _DETOUR_RATIO = 1.1
+#: a robot farther than this (km) from where the last step sent it was held back by the
+#: safety layer (whose shortest shortened step is far longer; round-off is far shorter)
+_HELD_BACK_KM = 1e-9
 #: in transit the target points are pulled halfway to the component means
 TRANSIT_SPREAD = 0.5
 #: from this many robot groups on, the group transport starts from the last step's dual
@@ -107,10 +105,13 @@ class TrackingParams:
         The per-robot target points are quantile points of the component inside its
         ellipse of this probability, in (0, 1).
     separation : float
-        Weight of the separation steering, >= 0: a moving robot's direction is turned away
-        from the robots within ``control.rho_robot`` (each neighbour at distance d adds its
-        unit offset times ``1 - d / rho_robot``) before it is normalised to the speed, so
-        robots pass each other instead of waiting in the safety layer. 0 disables it.
+        Weight of the separation steering, >= 0: before a moving robot's direction is
+        normalised to the speed it is turned away from the robots within
+        ``control.rho_robot`` (each neighbour at distance d adds its unit offset times
+        ``1 - d / rho_robot``): fully where the safety layer held the robot back at the
+        last step, else only sideways and in proportion to the speed at which the two
+        close in (:meth:`TransportController._separated`), so robots pass each other
+        instead of waiting in the safety layer. 0 disables it.
     """
 
     law: ControlLaw = "transport"
@@ -160,171 +161,6 @@ def quantile_points(n: int, probability: float) -> np.ndarray:
     return np.column_stack([radius * np.cos(angle), radius * np.sin(angle)])
 
 
-class _GeodesicFields:
-    """Shortest-path distances on a coarse 8-connected grid of the map (soft clearance as in
-    :class:`~adoc_cvx.planning.GridPathPlanner`), one Dijkstra per source cell, kept until
-    the coarse grid changes.
-
-    The distance fields live as the rows of one table (``table``, shape (rows, cells)); a
-    source cell's row is computed once per coarse grid (:meth:`rows`) and every lookup is a
-    fancy index into the table, so a step copies no field. The graph is stored symmetric
-    and searched as directed, which gives the same distances as an undirected search of
-    the one-sided graph without transposing it at every call.
-    """
-
-    def __init__(self, resolution: float, clearance: float, clearance_penalty: float = 4.0):
-        self.resolution = resolution
-        self.clearance = clearance
-        self.clearance_penalty = clearance_penalty
-        self._map: OccupancyGrid | None = None
-        self._blocked: np.ndarray | None = None
-        self._graph = None
-        self._row_of: dict[int, int] = {}
-        self._buffer = np.zeros((0, 0))  # capacity doubles, so adding rows is amortised O(1)
-        self.n_dijkstra = 0
-
-    @property
-    def table(self) -> np.ndarray:
-        """The distance fields computed on the current coarse grid, shape (rows, cells)."""
-        return self._buffer[: len(self._row_of)]
-
-    def update(self, obstacle_map: OccupancyGrid) -> None:
-        if obstacle_map is self._map:
-            return
-        factor = max(1, int(round(self.resolution / obstacle_map.resolution)))
-        ny, nx = obstacle_map.shape
-        cy, cx = -(-ny // factor), -(-nx // factor)
-
-        def coarsen(fine: np.ndarray) -> np.ndarray:
-            padded = np.zeros((cy * factor, cx * factor), dtype=bool)
-            padded[:ny, :nx] = fine
-            return padded.reshape(cy, factor, cx, factor).any(axis=(1, 3))
-
-        blocked = coarsen(obstacle_map.occupied)
-        self._map = obstacle_map
-        self.res = factor * obstacle_map.resolution
-        self.origin = obstacle_map.origin
-        if self._blocked is not None and np.array_equal(blocked, self._blocked):
-            return
-        # the soft clearance is read only when the coarse grid changes
-        near = coarsen(obstacle_map.distance_field < self.clearance)
-        self._blocked = blocked
-        self.shape = blocked.shape
-        self._nearest = ndimage.distance_transform_edt(blocked, return_indices=True)[1]
-        # km from each cell centre to the nearest blocked cell centre (inf without walls)
-        self._wall_distance = (
-            ndimage.distance_transform_edt(~blocked) * self.res
-            if blocked.any()
-            else np.full(blocked.shape, np.inf)
-        )
-        factor_field = 1.0 + self.clearance_penalty * near
-        self._graph = grid_graph(blocked, self.res, node_factor=factor_field)
-        self._row_of.clear()
-        self._buffer = np.zeros((0, blocked.size))
-
-    def cells(self, points: np.ndarray) -> np.ndarray:
-        cy, cx = self.shape
-        c = np.clip(((points[:, 0] - self.origin[0]) / self.res).astype(np.intp), 0, cx - 1)
-        r = np.clip(((points[:, 1] - self.origin[1]) / self.res).astype(np.intp), 0, cy - 1)
-        return r * cx + c
-
-    def nearest_free(self, cells: np.ndarray) -> np.ndarray:
-        """Blocked cells replaced by the nearest free one (a goal next to a wall)."""
-        blocked = self._blocked.ravel()[cells]
-        if not blocked.any():
-            return cells
-        rows, cols = self._nearest
-        out = cells.copy()
-        out[blocked] = rows.ravel()[cells[blocked]] * self.shape[1] + cols.ravel()[cells[blocked]]
-        return out
-
-    def rows(self, sources: np.ndarray) -> np.ndarray:
-        """The row of ``table`` holding each source cell's distance field (computing the
-        missing ones in one multi-source call), shape (len(sources),)."""
-        unique = np.unique(sources)
-        missing = [int(s) for s in unique if int(s) not in self._row_of]
-        if missing:
-            dist = csgraph.dijkstra(self._graph, directed=True, indices=missing)
-            self.n_dijkstra += len(missing)
-            start = len(self._row_of)
-            if start + len(missing) > self._buffer.shape[0]:
-                grown = np.empty((2 * (start + len(missing)), self._buffer.shape[1]))
-                grown[:start] = self._buffer[:start]
-                self._buffer = grown
-            self._buffer[start : start + len(missing)] = dist
-            self._row_of.update(zip(missing, range(start, start + len(missing)), strict=True))
-        lookup = np.array([self._row_of[int(s)] for s in unique], dtype=np.intp)
-        return lookup[np.searchsorted(unique, sources)]
-
-    def fields(self, sources: np.ndarray) -> np.ndarray:
-        """Distances from each source cell to every cell, shape (len(sources), cells)."""
-        return self.table[self.rows(sources)]
-
-    def line_of_sight(self, starts: np.ndarray, ends: np.ndarray, max_length: float, check=None):
-        """Whether the first ``max_length`` km of each segment ``start -> end`` are clear of
-        the coarse grid's blocked cells (sampled every half cell, samples outside the grid
-        counted in the nearest cell), shape (n,); only the segments flagged in ``check``
-        (all by default) are examined, the others are reported clear.
-
-        A segment whose reach is shorter than its start cell's distance to the nearest
-        blocked cell less 1.5 cells is clear without sampling: every sample's cell centre
-        lies within the reach plus half a cell diagonal of the start's cell centre.
-        """
-        delta = ends - starts
-        length = np.linalg.norm(delta, axis=1)
-        reach = np.minimum(length, max_length)
-        n_samples = int(np.ceil(reach.max(initial=0.0) / (0.5 * self.res))) + 1
-        clear = np.ones(starts.shape[0], dtype=bool)
-        cy, cx = self.shape
-        col = (starts[:, 0] - self.origin[0]) / self.res
-        row = (starts[:, 1] - self.origin[1]) / self.res
-        inside = (col >= 0) & (col < cx) & (row >= 0) & (row < cy)
-        far = inside & (self._wall_distance.ravel()[self.cells(starts)] > reach + 1.5 * self.res)
-        todo = ~far if check is None else check & ~far
-        idx = np.flatnonzero(todo)
-        if idx.size == 0:
-            return clear
-        t = np.linspace(0.0, 1.0, n_samples)
-        scale = np.where(length[idx] > 0, reach[idx] / np.maximum(length[idx], 1e-300), 0.0)
-        coarse = OccupancyGrid(self._blocked, self.res, self.origin)
-        clear[idx] = ~coarse.segments_blocked(
-            starts[idx], delta[idx], fractions=t[None, :] * scale[:, None], outside="nearest"
-        )
-        return clear
-
-    def waypoints(
-        self, positions: np.ndarray, fields: np.ndarray, source: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Centre of the neighbouring free cell minimising (hop + remaining distance) for each
-        robot on the distance field ``fields[source[m]]`` (no corner cutting), and whether no
-        finite route exists, shapes (n, 2) and (n,)."""
-        cy, cx = self.shape
-        cells = self.cells(positions)
-        rows, cols = np.divmod(cells, cx)
-        nr = rows[:, None] + _NEIGHBOURS[None, :, 0]
-        nc = cols[:, None] + _NEIGHBOURS[None, :, 1]
-        valid = (nr >= 0) & (nr < cy) & (nc >= 0) & (nc < cx)
-        nr, nc = np.clip(nr, 0, cy - 1), np.clip(nc, 0, cx - 1)
-        free = ~self._blocked
-        valid &= free[nr, nc]
-        diagonal = (_NEIGHBOURS[:, 0] != 0) & (_NEIGHBOURS[:, 1] != 0)
-        corners = (
-            free[nr, np.broadcast_to(cols[:, None], nc.shape)]
-            & free[np.broadcast_to(rows[:, None], nr.shape), nc]
-        )
-        valid &= ~diagonal[None, :] | corners
-        centres = np.stack(
-            [self.origin[0] + (nc + 0.5) * self.res, self.origin[1] + (nr + 0.5) * self.res], -1
-        )
-        hop = np.linalg.norm(centres - positions[:, None, :], axis=-1)
-        remaining = fields[source[:, None], nr * cx + nc]
-        score = np.where(valid, hop + remaining, np.inf)
-        best = np.argmin(score, axis=1)
-        target = centres[np.arange(positions.shape[0]), best]
-        stuck = ~np.isfinite(score[np.arange(positions.shape[0]), best])
-        return target, stuck
-
-
 class TransportController:
     """The transport tracking law (module notes).
 
@@ -347,12 +183,13 @@ class TransportController:
     def __init__(self, params: APFParams, tracking: TrackingParams | None = None) -> None:
         self.params = params
         self.tracking = TrackingParams() if tracking is None else tracking
-        self._fields = _GeodesicFields(self.tracking.path_grid, params.rho_obstacle)
+        self._fields = GeodesicFields(self.tracking.path_grid, params.rho_obstacle)
         self._clearance_cache: tuple[OccupancyGrid, OccupancyGrid] | None = None
         self._z: np.ndarray | None = None
         self._followed_means: np.ndarray | None = None  # the means of the last target PDF
         self._steps = 0
         self._duals: np.ndarray | None = None  # the components' potentials of the last solve
+        self._sent: np.ndarray | None = None  # where the last step sent the robots
         self.assignment: np.ndarray | None = None
         self.n_switches = 0
         self.total_switches = 0
@@ -512,6 +349,7 @@ class TransportController:
         ell = self.params.step_length
         steps = direction * np.where(reach > 0.5 * ell, ell, 0.0)[:, None]
         new, projected = project_steps(p, steps, self._clearance(obstacle_map))
+        self._sent = new
         velocities = (new - p) / self.params.dt + 0.0
         moving = np.any(new != p, axis=1)
         before = float(np.linalg.norm(goal - p, axis=1).mean())
@@ -520,7 +358,17 @@ class TransportController:
 
     def _separated(self, p: np.ndarray, direction: np.ndarray, moving: np.ndarray) -> np.ndarray:
         """The moving robots' unit directions turned away from their neighbours within
-        ``rho_robot`` (separation steering, :class:`TrackingParams`); shape (N, 2)."""
+        ``rho_robot`` (separation steering, :class:`TrackingParams`); shape (N, 2).
+
+        Each neighbour at distance d pushes with its unit offset times ``1 - d / rho_robot``.
+        A robot the safety layer held back at the last step (it is not where this law sent
+        it) takes the whole push of every neighbour. Any other robot takes a neighbour's
+        push only while the two close in, weighted by the closing speed
+        (``-(p_i - p_j) . (u_i - u_j) / d``, u the unit direction of a moving robot and 0 for
+        one that stays, capped at 1), and only its part across the robot's own heading, so
+        robots moving along together are not jostled (docs/decisions.md, "the transport
+        law steers moving robots apart").
+        """
         weight, radius = self.tracking.separation, self.params.rho_robot
         if weight == 0 or p.shape[0] < 2:
             return direction
@@ -533,18 +381,36 @@ class TransportController:
         keep = dist > 0
         i, j, offset, dist = i[keep], j[keep], offset[keep], dist[keep]
         push = offset * ((1.0 - dist / radius) / dist)[:, None]
+        velocity = direction * moving[:, None]
+        closing = -(offset * (velocity[i] - velocity[j])).sum(axis=1) / dist
         n = p.shape[0]
-        away = np.stack(
-            [
-                np.bincount(i, push[:, c], minlength=n) - np.bincount(j, push[:, c], minlength=n)
-                for c in range(2)
-            ],
-            axis=1,
-        )
+
+        def summed(pair_push: np.ndarray) -> np.ndarray:
+            return np.stack(
+                [
+                    np.bincount(i, pair_push[:, c], minlength=n)
+                    - np.bincount(j, pair_push[:, c], minlength=n)
+                    for c in range(2)
+                ],
+                axis=1,
+            )
+
+        closing_push = summed(push * np.clip(closing, 0.0, 1.0)[:, None])
+        across = closing_push - (closing_push * direction).sum(axis=1)[:, None] * direction
+        held = self._held_back(p)
+        away = np.where(held[:, None], summed(push), across)
         steered = direction + weight * away
         norm = np.linalg.norm(steered, axis=1)
         unit = np.where(norm[:, None] > 0, steered / np.maximum(norm, 1e-300)[:, None], 0.0)
         return np.where(moving[:, None], unit, direction)
+
+    def _held_back(self, p: np.ndarray) -> np.ndarray:
+        """Robots more than ``_HELD_BACK_KM`` from where the last step sent them (the safety
+        layer shortened their step), shape (N,); none on the first step or when N changed."""
+        sent = self._sent
+        if sent is None or sent.shape != p.shape:
+            return np.zeros(p.shape[0], dtype=bool)
+        return np.any(np.abs(p - sent) > _HELD_BACK_KM, axis=1)
 
     def _directions(self, p, goal, target, located, assignment):
         """Unit directions and the distance a robot may cover toward its goal this step (its

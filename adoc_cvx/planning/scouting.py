@@ -18,9 +18,11 @@ tracking law serves it first, by its nearest robots. Like a frontier target (Yam
 occupied), and a new point within the sensor radius of a kept one adds nothing. What the
 scouts sense either opens the gap (the map change lowers the cost to go and the planner
 replans through it) or makes the wall sensed, which moves the optimistic path on, and the
-next point with it, until :math:`d_o = d_b`; the scouts then rejoin the plan. A goal cut
-off on :math:`m_k` is the exploration's (:mod:`adoc_cvx.planning.exploration`), not the
-scouts'.
+next point with it, until :math:`d_o = d_b`; the scouts then rejoin the plan. A goal that
+:math:`m_k` cuts off while the optimistic map does not (:math:`d_b = \infty`, :math:`d_o`
+finite) is scouted the same way: the exploration (:mod:`adoc_cvx.planning.exploration`)
+prices the way through the beliefs, and the scouts go and look at the first belief on it, so
+sensing either opens the way or closes the enclosure that makes the goal unreachable.
 
 The prior can be wrong the other way too: a passage it shows open may be closed. Given the
 cells sensed at least once (``observed``, :attr:`adoc_cvx.mapping.MapUpdate.observed`), a
@@ -250,9 +252,10 @@ class _Fields:
         serves, shape (S, 2), and whether it is a passage point (S,)."""
         cells = self.cells(means)
         d_b = self.d_believed[:, cells]  # (L, C)
-        finite = np.isfinite(d_b)  # a goal cut off on m_k is the exploration's, not theirs
-        d_o = np.where(finite, self.d_optimistic[:, cells], 0.0)
-        saving = np.where(finite, d_b - d_o, 0.0)
+        finite = np.isfinite(d_b)
+        d_o = self.d_optimistic[:, cells]
+        # inf where m_k cuts the goal off and only beliefs do (module notes)
+        saving = np.where(np.isfinite(d_o), d_b - np.where(np.isfinite(d_o), d_o, 0.0), 0.0)
         # a route that a closed narrow passage would lengthen (inf: cut off)
         risk = np.where(finite, self.d_pessimistic[:, cells] - np.where(finite, d_b, 0.0), 0.0)
         points, found, pairs, kinds = [], [], [], []

@@ -1,0 +1,184 @@
+r"""Shortest-path distance fields on a coarse grid of the map, for the transport law
+(:mod:`adoc_cvx.control.transport_law`): the geodesic costs of its assignment, the
+straight-line test and the next cell of a robot's path around obstacles.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import ndimage
+from scipy.sparse import csgraph
+
+from adoc_cvx.planning import grid_graph
+from adoc_cvx.world import OccupancyGrid
+
+__all__ = ["GeodesicFields"]
+
+_NEIGHBOURS = np.array(
+    [(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)], dtype=np.intp
+)
+
+
+class GeodesicFields:
+    """Shortest-path distances on a coarse 8-connected grid of the map (soft clearance as in
+    :class:`~adoc_cvx.planning.GridPathPlanner`), one Dijkstra per source cell, kept until
+    the coarse grid changes.
+
+    The distance fields live as the rows of one table (``table``, shape (rows, cells)); a
+    source cell's row is computed once per coarse grid (:meth:`rows`) and every lookup is a
+    fancy index into the table, so a step copies no field. The graph is stored symmetric
+    and searched as directed, which gives the same distances as an undirected search of
+    the one-sided graph without transposing it at every call.
+    """
+
+    def __init__(self, resolution: float, clearance: float, clearance_penalty: float = 4.0):
+        self.resolution = resolution
+        self.clearance = clearance
+        self.clearance_penalty = clearance_penalty
+        self._map: OccupancyGrid | None = None
+        self._blocked: np.ndarray | None = None
+        self._graph = None
+        self._row_of: dict[int, int] = {}
+        self._buffer = np.zeros((0, 0))  # capacity doubles, so adding rows is amortised O(1)
+        self.n_dijkstra = 0
+
+    @property
+    def table(self) -> np.ndarray:
+        """The distance fields computed on the current coarse grid, shape (rows, cells)."""
+        return self._buffer[: len(self._row_of)]
+
+    def update(self, obstacle_map: OccupancyGrid) -> None:
+        if obstacle_map is self._map:
+            return
+        factor = max(1, int(round(self.resolution / obstacle_map.resolution)))
+        ny, nx = obstacle_map.shape
+        cy, cx = -(-ny // factor), -(-nx // factor)
+
+        def coarsen(fine: np.ndarray) -> np.ndarray:
+            padded = np.zeros((cy * factor, cx * factor), dtype=bool)
+            padded[:ny, :nx] = fine
+            return padded.reshape(cy, factor, cx, factor).any(axis=(1, 3))
+
+        blocked = coarsen(obstacle_map.occupied)
+        self._map = obstacle_map
+        self.res = factor * obstacle_map.resolution
+        self.origin = obstacle_map.origin
+        if self._blocked is not None and np.array_equal(blocked, self._blocked):
+            return
+        # the soft clearance is read only when the coarse grid changes
+        near = coarsen(obstacle_map.distance_field < self.clearance)
+        self._blocked = blocked
+        self.shape = blocked.shape
+        self._nearest = ndimage.distance_transform_edt(blocked, return_indices=True)[1]
+        # km from each cell centre to the nearest blocked cell centre (inf without walls)
+        self._wall_distance = (
+            ndimage.distance_transform_edt(~blocked) * self.res
+            if blocked.any()
+            else np.full(blocked.shape, np.inf)
+        )
+        factor_field = 1.0 + self.clearance_penalty * near
+        self._graph = grid_graph(blocked, self.res, node_factor=factor_field)
+        self._row_of.clear()
+        self._buffer = np.zeros((0, blocked.size))
+
+    def cells(self, points: np.ndarray) -> np.ndarray:
+        cy, cx = self.shape
+        c = np.clip(((points[:, 0] - self.origin[0]) / self.res).astype(np.intp), 0, cx - 1)
+        r = np.clip(((points[:, 1] - self.origin[1]) / self.res).astype(np.intp), 0, cy - 1)
+        return r * cx + c
+
+    def nearest_free(self, cells: np.ndarray) -> np.ndarray:
+        """Blocked cells replaced by the nearest free one (a goal next to a wall)."""
+        blocked = self._blocked.ravel()[cells]
+        if not blocked.any():
+            return cells
+        rows, cols = self._nearest
+        out = cells.copy()
+        out[blocked] = rows.ravel()[cells[blocked]] * self.shape[1] + cols.ravel()[cells[blocked]]
+        return out
+
+    def rows(self, sources: np.ndarray) -> np.ndarray:
+        """The row of ``table`` holding each source cell's distance field (computing the
+        missing ones in one multi-source call), shape (len(sources),)."""
+        unique = np.unique(sources)
+        missing = [int(s) for s in unique if int(s) not in self._row_of]
+        if missing:
+            dist = csgraph.dijkstra(self._graph, directed=True, indices=missing)
+            self.n_dijkstra += len(missing)
+            start = len(self._row_of)
+            if start + len(missing) > self._buffer.shape[0]:
+                grown = np.empty((2 * (start + len(missing)), self._buffer.shape[1]))
+                grown[:start] = self._buffer[:start]
+                self._buffer = grown
+            self._buffer[start : start + len(missing)] = dist
+            self._row_of.update(zip(missing, range(start, start + len(missing)), strict=True))
+        lookup = np.array([self._row_of[int(s)] for s in unique], dtype=np.intp)
+        return lookup[np.searchsorted(unique, sources)]
+
+    def fields(self, sources: np.ndarray) -> np.ndarray:
+        """Distances from each source cell to every cell, shape (len(sources), cells)."""
+        return self.table[self.rows(sources)]
+
+    def line_of_sight(self, starts: np.ndarray, ends: np.ndarray, max_length: float, check=None):
+        """Whether the first ``max_length`` km of each segment ``start -> end`` are clear of
+        the coarse grid's blocked cells (sampled every half cell, samples outside the grid
+        counted in the nearest cell), shape (n,); only the segments flagged in ``check``
+        (all by default) are examined, the others are reported clear.
+
+        A segment whose reach is shorter than its start cell's distance to the nearest
+        blocked cell less 1.5 cells is clear without sampling: every sample's cell centre
+        lies within the reach plus half a cell diagonal of the start's cell centre.
+        """
+        delta = ends - starts
+        length = np.linalg.norm(delta, axis=1)
+        reach = np.minimum(length, max_length)
+        n_samples = int(np.ceil(reach.max(initial=0.0) / (0.5 * self.res))) + 1
+        clear = np.ones(starts.shape[0], dtype=bool)
+        cy, cx = self.shape
+        col = (starts[:, 0] - self.origin[0]) / self.res
+        row = (starts[:, 1] - self.origin[1]) / self.res
+        inside = (col >= 0) & (col < cx) & (row >= 0) & (row < cy)
+        far = inside & (self._wall_distance.ravel()[self.cells(starts)] > reach + 1.5 * self.res)
+        todo = ~far if check is None else check & ~far
+        idx = np.flatnonzero(todo)
+        if idx.size == 0:
+            return clear
+        t = np.linspace(0.0, 1.0, n_samples)
+        scale = np.where(length[idx] > 0, reach[idx] / np.maximum(length[idx], 1e-300), 0.0)
+        coarse = OccupancyGrid(self._blocked, self.res, self.origin)
+        clear[idx] = ~coarse.segments_blocked(
+            starts[idx], delta[idx], fractions=t[None, :] * scale[:, None], outside="nearest"
+        )
+        return clear
+
+    def waypoints(
+        self, positions: np.ndarray, fields: np.ndarray, source: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Centre of the neighbouring free cell minimising (hop + remaining distance) for each
+        robot on the distance field ``fields[source[m]]`` (no corner cutting), and whether no
+        finite route exists, shapes (n, 2) and (n,)."""
+        cy, cx = self.shape
+        cells = self.cells(positions)
+        rows, cols = np.divmod(cells, cx)
+        nr = rows[:, None] + _NEIGHBOURS[None, :, 0]
+        nc = cols[:, None] + _NEIGHBOURS[None, :, 1]
+        valid = (nr >= 0) & (nr < cy) & (nc >= 0) & (nc < cx)
+        nr, nc = np.clip(nr, 0, cy - 1), np.clip(nc, 0, cx - 1)
+        free = ~self._blocked
+        valid &= free[nr, nc]
+        diagonal = (_NEIGHBOURS[:, 0] != 0) & (_NEIGHBOURS[:, 1] != 0)
+        corners = (
+            free[nr, np.broadcast_to(cols[:, None], nc.shape)]
+            & free[np.broadcast_to(rows[:, None], nr.shape), nc]
+        )
+        valid &= ~diagonal[None, :] | corners
+        centres = np.stack(
+            [self.origin[0] + (nc + 0.5) * self.res, self.origin[1] + (nr + 0.5) * self.res], -1
+        )
+        hop = np.linalg.norm(centres - positions[:, None, :], axis=-1)
+        remaining = fields[source[:, None], nr * cx + nc]
+        score = np.where(valid, hop + remaining, np.inf)
+        best = np.argmin(score, axis=1)
+        target = centres[np.arange(positions.shape[0]), best]
+        stuck = ~np.isfinite(score[np.arange(positions.shape[0]), best])
+        return target, stuck

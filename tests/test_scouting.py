@@ -280,3 +280,43 @@ def test_without_belief_cells_the_fields_are_not_refreshed_for_the_same_maps(mon
     plan.augment(pdf, m_k, None, 100, observed=observed)
     plan.augment(pdf, m_k, None, 100, observed=observed)
     assert len(calls) == 1 and plan.points.shape == (1, 2)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_route_hits_marks_exactly_the_paths_a_pessimistic_map_can_lengthen(seed: int) -> None:
+    """``_route_hits`` against a walk of every path (brute force), and where a path is not
+    hit the pessimistic distance equals the believed one (full Dijkstras on both maps)."""
+    from scipy.sparse import csgraph
+
+    from adoc_cvx.planning.grid_paths import GridGraphs
+    from adoc_cvx.planning.scouting import _route_hits
+
+    rng = np.random.default_rng(seed)
+    shape = (18, 23)
+    believed = rng.random(shape) < 0.15
+    pessimistic = believed | (rng.random(shape) < 0.08)
+    goals = np.flatnonzero(~pessimistic.ravel())[[0, -1]]
+    graphs = GridGraphs(shape, 0.25)
+    d_b, pred = csgraph.dijkstra(
+        graphs.graph(believed), directed=True, indices=goals, return_predecessors=True
+    )
+    d_p = csgraph.dijkstra(graphs.graph(pessimistic), directed=True, indices=goals)
+    flat = pessimistic.ravel()
+    hits = _route_hits(pred, flat, shape)
+    cx = shape[1]
+    for g in range(goals.size):
+        for cell in range(flat.size):
+            if not np.isfinite(d_b[g, cell]):
+                continue
+            hit, at = bool(flat[cell]), cell
+            while pred[g, at] >= 0:
+                nxt = int(pred[g, at])
+                (r, c), (nr, nc) = divmod(at, cx), divmod(nxt, cx)
+                if r != nr and c != nc:
+                    hit |= bool(flat[r * cx + nc] or flat[nr * cx + c])
+                hit |= bool(flat[nxt])
+                at = nxt
+            assert hits[g, cell] == hit
+            if not hit:
+                assert d_p[g, cell] == pytest.approx(d_b[g, cell], abs=1e-12)
+    assert hits.any() and not hits[np.isfinite(d_b)].all()

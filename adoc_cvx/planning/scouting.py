@@ -33,7 +33,10 @@ in it sees across). When it lengthens the route of a pair by more than two cells
 (:math:`d_p - d_b`), a *passage* point goes to the first cell of the route on :math:`m_k`
 that the pessimistic map blocks, kept until that cell is sensed or occupied. The points
 walk ahead along the route as its cells are sensed, so the scouts see each narrow passage
-before the swarm commits to it.
+before the swarm commits to it. The pessimistic Dijkstra of a goal runs only when some
+component's shortest path on :math:`m_k` to it enters a cell the pessimistic map blocks
+(or cuts a blocked corner): otherwise that path is one of the pessimistic graph too and
+:math:`d_p = d_b` exactly (:meth:`_Fields.route_hits`).
 
 Decisions (docs/decisions.md, "planning"):
 
@@ -180,8 +183,12 @@ class _Fields:
         #: (L, cells) distances to each goal on m_k, on the optimistic and on the pessimistic
         #: map, and the predecessors leading each cell's shortest path toward the goal on m_k
         #: (``pred_believed``) and on the optimistic map (``pred``)
-        self.d_believed = self.d_optimistic = self.d_pessimistic = np.zeros((0, size))
+        self.d_believed = self.d_optimistic = np.zeros((0, size))
         self.pred = self.pred_believed = np.zeros((0, size), dtype=np.int32)
+        #: rows of distances to a goal on the pessimistic map, computed on demand
+        #: (:meth:`pessimistic_distance`) and dropped when that map or m_k changes
+        self._pessimistic_rows: dict[int, np.ndarray] = {}
+        self._route_hits: np.ndarray | None = None
         self.n_updates = 0  # Dijkstra sets computed
         self.graphs = GridGraphs(shape, cell)
 
@@ -210,24 +217,48 @@ class _Fields:
             f.believed = believed.ravel()
             f.d_believed, f.pred_believed = _distances(f.graphs, believed, f.goal_cells)
             f.n_updates += 1
+            f._pessimistic_rows, f._route_hits = {}, None
         if not np.array_equal(f.optimistic, optimistic.ravel()):
             f.optimistic = optimistic.ravel()
             f.d_optimistic, f.pred = _distances(f.graphs, optimistic, f.goal_cells)
             f.n_updates += 1
         if observed is None:
             f.observed = np.ones(believed.size, dtype=bool)
-            f.pessimistic = f.believed
-            f.d_pessimistic = f.d_believed
-            return f
-        seen, _ = coarse_occupancy(observed, resolution)  # a cell with a sensed part
-        pessimistic = _pessimistic_map(believed, seen, pinch_radius / cell)
-        pessimistic.flat[f.goal_cells] = False
-        f.observed = seen.ravel()
+            pessimistic = believed
+        else:
+            seen, _ = coarse_occupancy(observed, resolution)  # a cell with a sensed part
+            pessimistic = _pessimistic_map(believed, seen, pinch_radius / cell)
+            pessimistic.flat[f.goal_cells] = False
+            f.observed = seen.ravel()
         if not np.array_equal(f.pessimistic, pessimistic.ravel()):
             f.pessimistic = pessimistic.ravel()
-            f.d_pessimistic, _ = _distances(f.graphs, pessimistic, f.goal_cells)
-            f.n_updates += 1
+            f._pessimistic_rows, f._route_hits = {}, None
         return f
+
+    def pessimistic_distance(self, goal: int) -> np.ndarray:
+        """Distances to goal ``goal`` on the pessimistic map, shape (cells,): one Dijkstra,
+        on the first call after that map (or m_k) changed."""
+        row = self._pessimistic_rows.get(goal)
+        if row is None:
+            if np.array_equal(self.pessimistic, self.believed):
+                row = self.d_believed[goal]
+            else:
+                blocked = self.pessimistic.reshape(self.shape)
+                row = _distances(self.graphs, blocked, self.goal_cells[goal : goal + 1])[0][0]
+                self.n_updates += 1
+            self._pessimistic_rows[goal] = row
+        return row
+
+    def route_hits(self) -> np.ndarray:
+        """Whether the shortest path on m_k from each cell toward each goal
+        (``pred_believed``) enters a cell the pessimistic map blocks or cuts one of its
+        corners, shape (L, cells). Where it does not, that path is a path of the
+        pessimistic graph too, so d_p = d_b there and no Dijkstra on the pessimistic map is
+        needed. Pointer jumping: after round t a cell holds the OR over its first 2^t
+        cells toward the goal."""
+        if self._route_hits is None:
+            self._route_hits = _route_hits(self.pred_believed, self.pessimistic, self.shape)
+        return self._route_hits
 
     def cells(self, points: np.ndarray) -> np.ndarray:
         cy, cx = self.shape
@@ -256,8 +287,14 @@ class _Fields:
         d_o = self.d_optimistic[:, cells]
         # inf where m_k cuts the goal off and only beliefs do (module notes)
         saving = np.where(np.isfinite(d_o), d_b - np.where(np.isfinite(d_o), d_o, 0.0), 0.0)
-        # a route that a closed narrow passage would lengthen (inf: cut off)
-        risk = np.where(finite, self.d_pessimistic[:, cells] - np.where(finite, d_b, 0.0), 0.0)
+        # a route that a closed narrow passage would lengthen (inf: cut off); only a route
+        # through a pessimistic cell can be
+        risk = np.zeros_like(d_b)
+        if finite.any():
+            exposed = finite & self.route_hits()[:, cells]
+            for goal in np.flatnonzero(exposed.any(axis=1)):  # a goal or two
+                d_p = self.pessimistic_distance(int(goal))[cells]
+                risk[goal] = np.where(exposed[goal], d_p - np.where(finite[goal], d_b[goal], 0), 0)
         points, found, pairs, kinds = [], [], [], []
         for goal, i in np.argwhere(saving > 2 * self.cell):  # a handful of pairs
             cell, last = int(cells[i]), -1
@@ -289,6 +326,29 @@ class _Fields:
             np.asarray(pairs, dtype=np.intp).reshape(-1, 2),
             np.asarray(kinds, dtype=bool),
         )
+
+
+def _route_hits(pred: np.ndarray, blocked: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """For each goal row of ``pred`` (predecessors toward the goal, < 0 at the goal and
+    where unreachable) and each cell, whether its path enters a ``blocked`` cell (flat) or
+    makes a diagonal move past a blocked corner, shape (L, cells)."""
+    n_goals, n = pred.shape
+    cx = shape[1]
+    has = pred >= 0
+    nxt = np.where(has, pred, 0)
+    r, c = np.divmod(np.arange(n), cx)
+    nr, nc = np.divmod(nxt, cx)
+    corner = has & (r != nr) & (c != nc) & (blocked[r * cx + nc] | blocked[nr * cx + c])
+    hit = blocked[None, :] | corner
+    ancestor = np.where(has, pred, -1).astype(np.intp)
+    rows = np.arange(n_goals)[:, None]
+    while True:
+        valid = ancestor >= 0
+        if not valid.any():
+            return hit
+        at = np.where(valid, ancestor, 0)
+        hit = hit | (valid & hit[rows, at])
+        ancestor = np.where(valid, ancestor[rows, at], -1)
 
 
 def _pessimistic_map(believed: np.ndarray, seen: np.ndarray, radius_cells: float) -> np.ndarray:

@@ -65,15 +65,18 @@ def test_scout_point_is_the_last_free_cell_of_an_optimistic_shortest_path() -> N
 
 def test_a_goal_only_beliefs_cut_off_gets_a_scout_at_the_first_belief_on_the_way() -> None:
     """m_k shows the wall closed from end to end, all of it belief-only: the goal is cut off
-    on m_k (d_b infinite) but not on the optimistic map, so a scout goes to the last free
-    cell of an optimistic shortest path, next to its first belief cell; with the wall
-    sensed (nothing belief-only) there is none (the enclosure is proven)."""
+    on m_k (d_b infinite) but not on the optimistic map, so one scout per goal (from the
+    component nearest to it) goes to the last free cell of an optimistic shortest path,
+    next to its first belief cell; with the wall sensed (nothing belief-only) there is none
+    (the enclosure is proven)."""
     m_k, belief = _wall_maps(gap_top=False)
     mean, goal = np.array([[1.0, 1.0]]), np.array([[5.0, 1.0]])
     blocked, _ = coarse_occupancy(m_k, CELL)
     g_bel = networkx_grid_graph(blocked, CELL)
     start, target = _cell(mean[0]), _cell(goal[0])
     assert not nx.has_path(g_bel, start, target)
+    two = np.array([[2.0, 1.0], [1.0, 1.0]])  # the first is nearer the goal
+    assert scout_points(two, m_k, belief, goal, resolution=CELL)[2].tolist() == [[0, 0]]
     points, cells, pairs = scout_points(mean, m_k, belief, goal, resolution=CELL)
     assert points.shape == (1, 2) and pairs.tolist() == [[0, 0]]
     optimistic, _ = coarse_occupancy(OccupancyGrid(m_k.occupied & ~belief.occupied, RES), CELL)

@@ -20,9 +20,11 @@ scouts sense either opens the gap (the map change lowers the cost to go and the 
 replans through it) or makes the wall sensed, which moves the optimistic path on, and the
 next point with it, until :math:`d_o = d_b`; the scouts then rejoin the plan. A goal that
 :math:`m_k` cuts off while the optimistic map does not (:math:`d_b = \infty`, :math:`d_o`
-finite) is scouted the same way: the exploration (:mod:`adoc_cvx.planning.exploration`)
-prices the way through the beliefs, and the scouts go and look at the first belief on it, so
-sensing either opens the way or closes the enclosure that makes the goal unreachable.
+finite) gets one scout too, from the component nearest to it on the optimistic map: the
+exploration (:mod:`adoc_cvx.planning.exploration`) prices the way through the beliefs, but
+its plan can cross a sensed wall the robots cannot follow (the probe), so the scout goes
+and looks at the first belief on the optimistic way, and sensing either opens it or
+closes the enclosure that makes the goal unreachable.
 
 The prior can be wrong the other way too: a passage it shows open may be closed. Given the
 cells sensed at least once (``observed``, :attr:`adoc_cvx.mapping.MapUpdate.observed`), a
@@ -141,6 +143,7 @@ class ScoutPlan:
         means, weights = pdf.means[live], pdf.weights[live]
         self._keep(f.still_open(self.points, self._cells, self._pinch))
         points, cells, source, pinch = f.scout_points(means)
+        self.n_field_updates = f.n_updates
         for i in range(points.shape[0]):  # a handful of components
             # a scout at a point senses its disk: a new point within it adds nothing
             near = np.linalg.norm(self.points - points[i], axis=1) <= self.sensor_radius
@@ -285,8 +288,12 @@ class _Fields:
         d_b = self.d_believed[:, cells]  # (L, C)
         finite = np.isfinite(d_b)
         d_o = self.d_optimistic[:, cells]
-        # inf where m_k cuts the goal off and only beliefs do (module notes)
-        saving = np.where(np.isfinite(d_o), d_b - np.where(np.isfinite(d_o), d_o, 0.0), 0.0)
+        reachable = np.isfinite(d_o)
+        saving = np.where(reachable, d_b - np.where(reachable, d_o, 0.0), 0.0)  # inf: cut off
+        # of the pairs m_k cuts off, one per goal: the component nearest to it
+        cut = np.isinf(saving)
+        nearest = np.argmin(np.where(cut, d_o, np.inf), axis=1)
+        saving[cut & (np.arange(cells.size)[None, :] != nearest[:, None])] = 0.0
         # a route that a closed narrow passage would lengthen (inf: cut off); only a route
         # through a pessimistic cell can be
         risk = np.zeros_like(d_b)
@@ -407,7 +414,8 @@ def scout_points(
     fields = _Fields.refreshed(
         None, obstacle_map, belief_only, None, goal_means, resolution, pinch_radius=0.0
     )
-    points, cells, pairs, _ = fields.scout_points(np.asarray(means, dtype=float).reshape(-1, 2))
+    means = np.asarray(means, dtype=float).reshape(-1, 2)
+    points, cells, pairs, _ = fields.scout_points(means)
     return points, cells, pairs
 
 

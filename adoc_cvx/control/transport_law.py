@@ -398,7 +398,7 @@ class TransportController:
         closing_push = summed(push * np.clip(closing, 0.0, 1.0)[:, None])
         across = closing_push - (closing_push * direction).sum(axis=1)[:, None] * direction
         held = self._held_back(p)
-        away = np.where(held[:, None], summed(push), across)
+        away = np.where(held[:, None], summed(push), across) if held.any() else across
         steered = direction + weight * away
         norm = np.linalg.norm(steered, axis=1)
         unit = np.where(norm[:, None] > 0, steered / np.maximum(norm, 1e-300)[:, None], 0.0)

@@ -181,3 +181,22 @@ def test_grid_graphs_give_the_shortest_paths_of_grid_graph() -> None:
         assert np.array_equal(d, d2) and np.array_equal(p, p2)
     with pytest.raises(ValueError, match="shape"):
         graphs.graph(np.zeros((5, 5), dtype=bool))
+
+
+def test_free_neighbours_are_the_moves_of_the_grid_graph() -> None:
+    """``free_neighbours`` allows exactly the moves that ``grid_graph`` has as edges (free
+    target inside the grid, no corner cutting), checked cell by cell on a random grid."""
+    from adoc_cvx.planning.grid_paths import free_neighbours, grid_graph
+
+    rng = np.random.default_rng(4)
+    blocked = rng.random((9, 11)) < 0.3
+    cy, cx = blocked.shape
+    graph = grid_graph(blocked, 0.5).tocsr()
+    free_cells = np.flatnonzero(~blocked.ravel())
+    rows, cols = np.divmod(free_cells, cx)
+    nr, nc, valid = free_neighbours(rows, cols, ~blocked)
+    for k, cell in enumerate(free_cells):
+        edges = set(graph.indices[graph.indptr[cell] : graph.indptr[cell + 1]])
+        edges |= set(np.flatnonzero(graph[:, cell].toarray().ravel()))
+        allowed = {int(nr[k, m] * cx + nc[k, m]) for m in range(8) if valid[k, m]}
+        assert allowed == edges

@@ -10,13 +10,10 @@ from scipy import ndimage
 from scipy.sparse import csgraph
 
 from adoc_cvx.planning import grid_graph
+from adoc_cvx.planning.grid_paths import free_neighbours
 from adoc_cvx.world import OccupancyGrid
 
 __all__ = ["GeodesicFields"]
-
-_NEIGHBOURS = np.array(
-    [(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)], dtype=np.intp
-)
 
 
 class GeodesicFields:
@@ -157,21 +154,10 @@ class GeodesicFields:
         """Centre of the neighbouring free cell minimising (hop + remaining distance) for each
         robot on the distance field ``fields[source[m]]`` (no corner cutting), and whether no
         finite route exists, shapes (n, 2) and (n,)."""
-        cy, cx = self.shape
+        cx = self.shape[1]
         cells = self.cells(positions)
         rows, cols = np.divmod(cells, cx)
-        nr = rows[:, None] + _NEIGHBOURS[None, :, 0]
-        nc = cols[:, None] + _NEIGHBOURS[None, :, 1]
-        valid = (nr >= 0) & (nr < cy) & (nc >= 0) & (nc < cx)
-        nr, nc = np.clip(nr, 0, cy - 1), np.clip(nc, 0, cx - 1)
-        free = ~self._blocked
-        valid &= free[nr, nc]
-        diagonal = (_NEIGHBOURS[:, 0] != 0) & (_NEIGHBOURS[:, 1] != 0)
-        corners = (
-            free[nr, np.broadcast_to(cols[:, None], nc.shape)]
-            & free[np.broadcast_to(rows[:, None], nr.shape), nc]
-        )
-        valid &= ~diagonal[None, :] | corners
+        nr, nc, valid = free_neighbours(rows, cols, ~self._blocked)
         centres = np.stack(
             [self.origin[0] + (nc + 0.5) * self.res, self.origin[1] + (nr + 0.5) * self.res], -1
         )

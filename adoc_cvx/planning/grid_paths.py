@@ -21,11 +21,33 @@ from scipy.sparse import csgraph
 
 from adoc_cvx.world import OccupancyGrid
 
-__all__ = ["GridGraphs", "GridPathPlanner", "grid_graph"]
+__all__ = ["GridGraphs", "GridPathPlanner", "free_neighbours", "grid_graph"]
 
 _NEIGHBOUR_OFFSETS = np.array(
     [(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)], dtype=np.intp
 )
+
+
+def free_neighbours(
+    rows: np.ndarray, cols: np.ndarray, free: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The 8 neighbours of each cell ``(rows, cols)`` of the grid ``free`` (bool, shape
+    (cy, cx)): their rows and columns clipped to the grid, each shape (n, 8), and whether
+    the move there is allowed (inside the grid, onto a free cell, and, as in the graph, no
+    corner cutting: a diagonal move needs both orthogonal cells free), shape (n, 8)."""
+    cy, cx = free.shape
+    nr = rows[:, None] + _NEIGHBOUR_OFFSETS[None, :, 0]
+    nc = cols[:, None] + _NEIGHBOUR_OFFSETS[None, :, 1]
+    valid = (nr >= 0) & (nr < cy) & (nc >= 0) & (nc < cx)
+    nr, nc = np.clip(nr, 0, cy - 1), np.clip(nc, 0, cx - 1)
+    valid &= free[nr, nc]
+    diagonal = (_NEIGHBOUR_OFFSETS[:, 0] != 0) & (_NEIGHBOUR_OFFSETS[:, 1] != 0)
+    corners_free = (
+        free[nr, np.broadcast_to(cols[:, None], nc.shape)]
+        & free[np.broadcast_to(rows[:, None], nr.shape), nc]
+    )
+    valid &= ~diagonal[None, :] | corners_free
+    return nr, nc, valid
 
 
 def coarse_occupancy(obstacle_map: OccupancyGrid, resolution: float) -> tuple[np.ndarray, float]:
@@ -210,23 +232,10 @@ class GridPathPlanner:
             raise ValueError(
                 f"goal_index must have shape ({positions.shape[0]},), got {goals.shape}"
             )
-        cy, cx = self._shape
+        cx = self._shape[1]
         cells = self._cells(positions)
         rows, cols = np.divmod(cells, cx)
-        nr = rows[:, None] + _NEIGHBOUR_OFFSETS[None, :, 0]
-        nc = cols[:, None] + _NEIGHBOUR_OFFSETS[None, :, 1]
-        valid = (nr >= 0) & (nr < cy) & (nc >= 0) & (nc < cx)
-        nr_c, nc_c = np.clip(nr, 0, cy - 1), np.clip(nc, 0, cx - 1)
-        free = ~self._routable
-        valid &= free[nr_c, nc_c]
-        # no corner cutting, as in the graph: a diagonal move needs both orthogonal cells free
-        diagonal = (_NEIGHBOUR_OFFSETS[:, 0] != 0) & (_NEIGHBOUR_OFFSETS[:, 1] != 0)
-        r_side = np.clip(nr, 0, cy - 1)
-        c_side = np.clip(nc, 0, cx - 1)
-        rows_b = np.broadcast_to(rows[:, None], nr.shape)
-        cols_b = np.broadcast_to(cols[:, None], nc.shape)
-        corners_free = free[r_side, cols_b] & free[rows_b, c_side]
-        valid &= ~diagonal[None, :] | corners_free
+        nr_c, nc_c, valid = free_neighbours(rows, cols, ~self._routable)
         nbr = nr_c * cx + nc_c
         centres = np.stack(
             [

@@ -49,7 +49,7 @@ Decisions (docs/decisions.md, "planning"):
 from __future__ import annotations
 
 import numpy as np
-from scipy import ndimage
+from scipy import ndimage, sparse
 from scipy.sparse import csgraph
 
 from adoc_cvx.ot import GMM
@@ -190,8 +190,12 @@ class _Fields:
         self.pred = self.pred_believed = np.zeros((0, size), dtype=np.int32)
         #: rows of distances to a goal on the pessimistic map, computed on demand
         #: (:meth:`pessimistic_distance`) and dropped when that map or m_k changes
-        self._pessimistic_rows: dict[int, np.ndarray] = {}
+        self._pessimistic_rows: dict[int, tuple[float, np.ndarray]] = {}
         self._route_hits: np.ndarray | None = None
+        #: the (obstacle map, belief grid, resolution) the coarse maps were made of, and the
+        #: (radius, cells near an obstacle of m_k) of the pessimistic map
+        self._maps: tuple | None = None
+        self._near: tuple[float, np.ndarray] | None = None
         self.n_updates = 0  # Dijkstra sets computed
         self.graphs = GridGraphs(shape, cell)
 
@@ -211,26 +215,38 @@ class _Fields:
         """``fields`` (new ones if None or of another shape) on this step's coarse maps;
         each Dijkstra only when its own coarse map changed (fine sensing changes every
         step, the coarse maps rarely). Without ``observed`` there is no pessimistic map."""
-        believed, optimistic, belief, cell = _coarse_maps(obstacle_map, belief_only, resolution)
         f = fields
-        if f is None or f.shape != believed.shape:
-            f = cls(cell, obstacle_map.origin, believed.shape, goals)
-        f.belief = belief.ravel()
-        if not np.array_equal(f.believed, believed.ravel()):
-            f.believed = believed.ravel()
-            f.d_believed, f.pred_believed = _distances(f.graphs, believed, f.goal_cells)
-            f.n_updates += 1
-            f._pessimistic_rows, f._route_hits = {}, None
-        if not np.array_equal(f.optimistic, optimistic.ravel()):
-            f.optimistic = optimistic.ravel()
-            f.d_optimistic, f.pred = _distances(f.graphs, optimistic, f.goal_cells)
-            f.n_updates += 1
+        maps = (obstacle_map, belief_only, resolution)
+        if (
+            f is not None
+            and f._maps is not None
+            and all(a is b for a, b in zip(f._maps, maps, strict=True))
+        ):
+            believed = f.believed.reshape(f.shape)  # the same grids: the same coarse maps
+        else:
+            believed, optimistic, belief, cell = _coarse_maps(obstacle_map, belief_only, resolution)
+            if f is None or f.shape != believed.shape:
+                f = cls(cell, obstacle_map.origin, believed.shape, goals)
+            f._maps = maps
+            f.belief = belief.ravel()
+            if not np.array_equal(f.believed, believed.ravel()):
+                f.believed = believed.ravel()
+                f.d_believed, f.pred_believed = _distances(f.graphs, believed, f.goal_cells)
+                f.n_updates += 1
+                f._pessimistic_rows, f._route_hits, f._near = {}, None, None
+            if not np.array_equal(f.optimistic, optimistic.ravel()):
+                f.optimistic = optimistic.ravel()
+                f.d_optimistic, f.pred = _distances(f.graphs, optimistic, f.goal_cells)
+                f.n_updates += 1
         if observed is None:
             f.observed = np.ones(believed.size, dtype=bool)
             pessimistic = believed
         else:
             seen, _ = coarse_occupancy(observed, resolution)  # a cell with a sensed part
-            pessimistic = _pessimistic_map(believed, seen, pinch_radius / cell)
+            radius = pinch_radius / f.cell
+            if f._near is None or f._near[0] != radius:  # m_k's obstacles rarely change
+                f._near = (radius, _near_obstacles(believed, radius))
+            pessimistic = believed | (f._near[1] & ~seen)
             pessimistic.flat[f.goal_cells] = False
             f.observed = seen.ravel()
         if not np.array_equal(f.pessimistic, pessimistic.ravel()):
@@ -238,18 +254,24 @@ class _Fields:
             f._pessimistic_rows, f._route_hits = {}, None
         return f
 
-    def pessimistic_distance(self, goal: int) -> np.ndarray:
-        """Distances to goal ``goal`` on the pessimistic map, shape (cells,): one Dijkstra,
-        on the first call after that map (or m_k) changed."""
-        row = self._pessimistic_rows.get(goal)
-        if row is None:
+    def pessimistic_distance(self, goal: int, *, within: float = np.inf) -> np.ndarray:
+        """Distances to goal ``goal`` on the pessimistic map, shape (cells,), exact up to
+        ``within`` km and either exact or +inf beyond (the Dijkstra stops there): one
+        Dijkstra, on the first call after that map (or m_k) changed or for a larger
+        ``within``."""
+        limit, row = self._pessimistic_rows.get(goal, (-1.0, None))
+        if row is None or limit < within:
             if np.array_equal(self.pessimistic, self.believed):
-                row = self.d_believed[goal]
+                limit, row = np.inf, self.d_believed[goal]
             else:
                 blocked = self.pessimistic.reshape(self.shape)
-                row = _distances(self.graphs, blocked, self.goal_cells[goal : goal + 1])[0][0]
+                # a cell of margin: no cell within ``within`` meets the search's cut-off
+                limit = within + self.cell
+                row = _distances(
+                    self.graphs, blocked, self.goal_cells[goal : goal + 1], limit=limit
+                )[0][0]
                 self.n_updates += 1
-            self._pessimistic_rows[goal] = row
+            self._pessimistic_rows[goal] = (limit, row)
         return row
 
     def route_hits(self) -> np.ndarray:
@@ -294,13 +316,15 @@ class _Fields:
         cut = np.isinf(saving)
         nearest = np.argmin(np.where(cut, d_o, np.inf), axis=1)
         saving[cut & (np.arange(cells.size)[None, :] != nearest[:, None])] = 0.0
-        # a route that a closed narrow passage would lengthen (inf: cut off); only a route
-        # through a pessimistic cell can be
+        # a route that a closed narrow passage would lengthen (inf: cut off); only a
+        # route through a pessimistic cell can be; the risk is compared with two cells only,
+        # so d_p is needed only up to the largest d_b + two cells (beyond, risk > two cells)
         risk = np.zeros_like(d_b)
         if finite.any():
             exposed = finite & self.route_hits()[:, cells]
             for goal in np.flatnonzero(exposed.any(axis=1)):  # a goal or two
-                d_p = self.pessimistic_distance(int(goal))[cells]
+                within = float(d_b[goal][exposed[goal]].max()) + 2 * self.cell
+                d_p = self.pessimistic_distance(int(goal), within=within)[cells]
                 risk[goal] = np.where(exposed[goal], d_p - np.where(finite[goal], d_b[goal], 0), 0)
         points, found, pairs, kinds = [], [], [], []
         for goal, i in np.argwhere(saving > 2 * self.cell):  # a handful of pairs
@@ -338,36 +362,53 @@ class _Fields:
 def _route_hits(pred: np.ndarray, blocked: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
     """For each goal row of ``pred`` (predecessors toward the goal, < 0 at the goal and
     where unreachable) and each cell, whether its path enters a ``blocked`` cell (flat) or
-    makes a diagonal move past a blocked corner, shape (L, cells)."""
+    makes a diagonal move past a blocked corner, shape (L, cells).
+
+    A cell's own step is hit when the cell is blocked or the move to its predecessor cuts a
+    blocked corner; its path is hit when the step of the cell or of one of its ancestors is,
+    i.e. when it descends from a hit step in the tree of ``pred``. One breadth-first search
+    per goal, from a root joined to every hit step, down the tree's child edges, finds them.
+    """
     n_goals, n = pred.shape
     cx = shape[1]
-    has = pred >= 0
-    nxt = np.where(has, pred, 0)
     r, c = np.divmod(np.arange(n), cx)
-    nr, nc = np.divmod(nxt, cx)
-    corner = has & (r != nr) & (c != nc) & (blocked[r * cx + nc] | blocked[nr * cx + c])
-    hit = blocked[None, :] | corner
-    ancestor = np.where(has, pred, -1).astype(np.intp)
-    rows = np.arange(n_goals)[:, None]
-    while True:
-        valid = ancestor >= 0
-        if not valid.any():
-            return hit
-        at = np.where(valid, ancestor, 0)
-        hit = hit | (valid & hit[rows, at])
-        ancestor = np.where(valid, ancestor[rows, at], -1)
+    hits = np.zeros((n_goals, n), dtype=bool)
+    for goal in range(n_goals):  # a goal or a few
+        parent = pred[goal]
+        has = parent >= 0
+        nr, nc = np.divmod(np.where(has, parent, 0), cx)
+        corner = has & (r != nr) & (c != nc) & (blocked[r * cx + nc] | blocked[nr * cx + c])
+        start = np.flatnonzero(blocked | corner)
+        if start.size == 0:
+            continue
+        children = np.flatnonzero(has)
+        children = children[np.argsort(parent[children], kind="stable")]
+        counts = np.bincount(parent[children], minlength=n)
+        indptr = np.concatenate([[0], np.cumsum(counts), [children.size + start.size]])
+        tree = sparse.csr_matrix(
+            (np.ones(children.size + start.size), np.concatenate([children, start]), indptr),
+            shape=(n + 1, n + 1),
+        )
+        reached = csgraph.breadth_first_order(tree, n, directed=True, return_predecessors=False)
+        hits[goal, reached[reached < n]] = True
+    return hits
 
 
 def _pessimistic_map(believed: np.ndarray, seen: np.ndarray, radius_cells: float) -> np.ndarray:
     """m_k with every unsensed free cell within ``radius_cells`` of one of its obstacles
     blocked: the narrow passages nobody has looked at closed."""
+    return believed | (_near_obstacles(believed, radius_cells) & ~seen)
+
+
+def _near_obstacles(believed: np.ndarray, radius_cells: float) -> np.ndarray:
+    """The cells within ``radius_cells`` (centre to centre) of a blocked cell of
+    ``believed``, the blocked ones included; ``believed`` itself below one cell."""
     reach = int(np.floor(radius_cells))
     if reach < 1 or not believed.any():
         return believed.copy()
     y, x = np.mgrid[-reach : reach + 1, -reach : reach + 1]
     disk = x * x + y * y <= radius_cells * radius_cells
-    near = ndimage.binary_dilation(believed, structure=disk)
-    return believed | (near & ~seen)
+    return ndimage.binary_dilation(believed, structure=disk)
 
 
 def _coarse_maps(
@@ -384,10 +425,15 @@ def _coarse_maps(
     return believed, optimistic, belief, cell
 
 
-def _distances(graphs: GridGraphs, blocked: np.ndarray, sources: np.ndarray):
-    """(len(sources), cells) distances and predecessors; a blocked source reaches nothing."""
+def _distances(
+    graphs: GridGraphs, blocked: np.ndarray, sources: np.ndarray, *, limit: float = np.inf
+):
+    """(len(sources), cells) distances and predecessors; a blocked source reaches nothing;
+    cells farther than ``limit`` km may be left at +inf."""
     graph = graphs.graph(blocked)
-    dist, pred = csgraph.dijkstra(graph, directed=True, indices=sources, return_predecessors=True)
+    dist, pred = csgraph.dijkstra(
+        graph, directed=True, indices=sources, return_predecessors=True, limit=limit
+    )
     dead = blocked.ravel()[sources]
     dist[dead], pred[dead] = np.inf, -9999
     return dist, pred

@@ -8,6 +8,7 @@ Modules: :mod:`~adoc_cvx.ot.gaussian` (single Gaussians), :mod:`~adoc_cvx.ot.mix
 """
 
 from .gaussian import (
+    displaced_covariances,
     gaussian_pdf,
     interpolate,
     mahalanobis_squared,
@@ -33,6 +34,7 @@ __all__ = [
     "w2_squared",
     "monge_map",
     "interpolate",
+    "displaced_covariances",
     "validate_covariances",
     "gaussian_pdf",
     "mahalanobis_squared",

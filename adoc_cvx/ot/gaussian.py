@@ -255,9 +255,25 @@ def interpolate(
     if np.any((times < 0) | (times > 1)):
         raise ValueError("interpolation times must lie in [0, 1]")
     tmap = monge_map(s0, s1)
-    eye = np.eye(d)
     means = (1.0 - times)[:, None, None] * mu0[None] + times[:, None, None] * mu1[None]
-    lin = (1.0 - times)[:, None, None, None] * eye + times[:, None, None, None] * tmap[None]
-    covs = lin @ s0[None] @ lin
-    covs = 0.5 * (covs + np.swapaxes(covs, -1, -2))
-    return means, covs
+    return means, displaced_covariances(s0[None], tmap[None], times[:, None])
+
+
+def displaced_covariances(covs0: np.ndarray, tmaps: np.ndarray, t: np.ndarray) -> np.ndarray:
+    r"""The covariances :math:`\Sigma_t = ((1-t)I + tT)\,\Sigma_0\,((1-t)I + tT)` of the
+    McCann interpolation (:func:`interpolate`), given the Monge maps :math:`T`
+    (:func:`monge_map`), symmetrised against round-off; the leading axes broadcast.
+
+    Parameters
+    ----------
+    covs0, tmaps : ndarray, shape (..., d, d)
+    t : ndarray, shape (...)
+
+    Returns
+    -------
+    ndarray, shape (..., d, d)
+    """
+    t = np.asarray(t, dtype=float)[..., None, None]
+    lin = (1.0 - t) * np.eye(tmaps.shape[-1]) + t * tmaps
+    covs = lin @ covs0 @ lin
+    return 0.5 * (covs + np.swapaxes(covs, -1, -2))

@@ -39,7 +39,7 @@ import math
 
 import numpy as np
 
-from adoc_cvx.ot import interpolate, w2_squared
+from adoc_cvx.ot import displaced_covariances, monge_map, w2_squared
 
 _STEP_MARGIN = 1e-9  # ceil(W2 / D - margin): exact multiples of D are not rounded up
 _BUCKET_KM = 1.0  # side of the spatial buckets interpolants are stored by
@@ -159,30 +159,19 @@ def _interpolants(
     pairs with ``need_covariances``; cov_index : (M',) positions of those in the M.
     """
     counts = np.clip(steps - 1, 0, None)
-    total = int(counts.sum())
     owner = np.repeat(np.arange(steps.shape[0]), counts)
-    means = np.empty((total, 2))
-    cov_rows: list[np.ndarray] = []
-    cov_values: list[np.ndarray] = []
     first = np.cumsum(counts) - counts
-    # one interpolate() call per distinct T (at most d_th / D of them), not per pair
-    for t_count in np.unique(steps[counts > 0]):
-        pairs = np.flatnonzero(steps == t_count)
-        times = np.arange(1, t_count) / t_count
-        mu, cov = interpolate(means0[pairs], covs0[pairs], means1[pairs], covs1[pairs], times)
-        # (T-1, n_pairs, ...) -> pair-major positions first[p] + n - 1
-        pos = first[pairs][None, :] + np.arange(t_count - 1)[:, None]
-        means[pos.ravel()] = mu.reshape(-1, 2)
-        need = need_covariances[pairs]
-        if need.any():
-            cov_rows.append(pos[:, need].ravel())
-            cov_values.append(cov[:, need].reshape(-1, 2, 2))
-    if cov_rows:
-        cov_index = np.concatenate(cov_rows)
-        covs = np.concatenate(cov_values)
-    else:
-        cov_index = np.zeros(0, dtype=np.intp)
-        covs = np.zeros((0, 2, 2))
+    # t = n / T for n = 1..T-1 of each pair, all pairs at once
+    times = (np.arange(owner.size) - first[owner] + 1) / steps[owner]
+    means = (1.0 - times)[:, None] * means0[owner] + times[:, None] * means1[owner]
+    cov_index = np.flatnonzero(need_covariances[owner])
+    if cov_index.size == 0:
+        return owner, means, np.zeros((0, 2, 2)), cov_index
+    # the Monge map of each pair once (as ``interpolate`` does), each interpolant's
+    # covariance from its pair's
+    pairs, pair_of = np.unique(owner[cov_index], return_inverse=True)
+    tmaps = monge_map(covs0[pairs], covs1[pairs])[pair_of]
+    covs = displaced_covariances(covs0[owner[cov_index]], tmaps, times[cov_index])
     return owner, means, covs, cov_index
 
 

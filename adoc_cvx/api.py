@@ -22,7 +22,7 @@ import numpy as np
 from adoc_cvx.exceptions import ConfigError
 from adoc_cvx.io import atomic_write, load_run, save_run
 from adoc_cvx.methods import method_factory
-from adoc_cvx.sim import SimulationResult, StepInfo
+from adoc_cvx.sim import SimulationResult, StepInfo, initial_grids
 from adoc_cvx.sim import simulate as simulate_with
 from adoc_cvx.viz import FigureJob, FigureWorkers, PendingFigures
 
@@ -36,6 +36,8 @@ __all__ = [
     "comparison_table",
     "save_result",
     "load_result",
+    "scenario_figure_job",
+    "figures_before_metrics",
 ]
 
 
@@ -96,8 +98,7 @@ class RunResult:
     def _scenario_job(self) -> FigureJob:
         if self.config is None:
             raise ValueError("plot_scenario needs the configuration (not stored on disk)")
-        args = (self.config.initial, self.config.goal, self.sim.prior, self.sim.truth)
-        return FigureJob("plot_scenario", args, cost=0.36)
+        return scenario_figure_job(self.config, self.sim.truth, self.sim.prior)
 
     def plot_snapshots(self, n: int = 4):
         """Fig. 2: the planned PDF over the learned map at ``n`` moments."""
@@ -168,6 +169,7 @@ class RunResult:
         figures: bool = True,
         animation: bool = False,
         workers: FigureWorkers | None = None,
+        drawn: tuple[PendingFigures, ...] = (),
     ) -> Path:
         """Write the run as the CLI does; returns the directory.
 
@@ -175,10 +177,15 @@ class RunResult:
         the figures, each atomically. Figures of an earlier run in the same directory that
         this run does not draw are removed, so the directory describes one run. With
         ``workers`` (:class:`adoc_cvx.viz.FigureWorkers`), the figures are drawn in their
-        processes while the data files are written; the files are the same.
+        processes while the data files are written; the files are the same. ``drawn``:
+        figures of this run already submitted to ``workers`` (in the order submitted, e.g.
+        by :func:`figures_before_metrics`), which are collected instead of drawn again.
         """
         out = Path(out_dir)
-        pending = _submit_figures(self, workers) if figures else None
+        pending = None
+        if figures:
+            given = {name for p in drawn for name in p.names}
+            pending = (*drawn, _submit_figures(self, workers, skip=given))
         save_run(self.sim, self.config_yaml, out)
         written = _write_figures(self, pending, out, animation=animation) if figures else set()
         for name in FIGURE_FILES:
@@ -223,28 +230,68 @@ FIGURE_FILES = (
 )
 
 
-def _submit_figures(result: RunResult, workers: FigureWorkers | None) -> PendingFigures:
-    """Start drawing the run's figures (in ``workers``, or here when they are collected)."""
+def _figure_jobs(result: RunResult, *, metrics: bool = True) -> dict[str, Callable[[], FigureJob]]:
+    """The figures of ``result`` by file name (``metrics`` False: only those that need no
+    metric, which :func:`figures_before_metrics` draws while the metrics are computed)."""
     jobs = {"trajectories.png": result._trajectories_job}
     if result.sim.series_steps.size:  # empty when interrupted before the first step
         jobs["time_series.png"] = result._time_series_job
-        jobs["distances.png"] = result._distances_job
+        if metrics:
+            jobs["distances.png"] = result._distances_job
     if result.config is not None:
         jobs["fig1_scenario.png"] = result._scenario_job
     if result.sim.planned_pdfs:
         jobs["fig2_snapshots.png"] = result._snapshots_job
-    return (workers or FigureWorkers(0)).submit({name: job() for name, job in jobs.items()})
+    return jobs
+
+
+def _submit_figures(
+    result: RunResult, workers: FigureWorkers | None, *, skip: set[str] = frozenset()
+) -> PendingFigures:
+    """Start drawing the run's figures not in ``skip`` (in ``workers``, or here when they
+    are collected)."""
+    jobs = {name: job() for name, job in _figure_jobs(result).items() if name not in skip}
+    return (workers or FigureWorkers(0)).submit(jobs)
+
+
+def scenario_figure_job(config: Any, truth: Any = None, prior: Any = None) -> FigureJob:
+    """Fig. 1 (:meth:`RunResult.plot_scenario`) of ``config`` with its step-0 ``truth`` and
+    ``prior`` grids (by default :func:`adoc_cvx.sim.initial_grids`, those a run makes): it
+    needs no run, so the CLI has it drawn while the run goes on."""
+    if truth is None or prior is None:
+        truth, prior = initial_grids(config)
+    args = (config.initial, config.goal, prior, truth)
+    return FigureJob("plot_scenario", args, cost=0.36)
+
+
+def figures_before_metrics(
+    config: Any, workers: FigureWorkers, drawn: list[PendingFigures]
+) -> Callable[[SimulationResult], None]:
+    """An ``on_steps_done`` callback for :func:`adoc_cvx.sim.simulate` that submits to
+    ``workers`` the figures needing no metric (appending their :class:`PendingFigures`
+    to ``drawn``, for :meth:`RunResult.save`), skipping those already in ``drawn``."""
+
+    def submit(sim: SimulationResult) -> None:
+        given = {name for p in drawn for name in p.names}
+        partial = RunResult(config=config, config_yaml="", sim=sim)
+        jobs = _figure_jobs(partial, metrics=False)
+        drawn.append(workers.submit({n: job() for n, job in jobs.items() if n not in given}))
+
+    return submit
 
 
 def _write_figures(
-    result: RunResult, pending: PendingFigures, out: Path, *, animation: bool
+    result: RunResult, pending: tuple[PendingFigures, ...], out: Path, *, animation: bool
 ) -> set[str]:
     """Write the figures of ``result`` that ``pending`` draws (and the GIF); returns the
     names written."""
     # the figures are plain matplotlib Figures (no pyplot state): nothing to close, and
     # importing pyplot (its backend machinery) cost more than drawing the time series
     written = set()
-    for name, image in pending.result().items():
+    images = {}
+    for part in pending:  # in the order submitted: each worker answers its jobs in order
+        images.update(part.result())
+    for name, image in images.items():
         with atomic_write(out / name, "wb") as handle:
             handle.write(image)
         written.add(name)
@@ -262,18 +309,28 @@ def _write_figures(
 
 
 def simulate(
-    config: Any, *, progress: Callable[[StepInfo], None] | None = None
+    config: Any,
+    *,
+    progress: Callable[[StepInfo], None] | None = None,
+    on_steps_done: Callable[[SimulationResult], None] | None = None,
 ) -> SimulationResult:
     """Simulate the method named by ``config.planner.method`` (from the registry of
     :mod:`adoc_cvx.methods`) on a validated scenario; see :func:`adoc_cvx.sim.simulate`."""
-    return simulate_with(config, method_factory(config.planner.method), progress=progress)
+    factory = method_factory(config.planner.method)
+    return simulate_with(config, factory, progress=progress, on_steps_done=on_steps_done)
 
 
-def run_config(config: Any, *, progress: Callable[[StepInfo], None] | None = None) -> RunResult:
-    """Simulate a validated :class:`~adoc_cvx.config.ScenarioConfig`."""
+def run_config(
+    config: Any,
+    *,
+    progress: Callable[[StepInfo], None] | None = None,
+    on_steps_done: Callable[[SimulationResult], None] | None = None,
+) -> RunResult:
+    """Simulate a validated :class:`~adoc_cvx.config.ScenarioConfig` (``on_steps_done``:
+    see :func:`adoc_cvx.sim.simulate`)."""
     from adoc_cvx.config import dump_config
 
-    sim = simulate(config, progress=progress)
+    sim = simulate(config, progress=progress, on_steps_done=on_steps_done)
     return RunResult(config=config, config_yaml=dump_config(config), sim=sim)
 
 
@@ -327,12 +384,13 @@ def save_result(
     figures: bool = True,
     animation: bool = False,
     workers: FigureWorkers | None = None,
+    drawn: tuple[PendingFigures, ...] = (),
 ) -> Path:
     """Write ``result`` to ``out_dir`` (what ``adoc-cvx run`` writes); ``workers`` draw the
-    figures (see :meth:`RunResult.save`)."""
+    figures, ``drawn`` are those already submitted (see :meth:`RunResult.save`)."""
     if result.config is None:
         result = replace(result, config=config)
-    return result.save(out_dir, figures=figures, animation=animation, workers=workers)
+    return result.save(out_dir, figures=figures, animation=animation, workers=workers, drawn=drawn)
 
 
 def load_result(out_dir: str | os.PathLike) -> RunResult:

@@ -89,20 +89,39 @@ FIGURE_PROCESSES = 2
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from adoc_cvx.api import run_config, save_result
+    from adoc_cvx.api import (
+        figures_before_metrics,
+        run_config,
+        save_result,
+        scenario_figure_job,
+    )
     from adoc_cvx.viz import FigureWorkers
 
     config = _resolve_config(args)
     out = _check_out_dir(config.output.dir)
     figures = config.output.figures and not args.no_figures
     # the figures are drawn by two processes forked now, which load matplotlib on the core
-    # the simulation leaves idle (docs/decisions.md, "figures drawn in forked worker processes")
+    # the simulation leaves idle: the scenario's at once, those needing no metric while the
+    # metrics are computed, the rest while the data files are written (docs/decisions.md,
+    # "figures drawn in forked worker processes")
     with FigureWorkers(FIGURE_PROCESSES if figures else 0) as workers:
+        drawn = []
+        if figures and workers.processes:
+            job = scenario_figure_job(config)
+            drawn.append(workers.submit({"fig1_scenario.png": job}))
         bar, callback = progress_bar(
             config.time.max_steps, label=config.planner.method, quiet=args.quiet
         )
         try:
-            result = run_config(config, progress=callback)
+            result = run_config(
+                config,
+                progress=callback,
+                on_steps_done=(
+                    figures_before_metrics(config, workers, drawn)
+                    if figures and workers.processes
+                    else None
+                ),
+            )
         finally:
             if bar is not None:
                 bar.close()
@@ -113,6 +132,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             figures=figures,
             animation=config.output.animation or args.animation,
             workers=workers,
+            drawn=tuple(drawn),
         )
     print(_summary(result, out))
     if result.status == "interrupted":

@@ -77,5 +77,10 @@ def clearance_map(obstacle_map: OccupancyGrid, cells: int) -> OccupancyGrid:
         return obstacle_map
     occ = obstacle_map.occupied
     if occ.any():
-        occ = ndimage.binary_dilation(occ, structure=np.ones((3, 3), bool), iterations=cells)
+        # ``cells`` 3 x 3 dilations are one by the (2 cells + 1)-square, which is separable:
+        # a running maximum along the rows, then along the columns (the same cells, about
+        # 3x faster than iterating binary_dilation)
+        width = 2 * cells + 1
+        rows = ndimage.maximum_filter1d(occ.view(np.uint8), width, axis=1, mode="constant")
+        occ = ndimage.maximum_filter1d(rows, width, axis=0, mode="constant").view(bool)
     return OccupancyGrid(occ, obstacle_map.resolution, obstacle_map.origin)

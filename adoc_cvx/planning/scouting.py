@@ -192,6 +192,8 @@ class _Fields:
         #: (:meth:`pessimistic_distance`) and dropped when that map or m_k changes
         self._pessimistic_rows: dict[int, tuple[float, np.ndarray]] = {}
         self._route_hits: np.ndarray | None = None
+        #: (pred_believed, its :func:`_child_trees`), kept while m_k is the same
+        self._trees: tuple[np.ndarray, list] | None = None
         #: the (obstacle map, belief grid, resolution) the coarse maps were made of, and the
         #: (radius, cells near an obstacle of m_k) of the pessimistic map
         self._maps: tuple | None = None
@@ -282,7 +284,11 @@ class _Fields:
         needed. Pointer jumping: after round t a cell holds the OR over its first 2^t
         cells toward the goal."""
         if self._route_hits is None:
-            self._route_hits = _route_hits(self.pred_believed, self.pessimistic, self.shape)
+            if self._trees is None or self._trees[0] is not self.pred_believed:
+                self._trees = (self.pred_believed, _child_trees(self.pred_believed))
+            self._route_hits = _route_hits(
+                self.pred_believed, self.pessimistic, self.shape, self._trees[1]
+            )
         return self._route_hits
 
     def cells(self, points: np.ndarray) -> np.ndarray:
@@ -359,7 +365,12 @@ class _Fields:
         )
 
 
-def _route_hits(pred: np.ndarray, blocked: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+def _route_hits(
+    pred: np.ndarray,
+    blocked: np.ndarray,
+    shape: tuple[int, int],
+    trees: list[tuple[np.ndarray, np.ndarray]] | None = None,
+) -> np.ndarray:
     """For each goal row of ``pred`` (predecessors toward the goal, < 0 at the goal and
     where unreachable) and each cell, whether its path enters a ``blocked`` cell (flat) or
     makes a diagonal move past a blocked corner, shape (L, cells).
@@ -367,13 +378,15 @@ def _route_hits(pred: np.ndarray, blocked: np.ndarray, shape: tuple[int, int]) -
     A cell's own step is hit when the cell is blocked or the move to its predecessor cuts a
     blocked corner; its path is hit when the step of the cell or of one of its ancestors is,
     i.e. when it descends from a hit step in the tree of ``pred``. One breadth-first search
-    per goal, from a root joined to every hit step, down the tree's child edges, finds them.
+    per goal, from a root joined to every hit step, down the tree's child edges
+    (``trees``, :func:`_child_trees` of ``pred``, computed here if not given), finds them.
     """
     n_goals, n = pred.shape
     cx = shape[1]
+    trees = _child_trees(pred) if trees is None else trees
     r, c = np.divmod(np.arange(n), cx)
     hits = np.zeros((n_goals, n), dtype=bool)
-    for goal in range(n_goals):  # a goal or a few
+    for goal, (children, indptr) in enumerate(trees):  # a goal or a few
         parent = pred[goal]
         has = parent >= 0
         nr, nc = np.divmod(np.where(has, parent, 0), cx)
@@ -381,17 +394,30 @@ def _route_hits(pred: np.ndarray, blocked: np.ndarray, shape: tuple[int, int]) -
         start = np.flatnonzero(blocked | corner)
         if start.size == 0:
             continue
-        children = np.flatnonzero(has)
-        children = children[np.argsort(parent[children], kind="stable")]
-        counts = np.bincount(parent[children], minlength=n)
-        indptr = np.concatenate([[0], np.cumsum(counts), [children.size + start.size]])
         tree = sparse.csr_matrix(
-            (np.ones(children.size + start.size), np.concatenate([children, start]), indptr),
+            (
+                np.ones(children.size + start.size),
+                np.concatenate([children, start]),
+                np.append(indptr, children.size + start.size),
+            ),
             shape=(n + 1, n + 1),
         )
         reached = csgraph.breadth_first_order(tree, n, directed=True, return_predecessors=False)
         hits[goal, reached[reached < n]] = True
     return hits
+
+
+def _child_trees(pred: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Per goal row of ``pred``, the tree's children grouped by parent and the row pointers
+    of its cells (the first ``cells + 1`` of a CSR matrix with one more row to come)."""
+    n = pred.shape[1]
+    trees = []
+    for parent in pred:
+        children = np.flatnonzero(parent >= 0)
+        children = children[np.argsort(parent[children], kind="stable")]
+        counts = np.bincount(parent[children], minlength=n)
+        trees.append((children, np.concatenate([[0], np.cumsum(counts)])))
+    return trees
 
 
 def _pessimistic_map(believed: np.ndarray, seen: np.ndarray, radius_cells: float) -> np.ndarray:

@@ -1,6 +1,6 @@
 """The simulator loop shared by every method, the run metrics and the oracle bound."""
 
-from .loop import SimulationResult, StepInfo, sample_initial_positions, simulate
+from .loop import SimulationResult, StepInfo, initial_grids, sample_initial_positions, simulate
 from .metrics import (
     ETA_KMH_TO_MS_SQUARED,
     compute_metrics,
@@ -33,6 +33,7 @@ __all__ = [
     "StepInfo",
     "SimulationResult",
     "simulate",
+    "initial_grids",
     "sample_initial_positions",
     "sample_free_positions",
     "ETA_KMH_TO_MS_SQUARED",

@@ -38,7 +38,7 @@ from __future__ import annotations
 import contextlib
 import time
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -182,6 +182,7 @@ def simulate(
     method_factory: MethodFactory,
     *,
     progress: Callable[[StepInfo], None] | None = None,
+    on_steps_done: Callable[[SimulationResult], None] | None = None,
 ) -> SimulationResult:
     """Run one method on one scenario.
 
@@ -195,6 +196,10 @@ def simulate(
         maps ``planner.method`` to one: the simulator never imports the methods).
     progress : callable, optional
         Called with a :class:`StepInfo` after every step.
+    on_steps_done : callable, optional
+        Called once after the last step with the result before its metrics (``metrics``
+        empty, everything else final), e.g. to start drawing figures while the metrics
+        are computed.
 
     Returns
     -------
@@ -211,13 +216,12 @@ def simulate(
     record.snapshots.append((len(record.frames) - 1, swarm.obstacle_map))
     trajectory = np.stack(record.frames)
     solution_time = time.perf_counter() - t_start
-    metrics = _metrics(config, setup, swarm, record, trajectory, solution_time, status, message)
-    return SimulationResult(
+    result = SimulationResult(
         method=setup.method.name,
         status=status,
         message=message,
         positions=trajectory,
-        metrics=metrics,
+        metrics={},
         series_steps=np.asarray(record.series_steps, dtype=int),
         wg_distance_series=np.asarray(record.wg_series, dtype=float),
         arrived_series=np.asarray(record.arrived_series, dtype=float),
@@ -229,6 +233,23 @@ def simulate(
         truth=setup.truth,
         prior=setup.prior,
     )
+    if on_steps_done is not None:
+        on_steps_done(result)
+    metrics = _metrics(config, setup, swarm, record, trajectory, solution_time, status, message)
+    return replace(result, metrics=metrics)
+
+
+def initial_grids(config: ScenarioConfig) -> tuple[OccupancyGrid, OccupancyGrid]:
+    """The true map at step 0 and the prior map of a scenario, as a run rasterises them
+    (:attr:`SimulationResult.truth`, :attr:`SimulationResult.prior`)."""
+    world, prior = _world_and_prior(config)
+    return world.grid, prior
+
+
+def _world_and_prior(config: ScenarioConfig) -> tuple[ChangingWorld, OccupancyGrid]:
+    res = config.mapping.resolution
+    world = ChangingWorld(config.obstacles.truth, config.obstacles.events, config.region, res)
+    return world, rasterize(config.obstacles.prior, config.region, res)
 
 
 @dataclass(frozen=True)
@@ -254,10 +275,8 @@ def _set_up(
     The order of the draws from ``rng`` is part of the result: first the initial positions,
     then whatever the method factory draws (the same seed gives the same run).
     """
-    res = config.mapping.resolution
-    world = ChangingWorld(config.obstacles.truth, config.obstacles.events, config.region, res)
+    world, prior = _world_and_prior(config)
     truth = world.grid
-    prior = rasterize(config.obstacles.prior, config.region, res)
     mapper = make_mapper(
         config.mapping.kind,
         truth=truth,

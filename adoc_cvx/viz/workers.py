@@ -176,6 +176,11 @@ class PendingFigures:
         self._local = local
         self._connections = connections
 
+    @property
+    def names(self) -> tuple[str, ...]:
+        """The names of the figures, in the order the jobs were given."""
+        return tuple(self._names)
+
     def result(self) -> dict[str, bytes]:
         """The bytes of every figure, by name, in the order the jobs were given.
 

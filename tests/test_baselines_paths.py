@@ -183,6 +183,27 @@ def test_grid_graphs_give_the_shortest_paths_of_grid_graph() -> None:
         graphs.graph(np.zeros((5, 5), dtype=bool))
 
 
+def test_grid_graphs_built_from_a_kept_map_equal_a_full_build() -> None:
+    """A map a few cells away from a kept one gets that one's weights with the edges at the
+    changed cells (ends or corners) re-evaluated: bit for bit the weights of a fresh
+    build, whether cells open or close, for maps interleaved as the scouts use them."""
+    from adoc_cvx.planning import GridGraphs
+
+    rng = np.random.default_rng(7)
+    shape = (20, 27)
+    graphs = GridGraphs(shape, 0.25)
+    maps = [rng.random(shape) < 0.2 for _ in range(3)]
+    for step in range(40):
+        k = step % 3  # three lineages, as m_k, the optimistic and the pessimistic maps
+        flip = rng.integers(0, maps[k].size, size=rng.integers(0, 4))
+        maps[k].flat[flip] = ~maps[k].flat[flip]
+        fresh = GridGraphs(shape, 0.25).graph(maps[k])
+        built = graphs.graph(maps[k])
+        assert np.array_equal(built.data, fresh.data)
+        assert np.array_equal(built.indices, fresh.indices)
+    assert len(graphs._kept) == GridGraphs.KEPT_MAPS
+
+
 def test_free_neighbours_are_the_moves_of_the_grid_graph() -> None:
     """``free_neighbours`` allows exactly the moves that ``grid_graph`` has as edges (free
     target inside the grid, no corner cutting), checked cell by cell on a random grid."""

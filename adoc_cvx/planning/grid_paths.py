@@ -19,6 +19,7 @@ import numpy as np
 from scipy import sparse
 from scipy.sparse import csgraph
 
+from adoc_cvx.planning.interpolants import _segment_index
 from adoc_cvx.world import OccupancyGrid
 
 __all__ = ["GridGraphs", "GridPathPlanner", "free_neighbours", "grid_graph"]
@@ -311,6 +312,10 @@ class GridGraphs:
     as on :func:`grid_graph` of the map (the neighbours are visited in the same order), in
     about a third of the building time.
 
+    The weights of the last few maps are kept: a map that differs from one of them in a few
+    cells (a map sensed a little more) gets that one's weights with only the edges at the
+    changed cells (as an end or a corner) re-evaluated, the same weights as a full build.
+
     Parameters
     ----------
     shape : tuple of int
@@ -319,26 +324,60 @@ class GridGraphs:
         Cell size (km).
     """
 
+    #: maps whose weights are kept for incremental builds
+    KEPT_MAPS = 3
+    #: above this share of changed cells a graph is built in full
+    INCREMENTAL_SHARE = 0.05
+
     def __init__(self, shape: tuple[int, int], res: float) -> None:
         self.shape = (int(shape[0]), int(shape[1]))
         full = grid_graph(np.zeros(self.shape, dtype=bool), res)
         self._indptr, self._indices, self._lengths = full.indptr, full.indices, full.data
         cx = self.shape[1]
+        n_edges = self._indices.size
         self._src = np.repeat(np.arange(full.shape[0]), np.diff(full.indptr))
         self._dst = full.indices
         r1, c1 = np.divmod(self._src, cx)
         r2, c2 = np.divmod(self._dst, cx)
         diagonal = (r1 != r2) & (c1 != c2)
-        self._diagonal = np.flatnonzero(diagonal)
-        self._corners = ((r2 * cx + c1)[diagonal], (r1 * cx + c2)[diagonal])
+        # the corners a diagonal must keep free; an orthogonal edge's "corners" are its start
+        self._corner0 = np.where(diagonal, r2 * cx + c1, self._src)
+        self._corner1 = np.where(diagonal, r1 * cx + c2, self._src)
+        # the edges of each cell (as an end or a corner), CSR over the cells
+        cells = np.concatenate([self._src, self._dst, self._corner0, self._corner1])
+        edges = np.tile(np.arange(n_edges), 4)
+        order = np.argsort(cells, kind="stable")
+        self._cell_edges = edges[order]
+        self._cell_ptr = np.searchsorted(cells[order], np.arange(full.shape[0] + 1))
+        self._kept: list[tuple[np.ndarray, np.ndarray]] = []  # (free cells, weights)
+
+    def _weights(self, free: np.ndarray, edges: np.ndarray | slice = slice(None)) -> np.ndarray:
+        ok = free[self._src[edges]] & free[self._dst[edges]]
+        ok &= free[self._corner0[edges]] & free[self._corner1[edges]]
+        return np.where(ok, self._lengths[edges], np.inf)
 
     def graph(self, blocked: np.ndarray) -> sparse.csr_matrix:
-        """The graph of ``blocked`` (shape ``shape``), left-out edges at infinite weight."""
+        """The graph of ``blocked`` (shape ``shape``), left-out edges at infinite weight.
+        Its weights may be shared with later graphs: do not modify it."""
         if blocked.shape != self.shape:
             raise ValueError(f"blocked has shape {blocked.shape}, the graphs {self.shape}")
         free = ~blocked.ravel()
-        ok = free[self._src] & free[self._dst]
-        ok[self._diagonal] &= free[self._corners[0]] & free[self._corners[1]]
-        weights = np.where(ok, self._lengths, np.inf)
+        nearest, changed = None, None
+        for k, (kept_free, _) in enumerate(self._kept):  # a few maps
+            diff = np.flatnonzero(kept_free != free)
+            if changed is None or diff.size < changed.size:
+                nearest, changed = k, diff
+        if changed is None or changed.size > self.INCREMENTAL_SHARE * free.size:
+            weights = self._weights(free)
+        else:
+            weights = self._kept.pop(nearest)[1]
+            if changed.size:
+                starts = self._cell_ptr[changed]
+                counts = self._cell_ptr[changed + 1] - starts
+                edges = np.unique(self._cell_edges[_segment_index(starts, counts)])
+                weights = weights.copy()
+                weights[edges] = self._weights(free, edges)
+        self._kept.append((free, weights))
+        del self._kept[: -self.KEPT_MAPS]
         n = free.size
         return sparse.csr_matrix((weights, self._indices, self._indptr), shape=(n, n))

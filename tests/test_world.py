@@ -612,3 +612,17 @@ def test_removing_every_obstacle_leaves_the_boundary_distance() -> None:
     rows, cols = np.indices((30, 40))
     to_ring = np.minimum.reduce([rows + 1, 30 - rows, cols + 1, 40 - cols]).astype(float)
     np.testing.assert_array_equal(cleared._centre_distance, to_ring)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_closer_than_is_the_distance_field_threshold(seed: int) -> None:
+    """``closer_than`` (a dilation) gives exactly the cells of ``distance_field < d``
+    (a distance transform), including distances at a cell-centre tie and the boundary."""
+    rng = np.random.default_rng(seed)
+    occupied = rng.random((37, 53)) < 0.03
+    res = 0.05
+    for distance in (0.0, 0.01, 0.05, 0.075, 0.1, res * (np.sqrt(5) - 0.5), 0.23, 0.4):
+        fast = OccupancyGrid(occupied, res).closer_than(distance)
+        slow = OccupancyGrid(occupied, res).distance_field < distance
+        assert np.array_equal(fast, slow), distance
+    assert OccupancyGrid(np.zeros((9, 9), bool), res).closer_than(0.1)[0].all()

@@ -63,7 +63,7 @@ class GeodesicFields:
         if self._blocked is not None and np.array_equal(blocked, self._blocked):
             return
         # the soft clearance is read only when the coarse grid changes
-        near = coarsen(obstacle_map.distance_field < self.clearance)
+        near = coarsen(obstacle_map.closer_than(self.clearance))
         self._blocked = blocked
         self.shape = blocked.shape
         self._nearest = ndimage.distance_transform_edt(blocked, return_indices=True)[1]

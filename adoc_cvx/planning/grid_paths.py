@@ -122,7 +122,7 @@ class GridPathPlanner:
         if self.clearance <= 0:
             return np.zeros(shape, dtype=bool)
         factor = max(1, int(round(self.resolution / obstacle_map.resolution)))
-        close = obstacle_map.distance_field < self.clearance
+        close = obstacle_map.closer_than(self.clearance)
         ny, nx = close.shape
         cy, cx = shape
         padded = np.zeros((cy * factor, cx * factor), dtype=bool)

@@ -352,6 +352,25 @@ class OccupancyGrid:
         field.setflags(write=False)
         return field
 
+    def closer_than(self, distance: float) -> np.ndarray:
+        """Whether each cell's :attr:`distance_field` is below ``distance`` km, shape
+        (ny, nx).
+
+        Without the field at hand, a dilation of the occupied cells and the boundary ring by
+        every cell offset whose centre distance passes the same test (in the same floating
+        point: ``max(sqrt(dy^2 + dx^2) - 0.5, 0) * resolution < distance``) gives the same
+        cells about 3x faster than the distance transform.
+        """
+        if "distance_field" in self.__dict__ or distance <= 0:
+            return self.distance_field < distance
+        reach = int(math.ceil(distance / self.resolution + 1.0))  # farther offsets fail
+        dy, dx = np.mgrid[-reach : reach + 1, -reach : reach + 1]
+        centre = np.sqrt((dy * dy + dx * dx).astype(float))
+        offsets = np.clip(centre - 0.5, 0.0, None) * self.resolution < distance
+        padded = np.pad(self.occupied, reach, constant_values=True)
+        near = ndimage.binary_dilation(padded, structure=offsets)
+        return near[reach:-reach, reach:-reach]
+
     @cached_property
     def _distance_gradient(self) -> tuple[np.ndarray, np.ndarray]:
         gy, gx = np.gradient(self.distance_field, self.resolution)

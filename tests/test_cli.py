@@ -367,3 +367,49 @@ def test_bench_solvers_forwards_its_options(tmp_path, capsys, monkeypatch) -> No
     code, out, _ = _main(capsys, "bench", "solvers", "--quick", "--repeats", "2", "--json", path)
     assert code == 0 and out == "table line\n"
     assert seen["quick"] is True and seen["repeats"] == 2 and seen["json_path"] == path
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="figure workers fork on Linux")
+def test_run_draws_figures_during_the_run_byte_identical_to_drawing_after(
+    tmp_path, config_file, capsys, monkeypatch
+) -> None:
+    """``adoc-cvx run`` submits fig. 1 before the first step, the figures needing no metric
+    after the last step and before the metrics, the distances figure after them; the files
+    are those ``RunResult.save`` draws in one process after the run."""
+    from adoc_cvx.config import load_config
+    from adoc_cvx.sim import loop
+    from adoc_cvx.viz import FigureWorkers
+
+    events: list = []
+    submit, set_up, metrics = FigureWorkers.submit, loop._set_up, loop._metrics
+
+    def recording_submit(self, jobs):
+        events.append(tuple(sorted(jobs)))
+        return submit(self, jobs)
+
+    def recording(name, function):
+        def wrapped(*args, **kwargs):
+            events.append(name)
+            return function(*args, **kwargs)
+
+        return wrapped
+
+    monkeypatch.setattr(FigureWorkers, "submit", recording_submit)
+    monkeypatch.setattr(loop, "_set_up", recording("set_up", set_up))
+    monkeypatch.setattr(loop, "_metrics", recording("metrics", metrics))
+    argv = ["run", config_file, "--out", str(tmp_path / "cli"), "--set", "output.figures=true"]
+    code, _, _ = _main(capsys, *argv)
+    assert code == 0
+    assert events == [
+        ("fig1_scenario.png",),
+        "set_up",
+        ("fig2_snapshots.png", "time_series.png", "trajectories.png"),
+        "metrics",
+        ("distances.png",),
+    ]
+    monkeypatch.undo()
+    api.run_config(load_config(config_file)).save(tmp_path / "here")
+    pngs = sorted(p.name for p in (tmp_path / "here").glob("*.png"))
+    assert len(pngs) == 5
+    for name in pngs:
+        assert (tmp_path / "cli" / name).read_bytes() == (tmp_path / "here" / name).read_bytes()

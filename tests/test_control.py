@@ -570,6 +570,21 @@ def test_clearance_keeps_robots_one_cell_off_known_obstacles() -> None:
     assert APFController(APFParams(clearance_cells=0)).clearance_map(grid) is grid
 
 
+@pytest.mark.parametrize("cells", [1, 2, 3])
+def test_clearance_map_is_the_iterated_eight_neighbour_dilation(cells: int) -> None:
+    """The separable running maximum gives exactly ``cells`` 3 x 3 binary dilations, walls
+    at the border included."""
+    from scipy import ndimage
+
+    from adoc_cvx.control import clearance_map
+    from adoc_cvx.world import OccupancyGrid
+
+    occ = np.random.default_rng(cells).random((31, 45)) < 0.02
+    occ[0, 7] = occ[-1, -1] = True
+    want = ndimage.binary_dilation(occ, structure=np.ones((3, 3), bool), iterations=cells)
+    assert np.array_equal(clearance_map(OccupancyGrid(occ, 0.05), cells).occupied, want)
+
+
 def test_gamma_below_one_overfills_the_heavier_component() -> None:
     """Decision 13: with gamma = 0.85 the attraction (53) prefers a 0.65 / 0.35 split of the
     robots over the target's own 0.6 / 0.4; with gamma = 1 the target's split is preferred."""

@@ -88,3 +88,36 @@ def test_store_edges_of_points_and_class_slices_match_brute_force() -> None:
     some = np.array([0, 3, len(store) - 1])
     want = set(owner[np.isin(index, some)].tolist())
     assert set(store.edges_of(some).tolist()) == want
+
+
+def test_edge_interpolants_are_those_of_gaussian_interpolation_bit_for_bit() -> None:
+    """``_interpolants`` (one vectorised pass, the Monge map of each pair once) gives each
+    edge's interior points n / T exactly as ``ot.interpolate`` of that pair at those times,
+    in pair-major order, covariances only for the pairs that need them."""
+    from adoc_cvx.ot import interpolate
+    from adoc_cvx.planning.interpolants import _interpolants
+
+    rng = np.random.default_rng(11)
+    n = 40
+    means0, means1 = rng.uniform(0, 10, (n, 2)), rng.uniform(0, 10, (n, 2))
+    a, b = rng.normal(size=(n, 2, 2)), rng.normal(size=(n, 2, 2))
+    covs0 = a @ a.transpose(0, 2, 1) * 0.1 + 0.05 * np.eye(2)
+    covs1 = b @ b.transpose(0, 2, 1) * 0.1 + 0.05 * np.eye(2)
+    steps = rng.integers(0, 9, n)
+    need = rng.random(n) < 0.6
+    owner, means, covs, cov_index = _interpolants(means0, covs0, means1, covs1, steps, need)
+    assert np.array_equal(owner, np.repeat(np.arange(n), np.clip(steps - 1, 0, None)))
+    cov_of = dict(zip(cov_index.tolist(), covs, strict=True))
+    row = 0
+    for p in range(n):
+        if steps[p] < 2:
+            continue
+        t = np.arange(1, steps[p]) / steps[p]
+        mu, cov = interpolate(means0[[p]], covs0[[p]], means1[[p]], covs1[[p]], t)
+        for k in range(steps[p] - 1):
+            assert np.array_equal(means[row], mu[k, 0])
+            assert (row in cov_of) == need[p]
+            if need[p]:
+                assert np.array_equal(cov_of[row], cov[k, 0])
+            row += 1
+    assert row == owner.size

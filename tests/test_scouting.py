@@ -323,3 +323,92 @@ def test_route_hits_marks_exactly_the_paths_a_pessimistic_map_can_lengthen(seed:
             if not hit:
                 assert d_p[g, cell] == pytest.approx(d_b[g, cell], abs=1e-12)
     assert hits.any() and not hits[np.isfinite(d_b)].all()
+
+
+def test_a_new_sensing_on_the_same_map_keeps_the_coarse_maps_and_the_near_cells(
+    monkeypatch,
+) -> None:
+    """Only ``observed`` changed (the same m_k and belief grids): the coarse maps and the
+    cells near m_k's obstacles are not computed again, and the pessimistic map still
+    equals ``_pessimistic_map`` of the new sensing."""
+    from adoc_cvx.planning import scouting
+
+    counts = {"coarse": 0, "near": 0}
+    coarse, near = scouting._coarse_maps, scouting._near_obstacles
+
+    def counted(name, function):
+        def wrapped(*args, **kwargs):
+            counts[name] += 1
+            return function(*args, **kwargs)
+
+        return wrapped
+
+    monkeypatch.setattr(scouting, "_coarse_maps", counted("coarse", coarse))
+    monkeypatch.setattr(scouting, "_near_obstacles", counted("near", near))
+    m_k = _gap_wall()
+    none = OccupancyGrid(np.zeros_like(m_k.occupied), RES)
+    goals = np.array([[5.5, 2.0]])
+    fields = None
+    for right in (10, 20, 31):
+        seen = np.zeros_like(m_k.occupied)
+        seen[:, :right] = True
+        observed = OccupancyGrid(seen, RES)
+        fields = scouting._Fields.refreshed(
+            fields, m_k, none, observed, goals, CELL, pinch_radius=1.0
+        )
+        believed = fields.believed.reshape(fields.shape)
+        seen_coarse, _ = coarse_occupancy(observed, CELL)
+        expected = believed | (near(believed, 1.0 / CELL) & ~seen_coarse)  # _pessimistic_map
+        expected.flat[fields.goal_cells] = False
+        assert np.array_equal(fields.pessimistic, expected.ravel())
+    assert counts == {"coarse": 1, "near": 1}
+    # m_k changes (the wall's lower part goes): both are computed again, for the new m_k
+    opened = m_k.occupied.copy()
+    opened[: opened.shape[0] // 2] = False
+    m_k2 = OccupancyGrid(opened, RES)
+    fields = scouting._Fields.refreshed(fields, m_k2, none, observed, goals, CELL, pinch_radius=1.0)
+    believed = fields.believed.reshape(fields.shape)
+    assert not np.array_equal(believed, coarse_occupancy(m_k, CELL)[0])
+    expected = believed | (near(believed, 1.0 / CELL) & ~seen_coarse)
+    expected.flat[fields.goal_cells] = False
+    assert np.array_equal(fields.pessimistic, expected.ravel())
+    assert counts == {"coarse": 2, "near": 2}
+
+
+def test_the_pessimistic_distance_is_exact_within_its_bound_and_cached_for_smaller_ones(
+    monkeypatch,
+) -> None:
+    """``pessimistic_distance(goal, within=d)``: the full Dijkstra's distances wherever they
+    are at most ``d`` (beyond: those or +inf); a second call with a smaller bound reuses
+    the row, a larger one searches again."""
+    from scipy.sparse import csgraph
+
+    from adoc_cvx.planning import scouting
+
+    m_k = _gap_wall()
+    none = OccupancyGrid(np.zeros_like(m_k.occupied), RES)
+    seen = np.zeros_like(m_k.occupied)
+    seen[:, :10] = True
+    fields = scouting._Fields.refreshed(
+        None, m_k, none, OccupancyGrid(seen, RES), np.array([[5.5, 2.0]]), CELL, pinch_radius=1.0
+    )
+    assert not np.array_equal(fields.pessimistic, fields.believed)
+    full = csgraph.dijkstra(
+        fields.graphs.graph(fields.pessimistic.reshape(fields.shape)),
+        directed=True,
+        indices=fields.goal_cells[:1],
+    )[0]
+    calls = []
+    original = scouting._distances
+    monkeypatch.setattr(
+        scouting, "_distances", lambda *a, **k: calls.append(k) or original(*a, **k)
+    )
+    within = 2.0
+    row = fields.pessimistic_distance(0, within=within)
+    close = full <= within
+    assert close.any() and np.isinf(row[~close & (full > within + CELL)]).all()
+    assert np.array_equal(row[close], full[close])
+    fields.pessimistic_distance(0, within=1.0)
+    assert len(calls) == 1
+    again = fields.pessimistic_distance(0)
+    assert len(calls) == 2 and np.array_equal(again, full)

@@ -70,6 +70,29 @@ def test_obstacle_free_adoc_run_succeeds(free_config, free_run) -> None:
     assert result.planned_pdfs and result.planned_pdfs[-1][0] == m["steps"]
 
 
+def test_on_steps_done_sees_the_final_result_before_its_metrics(free_config, free_run) -> None:
+    """``on_steps_done`` is called once, after the last step, with everything of the
+    result but the metrics (empty then); the run itself is unchanged by it, and
+    ``initial_grids`` are the truth and prior the run used."""
+    from dataclasses import fields
+
+    from adoc_cvx.sim import initial_grids
+
+    seen = []
+    result = simulate(free_config, on_steps_done=seen.append)
+    assert len(seen) == 1 and seen[0].metrics == {}
+    assert np.array_equal(result.positions, free_run[0].positions)
+    for key in ("steps", "mean_distance_km", "mean_energy_j_per_kg", "oracle_distance_km"):
+        assert result.metrics[key] == free_run[0].metrics[key]
+    for f in fields(result):
+        if f.name != "metrics":
+            a, b = getattr(seen[0], f.name), getattr(result, f.name)
+            assert a is b, f.name
+    truth, prior = initial_grids(free_config)
+    assert np.array_equal(truth.occupied, result.truth.occupied)
+    assert np.array_equal(prior.occupied, result.prior.occupied)
+
+
 def test_success_rule_consistent_with_metrics(free_config, free_run) -> None:
     result, _ = free_run
     m = result.metrics

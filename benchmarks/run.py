@@ -116,11 +116,27 @@ def _cli_once(src: str, scenario: str, figures: bool) -> dict:
     return {"wall_s": wall, "cpu_s": cpu, "metrics": {k: metrics[k] for k in keys}}
 
 
+_PROBE = (
+    "import time\nt = time.perf_counter()\ns = 0\n"
+    "for i in range(10**7):\n    s += i\nprint(time.perf_counter() - t)"
+)
+
+
+def machine_probe() -> float:
+    """Seconds of a fixed CPU-bound workload (10^7 additions in a Python loop) in a child
+    process: how fast the machine runs Python right now (shared machines drift by 2x)."""
+    run = subprocess.run([sys.executable, "-c", _PROBE], check=True, capture_output=True)
+    return float(run.stdout.decode().strip())
+
+
 def cli_timings(sources: list[str], scenario: str, repeat: int) -> dict:
-    """Median wall and CPU of ``adoc-cvx run`` per source tree, with and without figures."""
-    out: dict = {"scenario": scenario, "repeat": repeat, "sources": {}}
+    """Median wall and CPU of ``adoc-cvx run`` per source tree, with and without figures;
+    each round also times :func:`machine_probe`, and each tree's wall is divided by the
+    first tree's of the same round (the paired ratio, robust to the machine's drift)."""
+    out: dict = {"scenario": scenario, "repeat": repeat, "sources": {}, "probe_s": []}
     runs: dict = {(src, fig): [] for src in sources for fig in (True, False)}
     for _ in range(repeat):  # interleaved: every tree sees the same load
+        out["probe_s"].append(machine_probe())
         for src in sources:
             for fig in (True, False):
                 runs[(src, fig)].append(_cli_once(src, scenario, fig))
@@ -135,15 +151,20 @@ def cli_timings(sources: list[str], scenario: str, repeat: int) -> dict:
                 "cpus_s": [g["cpu_s"] for g in got],
                 "metrics": got[0]["metrics"],
             }
+            first = runs[(sources[0], fig)]
+            part["paired_ratio"] = float(
+                np.median([g["wall_s"] / f["wall_s"] for g, f in zip(got, first, strict=True)])
+            )
             entry["figures" if fig else "no_figures"] = part
             print(
                 f"{src} figures={fig}: wall {part['wall_s']:.1f} s cpu {part['cpu_s']:.1f} s "
-                f"{part['metrics']}"
+                f"(x{part['paired_ratio']:.3f} of {sources[0]}, paired) {part['metrics']}"
             )
         out["sources"][src] = entry
     all_metrics = [g["metrics"] for got in runs.values() for g in got]
     out["metrics_identical"] = all(m == all_metrics[0] for m in all_metrics)
     print(f"metrics identical across trees and repeats: {out['metrics_identical']}")
+    print(f"machine probe (10^7 Python additions): {np.round(out['probe_s'], 2).tolist()} s")
     return out
 
 

@@ -77,7 +77,7 @@ def test_every_worker_process_stops_when_the_workers_are_left(failing) -> None:
     with pytest.raises(KeyboardInterrupt) if failing else contextlib.nullcontext():
         with FigureWorkers(2) as workers:
             workers.submit(jobs)  # two processes, a different one for each job
-            pids = dict(workers.pids)
+            pids = workers.ready()
             if failing:
                 raise KeyboardInterrupt
     assert workers.processes == 0

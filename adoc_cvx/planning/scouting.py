@@ -38,7 +38,11 @@ walk ahead along the route as its cells are sensed, so the scouts see each narro
 before the swarm commits to it. The pessimistic Dijkstra of a goal runs only when some
 component's shortest path on :math:`m_k` to it enters a cell the pessimistic map blocks
 (or cuts a blocked corner): otherwise that path is one of the pessimistic graph too and
-:math:`d_p = d_b` exactly (:meth:`_Fields.route_hits`).
+:math:`d_p = d_b` exactly (:meth:`_Fields.route_hits`). It stops past the largest
+:math:`d_b` of those components plus two cells, since only :math:`d_p - d_b > 2` cells is
+asked. The coarse maps are kept while :math:`m_k` and the belief grid are the same objects
+(each step senses more, but :math:`m_k` rarely changes), and so are the cells near
+:math:`m_k`'s obstacles that the pessimistic map closes where unsensed.
 
 Decisions (docs/decisions.md, "planning"):
 

@@ -27,6 +27,7 @@ import multiprocessing
 import os
 import signal
 import sys
+import threading
 import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -170,11 +171,17 @@ class PendingFigures:
     """Figures being drawn; :meth:`result` waits for them."""
 
     def __init__(
-        self, names: list[str], local: list[tuple[str, FigureJob]], connections: list
+        self,
+        names: list[str],
+        local: list[tuple[str, FigureJob]],
+        connections: list,
+        ready: list | None = None,
     ) -> None:
         self._names = names
         self._local = local
         self._connections = connections
+        # per connection: called before its reply is read (the worker's "ready" first)
+        self._ready = ready or [lambda: None for _ in connections]
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -191,7 +198,8 @@ class PendingFigures:
             died.
         """
         images = {name: render_figure(job) for name, job in self._local}
-        for connection in self._connections:
+        for connection, ready in zip(self._connections, self._ready, strict=True):
+            ready()
             try:
                 status, payload = connection.recv()
             except EOFError:
@@ -217,6 +225,7 @@ class FigureWorkers:
         self._process = None
         self._connections: list[Any] = []
         self.pids: dict[int, int] = {}
+        self._senders: dict[int, threading.Thread] = {}
         if processes == 0 or not sys.platform.startswith("linux"):
             return
         context = multiprocessing.get_context("fork")
@@ -241,17 +250,45 @@ class FigureWorkers:
         """The number of worker processes (0: figures are drawn in the calling process)."""
         return len(self._connections)
 
-    def _ready(self, k: int) -> None:
-        """Wait until worker k has warmed up (and learn its process id)."""
+    def _ready(self, k: int, timeout: float | None = None) -> None:
+        """Wait (at most ``timeout`` s) until worker k has warmed up and learn its process
+        id, consuming its first message."""
         if k in self.pids:
             return
+        connection = self._connections[k]
         try:
-            _, self.pids[k] = self._connections[k].recv()
+            if timeout is not None and not connection.poll(timeout):
+                return
+            _, self.pids[k] = connection.recv()
         except EOFError:
             raise RuntimeError("a figure worker process exited before its figures") from None
 
+    def ready(self) -> dict[int, int]:
+        """Wait until every worker has warmed up; their process ids by worker."""
+        for k in range(len(self._connections)):
+            self._ready(k)
+        return dict(self.pids)
+
+    def _send(self, k: int, message: Any) -> None:
+        """Send ``message`` to worker k without waiting for it: a thread writes it (a
+        message larger than the pipe's buffer is only taken once the worker has warmed up),
+        after the last one it wrote to that worker, so the messages keep their order."""
+        previous = self._senders.get(k)
+        if previous is not None:
+            previous.join()
+        connection = self._connections[k]
+
+        def send() -> None:
+            with contextlib.suppress(BrokenPipeError, OSError):  # the worker has gone
+                connection.send(message)
+
+        thread = threading.Thread(target=send, name=f"figure-worker-{k}-send", daemon=True)
+        thread.start()
+        self._senders[k] = thread
+
     def submit(self, jobs: Mapping[str, FigureJob]) -> PendingFigures:
-        """Start drawing ``jobs`` (name -> job); returns once the workers are warm."""
+        """Start drawing ``jobs`` (name -> job); returns at once (the jobs wait in the
+        workers' pipes while they warm up)."""
         items = list(jobs.items())
         if not self._connections:
             return PendingFigures(list(jobs), items, [])
@@ -261,28 +298,39 @@ class FigureWorkers:
             k = loads.index(min(loads))
             shares[k].append((name, job))
             loads[k] += job.cost
-        used = []
-        for k, share in enumerate(shares):
-            if share:
-                self._ready(k)
-                self._connections[k].send(share)
-                used.append(self._connections[k])
-        return PendingFigures(list(jobs), [], used)
+        used = [k for k, share in enumerate(shares) if share]
+        for k in used:
+            self._send(k, shares[k])
+        return PendingFigures(
+            list(jobs),
+            [],
+            [self._connections[k] for k in used],
+            [lambda k=k: self._ready(k) for k in used],
+        )
 
     def close(self, *, terminate: bool = False) -> None:
         """Stop the workers (``terminate``: at once, without waiting for their jobs)."""
         if self._process is None:
             return
+        if not terminate:
+            for thread in self._senders.values():  # the jobs being written go first
+                thread.join()
         for k, connection in enumerate(self._connections):
             if terminate:
+                if k > 0:  # forked by the first worker: its id is in its first message
+                    with contextlib.suppress(RuntimeError, OSError):
+                        self._ready(k, timeout=_JOIN_TIMEOUT_S)
                 if k in self.pids and k > 0:
                     with contextlib.suppress(ProcessLookupError):
                         os.kill(self.pids[k], signal.SIGTERM)
             else:
                 with contextlib.suppress(BrokenPipeError, OSError):
-                    connection.send(None)
+                    connection.send(None)  # small: the pipe is empty by now
         if terminate:
             self._process.terminate()
+            for thread in self._senders.values():  # a write to a dead worker fails at once
+                thread.join(_JOIN_TIMEOUT_S)
+        self._senders.clear()
         for connection in self._connections:  # the others then see the end of their pipe
             connection.close()
         self._process.join(_JOIN_TIMEOUT_S)

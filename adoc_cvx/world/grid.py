@@ -10,6 +10,10 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy import ndimage
 
+#: above this many cell offsets :meth:`OccupancyGrid.closer_than` reads the distance field
+#: instead of dilating (the measured break-even of the two on the paper grid was ~65)
+DILATION_MAX_OFFSETS = 45
+
 
 @dataclass(frozen=True)
 class OccupancyGrid:
@@ -356,10 +360,14 @@ class OccupancyGrid:
         """Whether each cell's :attr:`distance_field` is below ``distance`` km, shape
         (ny, nx).
 
-        Without the field at hand, a dilation of the occupied cells and the boundary ring by
-        every cell offset whose centre distance passes the same test (in the same floating
-        point: ``max(sqrt(dy^2 + dx^2) - 0.5, 0) * resolution < distance``) gives the same
-        cells about 3x faster than the distance transform.
+        Without the field at hand and for a distance of a few cells, a dilation of the
+        occupied cells and the boundary ring by every cell offset whose centre distance
+        passes the same test (in the same floating point: ``max(sqrt(dy^2 + dx^2) - 0.5, 0)
+        * resolution < distance``) gives the same cells. Its cost grows with the offsets,
+        the transform's does not: on the 400 x 320 paper grid the dilation took 6.4 ms with
+        21 offsets (2 cells), 15.8 ms with 69 (4 cells) and 27.5 ms with 137 (6 cells),
+        the transform 15-16 ms each time, so above :data:`DILATION_MAX_OFFSETS` the field is
+        computed (and kept) instead.
         """
         if "distance_field" in self.__dict__ or distance <= 0:
             return self.distance_field < distance
@@ -367,6 +375,8 @@ class OccupancyGrid:
         dy, dx = np.mgrid[-reach : reach + 1, -reach : reach + 1]
         centre = np.sqrt((dy * dy + dx * dx).astype(float))
         offsets = np.clip(centre - 0.5, 0.0, None) * self.resolution < distance
+        if np.count_nonzero(offsets) > DILATION_MAX_OFFSETS:
+            return self.distance_field < distance
         padded = np.pad(self.occupied, reach, constant_values=True)
         near = ndimage.binary_dilation(padded, structure=offsets)
         return near[reach:-reach, reach:-reach]

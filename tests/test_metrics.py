@@ -405,3 +405,32 @@ def test_arrived_fractions_at_both_ellipses() -> None:
     close[1] = close[0] + [0.01, 0.0]
     out = summarize(np.stack([final, close]), dt=0.01, truth=truth, goal=goal, radius=0.01)
     assert out["separation_violations"] == 2  # both robots of the pair, at t = 1
+
+
+@pytest.mark.parametrize("stride", [1, 3])
+def test_separations_in_one_pass_equal_the_pairwise_brute_force(stride: int) -> None:
+    """The minimum separation (frames 0, k, 2k, ... and the last) and the violations per
+    robot (frames 1..T, another robot closer than 2 r), as ``summarize`` computes them in
+    one k-d tree pass per frame, against all pairwise distances of every frame."""
+    from adoc_cvx.sim.metrics import _separation_metrics
+
+    rng = np.random.default_rng(stride)
+    traj = rng.uniform(0, 2, size=(12, 40, 2))
+    traj[:, 1] = traj[:, 0] + rng.uniform(-0.01, 0.01, size=(12, 2))  # a close pair
+    traj[5, 7] = traj[5, 8]  # two robots on one point
+    radius = 0.004
+    gaps = np.linalg.norm(traj[:, :, None] - traj[:, None, :], axis=-1)
+    gaps[:, np.arange(40), np.arange(40)] = np.inf
+    frames = sorted(set(range(0, 12, stride)) | {11})
+    nearest = gaps.min(axis=2)
+    per_robot = (nearest[1:] < 2 * radius).sum(axis=0)
+    assert min_separation_km(traj, frame_stride=stride) == nearest[frames].min()
+    assert np.array_equal(separation_violations(traj, radius, per_robot=True), per_robot)
+    both = _separation_metrics(traj, stride, radius)
+    assert both == {
+        "min_separation_km": nearest[frames].min(),
+        "separation_violations": int(per_robot.sum()),
+    }
+    assert (
+        per_robot.sum() > 0 and _separation_metrics(traj, stride, 0.0)["separation_violations"] == 0
+    )

@@ -304,19 +304,23 @@ def min_separation_km(trajectory: ArrayLike, *, frame_stride: int = 1) -> float:
     float
         km; ``inf`` for a single robot.
     """
+    traj = _as_trajectory(trajectory)
+    return _separations(traj, frame_stride=_frame_stride(frame_stride), reach=None)[0]
+
+
+def _frame_stride(frame_stride: int) -> int:
     if isinstance(frame_stride, bool) or not isinstance(frame_stride, int | np.integer):
         raise ValueError(f"frame_stride must be a positive int, got {frame_stride!r}")
     if frame_stride < 1:
         raise ValueError(f"frame_stride must be a positive int, got {frame_stride!r}")
-    traj = _as_trajectory(trajectory)
-    if traj.shape[1] < 2:
-        return math.inf
-    frames = sorted(set(range(0, traj.shape[0], int(frame_stride))) | {traj.shape[0] - 1})
-    best = math.inf
-    for t in frames:  # one tree per frame: O(N log N) each, never N x N
-        dist, _ = cKDTree(traj[t]).query(traj[t], k=2)
-        best = min(best, float(dist[:, 1].min()))
-    return best
+    return int(frame_stride)
+
+
+def _reach(radius: float) -> float:
+    """2 radius, the separation two bodies of ``radius`` need."""
+    if isinstance(radius, bool) or not (math.isfinite(radius) and radius > 0):
+        raise ValueError(f"radius must be a positive number of km, got {radius!r}")
+    return 2.0 * float(radius)
 
 
 def separation_violations(
@@ -336,21 +340,32 @@ def separation_violations(
     -------
     int, or ndarray of int, shape (N,)
     """
-    if isinstance(radius, bool) or not (math.isfinite(radius) and radius > 0):
-        raise ValueError(f"radius must be a positive number of km, got {radius!r}")
+    reach = _reach(radius)
     traj = _as_trajectory(trajectory)
-    n = traj.shape[1]
-    counts = np.zeros(n, dtype=np.int64)
-    reach = 2.0 * float(radius)
-    for frame in traj[1:]:  # one tree per frame: O(N log N) each, never N x N
-        pairs = cKDTree(frame).query_pairs(reach, output_type="ndarray")
-        if pairs.size == 0:
-            continue
-        close = np.linalg.norm(frame[pairs[:, 0]] - frame[pairs[:, 1]], axis=1) < reach
-        violating = np.zeros(n, dtype=bool)
-        violating[pairs[close].ravel()] = True
-        counts += violating
+    counts = _separations(traj, frame_stride=traj.shape[0], reach=reach)[1]
     return counts if per_robot else int(counts.sum())
+
+
+def _separations(
+    traj: np.ndarray, *, frame_stride: int, reach: float | None
+) -> tuple[float, np.ndarray]:
+    """:func:`min_separation_km` over frames 0, k, 2k, ... and the last, and (``reach``
+    given) per robot the frames 1..T in which another robot is closer than ``reach``,
+    from one k-d tree per frame and each robot's nearest other robot (never N x N)."""
+    n_frames, n = traj.shape[:2]
+    counts = np.zeros(n, dtype=np.int64)
+    if n < 2:
+        return math.inf, counts
+    sampled = set(range(0, n_frames, frame_stride)) | {n_frames - 1}
+    frames = sorted(sampled | (set(range(1, n_frames)) if reach is not None else set()))
+    best = math.inf
+    for t in frames:
+        nearest = cKDTree(traj[t]).query(traj[t], k=2)[0][:, 1]
+        if t in sampled:
+            best = min(best, float(nearest.min()))
+        if reach is not None and t >= 1:
+            counts += nearest < reach
+    return best, counts
 
 
 # long: its docstring lists every key of metrics.json it computes; the body is 45 lines
@@ -445,8 +460,7 @@ def summarize(
         "obstacle_collisions": int(collisions.sum()),
         "robots_collided": int(np.count_nonzero(collisions)),
         "swept_collisions": swept,
-        "min_separation_km": min_separation_km(traj, frame_stride=frame_stride),
-        "separation_violations": separation_violations(traj, radius) if radius > 0 else 0,
+        **_separation_metrics(traj, frame_stride, radius),
     }
     if speed is not None:
         from_d, from_e = step_equivalents(distance, energy, speed=speed, dt=dt, eta=eta)
@@ -486,6 +500,14 @@ def _collisions_over_time(
         collisions += obstacle_collisions(part, grid, per_robot=True)
         swept += swept_collisions(part, grid)
     return collisions, swept
+
+
+def _separation_metrics(traj: np.ndarray, frame_stride: int, radius: float) -> dict:
+    """``min_separation_km`` and ``separation_violations`` (0 for point robots) in one pass
+    over the frames (:func:`_separations`)."""
+    reach = _reach(radius) if radius > 0 else None
+    best, counts = _separations(traj, frame_stride=_frame_stride(frame_stride), reach=reach)
+    return {"min_separation_km": best, "separation_violations": int(counts.sum())}
 
 
 def _oracle_metrics(

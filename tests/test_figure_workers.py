@@ -83,3 +83,26 @@ def test_every_worker_process_stops_when_the_workers_are_left(failing) -> None:
     assert workers.processes == 0
     assert len(set(pids.values())) == 2
     assert _all_stopped(pids.values())
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="workers fork on Linux")
+def test_a_batch_submitted_while_another_is_drawn_goes_to_the_less_loaded_worker() -> None:
+    """The workers' queued drawing (costs submitted, not collected) decides where a job
+    goes: a second batch goes to the worker the first one loaded less, and collecting the
+    figures empties the queues; the bytes are those drawn here."""
+    from dataclasses import replace
+
+    with FigureWorkers(2) as workers:
+        first = workers.submit(
+            {
+                "a.png": replace(_series_job(50), cost=1.0),
+                "b.png": replace(_series_job(60), cost=0.2),
+            }
+        )
+        assert sorted(workers._queued) == [0.2, 1.0]
+        light = workers._queued.index(0.2)
+        second = workers.submit({"c.png": replace(_series_job(70), cost=0.5)})
+        assert workers._queued[light] == pytest.approx(0.7)
+        images = {**first.result(), **second.result()}
+        assert workers._queued == pytest.approx([0.0, 0.0])
+    assert images["c.png"] == render_figure(_series_job(70))

@@ -226,11 +226,13 @@ class FigureWorkers:
         self._connections: list[Any] = []
         self.pids: dict[int, int] = {}
         self._senders: dict[int, threading.Thread] = {}
+        self._queued: list[float] = []  # per worker: cost of the jobs not yet collected
         if processes == 0 or not sys.platform.startswith("linux"):
             return
         context = multiprocessing.get_context("fork")
         pipes = [context.Pipe() for _ in range(processes)]
         self._connections = [parent for parent, _ in pipes]
+        self._queued = [0.0] * processes
         ends = [child for _, child in pipes]
         sys.stdout.flush()
         sys.stderr.flush()
@@ -288,24 +290,31 @@ class FigureWorkers:
 
     def submit(self, jobs: Mapping[str, FigureJob]) -> PendingFigures:
         """Start drawing ``jobs`` (name -> job); returns at once (the jobs wait in the
-        workers' pipes while they warm up)."""
+        workers' pipes while they warm up). The jobs go longest first to the worker with
+        the least drawing queued (jobs submitted and not yet collected, by their ``cost``),
+        so a batch submitted while another is drawn goes to the idle worker."""
         items = list(jobs.items())
         if not self._connections:
             return PendingFigures(list(jobs), items, [])
-        shares: list[list[tuple[str, FigureJob]]] = [[] for _ in self._connections]
-        loads = [0.0] * len(self._connections)
+        chosen = list(range(len(self._connections)))
+        shares: dict[int, list[tuple[str, FigureJob]]] = {k: [] for k in chosen}
         for name, job in sorted(items, key=lambda item: -item[1].cost):
-            k = loads.index(min(loads))
+            k = min(chosen, key=lambda k: self._queued[k])
             shares[k].append((name, job))
-            loads[k] += job.cost
-        used = [k for k, share in enumerate(shares) if share]
+            self._queued[k] += job.cost
+        used = [k for k in chosen if shares[k]]
         for k in used:
             self._send(k, shares[k])
+
+        def collected(k: int) -> None:
+            self._ready(k)  # its first message, before any reply
+            self._queued[k] -= sum(job.cost for _, job in shares[k])
+
         return PendingFigures(
             list(jobs),
             [],
             [self._connections[k] for k in used],
-            [lambda k=k: self._ready(k) for k in used],
+            [lambda k=k: collected(k) for k in used],
         )
 
     def close(self, *, terminate: bool = False) -> None:

@@ -12,7 +12,7 @@ from __future__ import annotations
 import contextlib
 import io
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -184,8 +184,7 @@ class RunResult:
         out = Path(out_dir)
         pending = None
         if figures:
-            given = {name for p in drawn for name in p.names}
-            pending = (*drawn, _submit_figures(self, workers, skip=given))
+            pending = (*drawn, _submit_figures(self, workers, skip=_names(drawn)))
         save_run(self.sim, self.config_yaml, out)
         written = _write_figures(self, pending, out, animation=animation) if figures else set()
         for name in FIGURE_FILES:
@@ -272,12 +271,17 @@ def figures_before_metrics(
     to ``drawn``, for :meth:`RunResult.save`), skipping those already in ``drawn``."""
 
     def submit(sim: SimulationResult) -> None:
-        given = {name for p in drawn for name in p.names}
+        given = _names(drawn)
         partial = RunResult(config=config, config_yaml="", sim=sim)
         jobs = _figure_jobs(partial, metrics=False)
         drawn.append(workers.submit({n: job() for n, job in jobs.items() if n not in given}))
 
     return submit
+
+
+def _names(drawn: Sequence[PendingFigures]) -> set[str]:
+    """The figure names already submitted in ``drawn``."""
+    return {name for pending in drawn for name in pending.names}
 
 
 def _write_figures(

@@ -252,7 +252,7 @@ class _Fields:
             radius = pinch_radius / f.cell
             if f._near is None or f._near[0] != radius:  # m_k's obstacles rarely change
                 f._near = (radius, _near_obstacles(believed, radius))
-            pessimistic = believed | (f._near[1] & ~seen)
+            pessimistic = _pessimistic_map(believed, seen, radius, near=f._near[1])
             pessimistic.flat[f.goal_cells] = False
             f.observed = seen.ravel()
         if not np.array_equal(f.pessimistic, pessimistic.ravel()):
@@ -285,8 +285,8 @@ class _Fields:
         (``pred_believed``) enters a cell the pessimistic map blocks or cuts one of its
         corners, shape (L, cells). Where it does not, that path is a path of the
         pessimistic graph too, so d_p = d_b there and no Dijkstra on the pessimistic map is
-        needed. Pointer jumping: after round t a cell holds the OR over its first 2^t
-        cells toward the goal."""
+        needed (one breadth-first search per goal down the predecessor tree, whose child
+        lists are kept while m_k is the same: :func:`_route_hits`)."""
         if self._route_hits is None:
             if self._trees is None or self._trees[0] is not self.pred_believed:
                 self._trees = (self.pred_believed, _child_trees(self.pred_believed))
@@ -424,10 +424,19 @@ def _child_trees(pred: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
     return trees
 
 
-def _pessimistic_map(believed: np.ndarray, seen: np.ndarray, radius_cells: float) -> np.ndarray:
+def _pessimistic_map(
+    believed: np.ndarray,
+    seen: np.ndarray,
+    radius_cells: float,
+    *,
+    near: np.ndarray | None = None,
+) -> np.ndarray:
     """m_k with every unsensed free cell within ``radius_cells`` of one of its obstacles
-    blocked: the narrow passages nobody has looked at closed."""
-    return believed | (_near_obstacles(believed, radius_cells) & ~seen)
+    blocked: the narrow passages nobody has looked at closed (``near``: those cells,
+    :func:`_near_obstacles`, if already known)."""
+    if near is None:
+        near = _near_obstacles(believed, radius_cells)
+    return believed | (near & ~seen)
 
 
 def _near_obstacles(believed: np.ndarray, radius_cells: float) -> np.ndarray:

@@ -175,13 +175,13 @@ class PendingFigures:
         names: list[str],
         local: list[tuple[str, FigureJob]],
         connections: list,
-        ready: list | None = None,
+        before_reply: list | None = None,
     ) -> None:
         self._names = names
         self._local = local
         self._connections = connections
         # per connection: called before its reply is read (the worker's "ready" first)
-        self._ready = ready or [lambda: None for _ in connections]
+        self._before_reply = before_reply or [lambda: None for _ in connections]
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -198,8 +198,8 @@ class PendingFigures:
             died.
         """
         images = {name: render_figure(job) for name, job in self._local}
-        for connection, ready in zip(self._connections, self._ready, strict=True):
-            ready()
+        for connection, before in zip(self._connections, self._before_reply, strict=True):
+            before()
             try:
                 status, payload = connection.recv()
             except EOFError:

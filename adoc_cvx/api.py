@@ -13,6 +13,7 @@ import contextlib
 import io
 import os
 from collections.abc import Callable, Sequence
+from concurrent.futures import Executor
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -317,11 +318,14 @@ def simulate(
     *,
     progress: Callable[[StepInfo], None] | None = None,
     on_steps_done: Callable[[SimulationResult], None] | None = None,
+    executor: Executor | None = None,
 ) -> SimulationResult:
     """Simulate the method named by ``config.planner.method`` (from the registry of
     :mod:`adoc_cvx.methods`) on a validated scenario; see :func:`adoc_cvx.sim.simulate`."""
     factory = method_factory(config.planner.method)
-    return simulate_with(config, factory, progress=progress, on_steps_done=on_steps_done)
+    return simulate_with(
+        config, factory, progress=progress, on_steps_done=on_steps_done, executor=executor
+    )
 
 
 def run_config(
@@ -329,12 +333,13 @@ def run_config(
     *,
     progress: Callable[[StepInfo], None] | None = None,
     on_steps_done: Callable[[SimulationResult], None] | None = None,
+    executor: Executor | None = None,
 ) -> RunResult:
-    """Simulate a validated :class:`~adoc_cvx.config.ScenarioConfig` (``on_steps_done``:
-    see :func:`adoc_cvx.sim.simulate`)."""
+    """Simulate a validated :class:`~adoc_cvx.config.ScenarioConfig` (``on_steps_done``,
+    ``executor``: see :func:`adoc_cvx.sim.simulate`)."""
     from adoc_cvx.config import dump_config
 
-    sim = simulate(config, progress=progress, on_steps_done=on_steps_done)
+    sim = simulate(config, progress=progress, on_steps_done=on_steps_done, executor=executor)
     return RunResult(config=config, config_yaml=dump_config(config), sim=sim)
 
 

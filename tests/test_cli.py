@@ -281,11 +281,11 @@ def test_compare_interrupted_exits_130(tmp_path, config_file, capsys, monkeypatc
 def _noisy_run_config(monkeypatch) -> None:
     original = api.run_config
 
-    def run_config(config, *, progress=None, on_steps_done=None):
+    def run_config(config, **options):
         logging.getLogger("adoc_cvx.planning").warning("plan is %s\n  second line", "poor")
         logging.getLogger("adoc_cvx.planning").info("replanned at step %d", 3)
         warnings.warn("a numerical warning", RuntimeWarning, stacklevel=1)
-        return original(config, progress=progress, on_steps_done=on_steps_done)
+        return original(config, **options)
 
     monkeypatch.setattr(api, "run_config", run_config)
 
@@ -315,7 +315,7 @@ def test_warnings_are_one_line_each_through_logging(
 def test_unexpected_error_is_one_line_and_verbose_shows_the_traceback(
     tmp_path, config_file, capsys, monkeypatch
 ) -> None:
-    def broken(config, *, progress=None, on_steps_done=None):
+    def broken(config, **options):
         raise RuntimeError("boom")
 
     monkeypatch.setattr(api, "run_config", broken)

@@ -87,22 +87,46 @@ def test_every_worker_process_stops_when_the_workers_are_left(failing) -> None:
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="workers fork on Linux")
 def test_a_batch_submitted_while_another_is_drawn_goes_to_the_less_loaded_worker() -> None:
-    """The workers' queued drawing (costs submitted, not collected) decides where a job
-    goes: a second batch goes to the worker the first one loaded less, and collecting the
-    figures empties the queues; the bytes are those drawn here."""
+    """Each worker is expected busy for the costs submitted to it (from when it is free):
+    a second batch goes to the worker the first one loaded less, and collecting every
+    batch of a worker frees it; the bytes are those drawn here."""
     from dataclasses import replace
 
     with FigureWorkers(2) as workers:
+        start = time.monotonic()
         first = workers.submit(
             {
-                "a.png": replace(_series_job(50), cost=1.0),
-                "b.png": replace(_series_job(60), cost=0.2),
+                "a.png": replace(_series_job(50), cost=100.0),
+                "b.png": replace(_series_job(60), cost=20.0),
             }
         )
-        assert sorted(workers._queued) == [0.2, 1.0]
-        light = workers._queued.index(0.2)
-        second = workers.submit({"c.png": replace(_series_job(70), cost=0.5)})
-        assert workers._queued[light] == pytest.approx(0.7)
+        busy = [t - start for t in workers._free_at]
+        assert sorted(busy) == pytest.approx([20.0, 100.0], abs=1.0)
+        light = busy.index(min(busy))
+        second = workers.submit({"c.png": replace(_series_job(70), cost=50.0)})
+        assert workers._free_at[light] - start == pytest.approx(70.0, abs=1.0)
         images = {**first.result(), **second.result()}
-        assert workers._queued == pytest.approx([0.0, 0.0])
+        assert max(workers._free_at) <= time.monotonic()
     assert images["c.png"] == render_figure(_series_job(70))
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="workers fork on Linux")
+def test_a_job_drawn_long_ago_does_not_hold_its_worker() -> None:
+    """A batch submitted and left uncollected (the CLI's Fig. 1, collected at the end)
+    holds its worker only for its cost: a batch submitted after that is shared between
+    both workers, longest first (counting uncollected costs would put both on the other
+    worker)."""
+    from dataclasses import replace
+
+    with FigureWorkers(2) as workers:
+        early = workers.submit({"a.png": replace(_series_job(50), cost=0.5)})
+        time.sleep(0.6)  # longer than its cost: it holds the worker no more
+        late = workers.submit(
+            {
+                "b.png": replace(_series_job(60), cost=0.3),
+                "c.png": replace(_series_job(70), cost=0.2),
+            }
+        )
+        assert len(late._connections) == 2  # one job to each worker
+        images = {**early.result(), **late.result()}
+    assert images["b.png"] == render_figure(_series_job(60))

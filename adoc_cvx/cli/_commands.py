@@ -95,16 +95,22 @@ def cmd_run(args: argparse.Namespace) -> int:
         save_result,
         scenario_figure_job,
     )
+    from adoc_cvx.sim.background import forked_executor
     from adoc_cvx.viz import FigureWorkers
 
     config = _resolve_config(args)
     out = _check_out_dir(config.output.dir)
     figures = config.output.figures and not args.no_figures
-    # the figures are drawn by two processes forked now, which load matplotlib on the core
-    # the simulation leaves idle: the scenario's at once, those needing no metric while the
-    # metrics are computed, the rest while the data files are written (docs/decisions.md,
-    # "figures drawn in forked worker processes")
-    with FigureWorkers(FIGURE_PROCESSES if figures else 0) as workers:
+    # the metric parts that feed nothing back are computed in a process forked now (before
+    # the figure workers' threads exist), on the core the simulation leaves idle
+    # (docs/decisions.md, "metric parts computed beside the run"); the figures are drawn by
+    # two processes forked next, which load matplotlib on that core: the scenario's at once,
+    # those needing no metric while the metrics are computed, the rest while the data files
+    # are written ("figures drawn in forked worker processes")
+    with (
+        forked_executor() as executor,
+        FigureWorkers(FIGURE_PROCESSES if figures else 0) as workers,
+    ):
         drawn = []
         if figures and workers.processes:
             job = scenario_figure_job(config)
@@ -116,6 +122,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             result = run_config(
                 config,
                 progress=callback,
+                executor=executor,
                 on_steps_done=(
                     figures_before_metrics(config, workers, drawn)
                     if figures and workers.processes

@@ -38,6 +38,7 @@ from __future__ import annotations
 import contextlib
 import time
 from collections.abc import Callable, Iterator
+from concurrent.futures import Executor
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -55,8 +56,8 @@ from adoc_cvx.exceptions import ConfigError, SolverError, UnreachableGoalError
 from adoc_cvx.mapping import make_mapper
 from adoc_cvx.ot import GMM
 from adoc_cvx.planning import SuccessCheck, SwarmEstimator, check_success
+from adoc_cvx.sim.background import MetricWork
 from adoc_cvx.sim.metrics import summarize
-from adoc_cvx.sim.plan_length import planned_distance_km
 from adoc_cvx.sim.protocol import MethodFactory, SwarmMethod
 from adoc_cvx.sim.sampling import CrowdedSamplesError, sample_free_positions
 from adoc_cvx.world import ChangingWorld, OccupancyGrid, rasterize
@@ -183,6 +184,7 @@ def simulate(
     *,
     progress: Callable[[StepInfo], None] | None = None,
     on_steps_done: Callable[[SimulationResult], None] | None = None,
+    executor: Executor | None = None,
 ) -> SimulationResult:
     """Run one method on one scenario.
 
@@ -200,6 +202,9 @@ def simulate(
         Called once after the last step with the result before its metrics (``metrics``
         empty, everything else final), e.g. to start drawing figures while the metrics
         are computed.
+    executor : concurrent.futures.Executor, optional
+        Where the metric parts that feed nothing back into the run are computed while it
+        goes on (:mod:`adoc_cvx.sim.background`); the result is the same as without.
 
     Returns
     -------
@@ -210,11 +215,19 @@ def simulate(
     rng = np.random.default_rng(config.seed)
     t_start = time.perf_counter()
     setup = _set_up(config, method_factory, rng)
-    record = _Record(every=_record_every(config.time.max_steps))
+    record = _Record(
+        every=_record_every(config.time.max_steps), work=MetricWork(executor, config.initial)
+    )
     swarm = _start(setup, record)
+    if not config.obstacles.events:  # else the final truth is not known yet
+        record.work.start_oracle(
+            record.frames[0], config.goal, setup.truth, speed=config.robots.speed, dt=config.time.dt
+        )
     status, message = _run_steps(config, setup, swarm, record, t_start, progress)
+    record.work.steps_done()
     record.snapshots.append((len(record.frames) - 1, swarm.obstacle_map))
     trajectory = np.stack(record.frames)
+    record.planned_km, planned_series = record.work.planned_lengths(record.planned_marks)
     solution_time = time.perf_counter() - t_start
     result = SimulationResult(
         method=setup.method.name,
@@ -226,7 +239,7 @@ def simulate(
         wg_distance_series=np.asarray(record.wg_series, dtype=float),
         arrived_series=np.asarray(record.arrived_series, dtype=float),
         planned_pdfs=record.planned,
-        planned_distance_series=np.asarray(record.planned_km_series, dtype=float),
+        planned_distance_series=np.asarray(planned_series, dtype=float),
         map_snapshots=record.snapshots,
         replan_records=list(setup.method.replan_records),
         timings=record.timings,
@@ -320,14 +333,14 @@ class _Record:
     """What a run records as it goes: frames, series, PDFs, map snapshots, timings."""
 
     every: int  # the series are recorded every ``every`` steps (and at success)
+    work: MetricWork  # the planned length, and in an executor the oracle and separations
     frames: list[np.ndarray] = field(default_factory=list)
     series_steps: list[int] = field(default_factory=list)
     wg_series: list[float] = field(default_factory=list)
     arrived_series: list[float] = field(default_factory=list)
     planned: list[tuple[int, GMM]] = field(default_factory=list)
-    last_target: GMM | None = None  # the previous step's target PDF
-    planned_km: float = 0.0  # the planned PDF's path length so far
-    planned_km_series: list[float] = field(default_factory=list)
+    planned_km: float = 0.0  # the planned PDF's path length, known after the last step
+    planned_marks: list[int] = field(default_factory=list)  # planned steps at recorded steps
     snapshots: list[tuple[int, OccupancyGrid]] = field(default_factory=list)
     slowed: list[float] = field(default_factory=list)  # fraction slowed by the safety layer
     timings: dict[str, float] = field(default_factory=lambda: dict.fromkeys(_TIMED, 0.0))
@@ -349,6 +362,7 @@ def _start(setup: _Setup, record: _Record) -> _Swarm:
     """Step 0: the first sensing and map, and the method's reset on them."""
     positions = setup.initial_positions
     record.frames.append(positions.copy())
+    record.work.add_frame(record.frames[-1])
     with record.timed("mapping_s"):
         update = setup.mapper.update(positions)
         obstacle_map = setup.mapper.obstacle_map()
@@ -419,7 +433,7 @@ def _step(
     with record.timed("planning_s"):
         target = setup.method.target(k, moving, swarm.obstacle_map, swarm.update)
     with record.timed("metrics_s"):
-        _add_planned_length(record, target.pdf, config.initial)
+        record.work.add_target(target.pdf)
     n_replans = len(setup.method.replan_records)
     if n_replans > record.n_replans_seen:  # a replan: keep the map it was made on
         record.n_replans_seen = n_replans
@@ -443,6 +457,7 @@ def _step(
         moving = swarm.positions[free]
         record.slowed.append(safe.slowed_fraction)
         record.frames.append(swarm.positions.copy())
+        record.work.add_frame(record.frames[-1])
     with record.timed("metrics_s"):
         # trapped robots are out of the success rule (docs/decisions.md, trapped robots)
         check = check_success(
@@ -456,19 +471,8 @@ def _step(
             record.arrived_series.append(check.arrived_fraction)
             if target.pdf is not None:
                 record.planned.append((k + 1, target.pdf))
-                record.planned_km_series.append(record.planned_km)
+                record.planned_marks.append(record.work.planned_steps)
     return check
-
-
-def _add_planned_length(record: _Record, target: GMM | None, initial: GMM) -> None:
-    """Add the displacement from the previous target PDF (the initial PDF before the first)
-    to ``target`` to the planned path length; an unchanged target adds nothing."""
-    if target is None:
-        return
-    previous = initial if record.last_target is None else record.last_target
-    if target is not previous:
-        record.planned_km += planned_distance_km([previous, target])
-    record.last_target = target
 
 
 def _apply_events(k: int, setup: _Setup, swarm: _Swarm, record: _Record) -> None:
@@ -518,10 +522,13 @@ def _metrics(
         mahalanobis2=sc.mahalanobis2,
         weight_tolerance=sc.weight_tolerance,
         radius=config.robots.radius,
+        precomputed=record.work.precomputed(
+            every_robot_free=bool(free.all()), truth_changed=bool(record.truth_changes)
+        ),
     )
     summary["robots_slowed_fraction"] = float(np.mean(record.slowed)) if record.slowed else 0.0
     records = setup.method.replan_records
-    planned = record.planned_km if record.last_target is not None else None
+    planned = record.planned_km if record.work.last_target is not None else None
     oracle = summary.get("oracle_distance_km")
     return {
         "method": setup.method.name,

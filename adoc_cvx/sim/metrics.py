@@ -33,17 +33,29 @@ from __future__ import annotations
 
 import hashlib
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.spatial import cKDTree
 
 from adoc_cvx.exceptions import UnreachableGoalError
 from adoc_cvx.ot import GMM
 from adoc_cvx.ot.gaussian import CHI2_2DOF_95, CHI2_2DOF_99
 from adoc_cvx.planning import SuccessParams, success_rule
-from adoc_cvx.sim.oracle import ORACLE_MAX_ROBOTS, ORACLE_RESOLUTION_KM, oracle_bound
+from adoc_cvx.sim.oracle import (
+    ORACLE_MAX_ROBOTS,
+    ORACLE_RESOLUTION_KM,
+    OracleBound,
+    oracle_bound,
+)
+from adoc_cvx.sim.separations import (
+    _frame_stride,
+    _reach,
+    _separation_metrics,
+    _separations,
+    nearest_other_distance,
+)
 from adoc_cvx.world import OccupancyGrid
 
 __all__ = [
@@ -58,10 +70,32 @@ __all__ = [
     "separation_violations",
     "summarize",
     "compute_metrics",
+    "nearest_other_distance",
+    "oracle_bound_or_none",
+    "Precomputed",
 ]
 
 ETA_KMH_TO_MS_SQUARED = (1000.0 / 3600.0) ** 2
 """(km/h)^2 -> (m/s)^2, the paper's eta in (64)."""
+
+
+@dataclass(frozen=True)
+class Precomputed:
+    """Parts of :func:`summarize` computed elsewhere from its same inputs (by
+    :mod:`adoc_cvx.sim.background` while the run went on); callables, so that a future is
+    waited for only when its part is needed.
+
+    Attributes
+    ----------
+    oracle : callable, optional
+        ``oracle() -> OracleBound | None``: :func:`oracle_bound_or_none` of the first frame,
+        the goal and the final truth, with the oracle options of the call.
+    nearest : callable, optional
+        ``nearest(t) -> ndarray, shape (N,)``: :func:`nearest_other_distance` of frame t.
+    """
+
+    oracle: Callable[[], OracleBound | None] | None = None
+    nearest: Callable[[int], np.ndarray] | None = None
 
 
 def _as_trajectory(trajectory: ArrayLike) -> np.ndarray:
@@ -308,21 +342,6 @@ def min_separation_km(trajectory: ArrayLike, *, frame_stride: int = 1) -> float:
     return _separations(traj, frame_stride=_frame_stride(frame_stride), reach=None)[0]
 
 
-def _frame_stride(frame_stride: int) -> int:
-    if isinstance(frame_stride, bool) or not isinstance(frame_stride, int | np.integer):
-        raise ValueError(f"frame_stride must be a positive int, got {frame_stride!r}")
-    if frame_stride < 1:
-        raise ValueError(f"frame_stride must be a positive int, got {frame_stride!r}")
-    return int(frame_stride)
-
-
-def _reach(radius: float) -> float:
-    """2 radius, the separation two bodies of ``radius`` need."""
-    if isinstance(radius, bool) or not (math.isfinite(radius) and radius > 0):
-        raise ValueError(f"radius must be a positive number of km, got {radius!r}")
-    return 2.0 * float(radius)
-
-
 def separation_violations(
     trajectory: ArrayLike, radius: float, *, per_robot: bool = False
 ) -> int | np.ndarray:
@@ -346,28 +365,6 @@ def separation_violations(
     return counts if per_robot else int(counts.sum())
 
 
-def _separations(
-    traj: np.ndarray, *, frame_stride: int, reach: float | None
-) -> tuple[float, np.ndarray]:
-    """:func:`min_separation_km` over frames 0, k, 2k, ... and the last, and (``reach``
-    given) per robot the frames 1..T in which another robot is closer than ``reach``,
-    from one k-d tree per frame and each robot's nearest other robot (never N x N)."""
-    n_frames, n = traj.shape[:2]
-    counts = np.zeros(n, dtype=np.int64)
-    if n < 2:
-        return math.inf, counts
-    sampled = set(range(0, n_frames, frame_stride)) | {n_frames - 1}
-    frames = sorted(sampled | (set(range(1, n_frames)) if reach is not None else set()))
-    best = math.inf
-    for t in frames:
-        nearest = cKDTree(traj[t]).query(traj[t], k=2)[0][:, 1]
-        if t in sampled:
-            best = min(best, float(nearest.min()))
-        if reach is not None and t >= 1:
-            counts += nearest < reach
-    return best, counts
-
-
 # long: its docstring lists every key of metrics.json it computes; the body is 45 lines
 def summarize(
     trajectory: ArrayLike,
@@ -386,6 +383,7 @@ def summarize(
     oracle_seed: int | np.random.Generator | None = None,
     oracle_resolution: float = ORACLE_RESOLUTION_KM,
     oracle_max_robots: int = ORACLE_MAX_ROBOTS,
+    precomputed: Precomputed | None = None,
 ) -> dict:
     """The metrics of one run.
 
@@ -417,6 +415,9 @@ def summarize(
         ``seed``, ``resolution`` and ``max_robots`` of
         :func:`~adoc_cvx.sim.oracle.oracle_bound`; ``oracle_seed=None`` derives a seed
         from the initial positions.
+    precomputed : Precomputed, optional
+        Parts already computed from these same inputs (the oracle bound, the nearest-robot
+        distances); the result is the same as without.
 
     Returns
     -------
@@ -460,7 +461,9 @@ def summarize(
         "obstacle_collisions": int(collisions.sum()),
         "robots_collided": int(np.count_nonzero(collisions)),
         "swept_collisions": swept,
-        **_separation_metrics(traj, frame_stride, radius),
+        **_separation_metrics(
+            traj, frame_stride, radius, None if precomputed is None else precomputed.nearest
+        ),
     }
     if speed is not None:
         from_d, from_e = step_equivalents(distance, energy, speed=speed, dt=dt, eta=eta)
@@ -477,6 +480,7 @@ def summarize(
             seed=oracle_seed,
             resolution=oracle_resolution,
             max_robots=oracle_max_robots,
+            precomputed=None if precomputed is None else precomputed.oracle,
         )
         out.update(oracle)
     return out
@@ -502,22 +506,39 @@ def _collisions_over_time(
     return collisions, swept
 
 
-def _separation_metrics(traj: np.ndarray, frame_stride: int, radius: float) -> dict:
-    """``min_separation_km`` and ``separation_violations`` (0 for point robots) in one pass
-    over the frames (:func:`_separations`)."""
-    reach = _reach(radius) if radius > 0 else None
-    best, counts = _separations(traj, frame_stride=_frame_stride(frame_stride), reach=reach)
-    return {"min_separation_km": best, "separation_violations": int(counts.sum())}
+def oracle_bound_or_none(
+    starts: np.ndarray,
+    goal: GMM,
+    truth: OccupancyGrid,
+    *,
+    seed: int | np.random.Generator | None = None,
+    **options,
+) -> OracleBound | None:
+    """:func:`~adoc_cvx.sim.oracle.oracle_bound` of the oracle columns: ``seed=None``
+    derives the seed from ``starts`` (module notes, decision 8); ``None`` when the goal is
+    walled off. ``options``: ``speed``, ``dt``, ``resolution``, ``max_robots``."""
+    seed = _seed_from_positions(starts) if seed is None else seed
+    try:
+        return oracle_bound(starts, goal, truth, seed=seed, **options)
+    except UnreachableGoalError:
+        return None
 
 
 def _oracle_metrics(
-    traj: np.ndarray, distance: float, goal: GMM, truth: OccupancyGrid, *, seed, **options
+    traj: np.ndarray,
+    distance: float,
+    goal: GMM,
+    truth: OccupancyGrid,
+    *,
+    precomputed: Callable[[], OracleBound | None] | None,
+    **options,
 ) -> dict:
     """The oracle columns (module notes, decision 8); ``nan`` when the goal is walled off."""
-    seed = _seed_from_positions(traj[0]) if seed is None else seed
-    try:
-        bound = oracle_bound(traj[0], goal, truth, seed=seed, **options)
-    except UnreachableGoalError:
+    if precomputed is None:
+        bound = oracle_bound_or_none(traj[0], goal, truth, **options)
+    else:
+        bound = precomputed()
+    if bound is None:
         oracle_distance, oracle_steps = math.nan, math.nan
     else:
         oracle_distance, oracle_steps = bound.distance_km, bound.steps

@@ -24,7 +24,7 @@ import numpy as np
 
 from adoc_cvx.ot import GMM, wg_distance
 
-__all__ = ["planned_distance_km"]
+__all__ = ["planned_distance_km", "planned_step_km", "planned_step_lengths"]
 
 
 def planned_distance_km(pdfs: Sequence[GMM]) -> float:
@@ -64,7 +64,19 @@ def planned_distance_km(pdfs: Sequence[GMM]) -> float:
             raise TypeError(f"pdfs[{k}] must be a GMM, got {type(pdf).__name__}")
     total = 0.0
     for a, b in zip(items[:-1], items[1:], strict=True):  # one small OT per planned step
-        plan = wg_distance(a, b, solver="emd").plan
-        gap = np.linalg.norm(a.means[:, None, :] - b.means[None, :, :], axis=-1)
-        total += float(np.sum(plan * gap))
+        total += planned_step_km(a, b)
     return total
+
+
+def planned_step_km(a: GMM, b: GMM) -> float:
+    r"""The planned PDF's displacement from ``a`` to ``b``, :math:`\sum_{ij} \pi_{ij}
+    \|m_i - m_j\|` (km), with :math:`\pi` their exact WG (17) coupling."""
+    plan = wg_distance(a, b, solver="emd").plan
+    gap = np.linalg.norm(a.means[:, None, :] - b.means[None, :, :], axis=-1)
+    return float(np.sum(plan * gap))
+
+
+def planned_step_lengths(pairs: Sequence[tuple[GMM, GMM]]) -> list[float]:
+    """:func:`planned_step_km` of each ``(a, b)`` of ``pairs``, in order (one executor job
+    of :mod:`adoc_cvx.sim.background`)."""
+    return [planned_step_km(a, b) for a, b in pairs]

@@ -28,6 +28,7 @@ import os
 import signal
 import sys
 import threading
+import time
 import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -58,7 +59,7 @@ class FigureJob:
     args : tuple
     kwargs : mapping
     cost : float
-        Expected drawing time (any unit), only used to share jobs between workers.
+        Expected drawing time, s; only used to share jobs between workers.
     fmt : str
         File format, e.g. ``"png"``.
     dpi : float
@@ -226,13 +227,17 @@ class FigureWorkers:
         self._connections: list[Any] = []
         self.pids: dict[int, int] = {}
         self._senders: dict[int, threading.Thread] = {}
-        self._queued: list[float] = []  # per worker: cost of the jobs not yet collected
+        # per worker: when (time.monotonic) it is expected to have drawn its jobs, and how
+        # many of its batches are not yet collected
+        self._free_at: list[float] = []
+        self._outstanding: list[int] = []
         if processes == 0 or not sys.platform.startswith("linux"):
             return
         context = multiprocessing.get_context("fork")
         pipes = [context.Pipe() for _ in range(processes)]
         self._connections = [parent for parent, _ in pipes]
-        self._queued = [0.0] * processes
+        self._free_at = [time.monotonic()] * processes
+        self._outstanding = [0] * processes
         ends = [child for _, child in pipes]
         sys.stdout.flush()
         sys.stderr.flush()
@@ -290,25 +295,30 @@ class FigureWorkers:
 
     def submit(self, jobs: Mapping[str, FigureJob]) -> PendingFigures:
         """Start drawing ``jobs`` (name -> job); returns at once (the jobs wait in the
-        workers' pipes while they warm up). The jobs go longest first to the worker with
-        the least drawing queued (jobs submitted and not yet collected, by their ``cost``),
-        so a batch submitted while another is drawn goes to the idle worker."""
+        workers' pipes while they warm up). The jobs go longest first to the worker expected
+        to be free first: each job keeps its worker busy for its ``cost`` from when the
+        worker is free (or from now), until its batch is collected; so a batch submitted
+        while another is drawn goes to the idle worker, and one drawn long ago holds none."""
         items = list(jobs.items())
         if not self._connections:
             return PendingFigures(list(jobs), items, [])
         chosen = list(range(len(self._connections)))
         shares: dict[int, list[tuple[str, FigureJob]]] = {k: [] for k in chosen}
+        now = time.monotonic()
         for name, job in sorted(items, key=lambda item: -item[1].cost):
-            k = min(chosen, key=lambda k: self._queued[k])
+            k = min(chosen, key=lambda k: max(self._free_at[k], now))
             shares[k].append((name, job))
-            self._queued[k] += job.cost
+            self._free_at[k] = max(self._free_at[k], now) + job.cost
         used = [k for k in chosen if shares[k]]
         for k in used:
+            self._outstanding[k] += 1
             self._send(k, shares[k])
 
         def collected(k: int) -> None:
             self._ready(k)  # its first message, before any reply
-            self._queued[k] -= sum(job.cost for _, job in shares[k])
+            self._outstanding[k] -= 1
+            if self._outstanding[k] == 0:  # it has drawn everything it was given
+                self._free_at[k] = min(self._free_at[k], time.monotonic())
 
         return PendingFigures(
             list(jobs),

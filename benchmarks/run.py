@@ -35,6 +35,7 @@ the same way, r = 0.01 sqrt(500 / N) km, so 2r stays a fifth of phi.
 from __future__ import annotations
 
 import argparse
+import compileall
 import json
 import math
 import os
@@ -132,12 +133,16 @@ def machine_probe() -> float:
 def cli_timings(sources: list[str], scenario: str, repeat: int) -> dict:
     """Median wall and CPU of ``adoc-cvx run`` per source tree, with and without figures;
     each round also times :func:`machine_probe`, and each tree's wall is divided by the
-    first tree's of the same round (the paired ratio, robust to the machine's drift)."""
+    first tree's of the same round (the paired ratio, robust to the machine's drift). The
+    trees are byte-compiled first (``__pycache__``, as an installed package is), and the
+    order of the trees is reversed every other round."""
     out: dict = {"scenario": scenario, "repeat": repeat, "sources": {}, "probe_s": []}
     runs: dict = {(src, fig): [] for src in sources for fig in (True, False)}
-    for _ in range(repeat):  # interleaved: every tree sees the same load
+    for src in sources:  # as an installed package is: no run compiles the sources
+        compileall.compile_dir(os.path.join(src, "adoc_cvx"), quiet=1)
+    for k in range(repeat):  # interleaved, in turns reversed: every tree sees the same load
         out["probe_s"].append(machine_probe())
-        for src in sources:
+        for src in sources if k % 2 == 0 else sources[::-1]:
             for fig in (True, False):
                 runs[(src, fig)].append(_cli_once(src, scenario, fig))
     for src in sources:

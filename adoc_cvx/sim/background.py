@@ -88,9 +88,12 @@ def forked_executor() -> Iterator[Executor | None]:
     sys.stdout.flush()
     sys.stderr.flush()
     context = multiprocessing.get_context("fork")
-    with ProcessPoolExecutor(1, mp_context=context, initializer=lower_priority) as executor:
+    executor = ProcessPoolExecutor(1, mp_context=context, initializer=lower_priority)
+    try:
         executor.submit(int).result()  # fork the worker now
         yield executor
+    finally:  # jobs not started (a run left on an error) are dropped
+        executor.shutdown(wait=True, cancel_futures=True)
 
 
 class _Job:

@@ -105,6 +105,27 @@ def test_a_run_without_figures_loads_no_plotting_or_table_library(tmp_path: Path
     assert done.stdout.strip().splitlines()[-1] == "[]", done.stdout
 
 
+def test_help_loads_neither_cvxpy_nor_pot() -> None:
+    """``adoc-cvx run --help`` (and ``import adoc_cvx``) imports no solver library: the
+    modules of :mod:`adoc_cvx.ot` that need CVXPY or POT load on first use of a name."""
+    code = (
+        "import contextlib, io, sys\n"
+        "import adoc_cvx\n"
+        "from adoc_cvx.cli import main\n"
+        "with contextlib.redirect_stdout(io.StringIO()) as out:\n"
+        "    code = main(['run', '--help'])\n"
+        "assert code == 0 and 'config' in out.getvalue()\n"
+        "print(sorted({m.split('.')[0] for m in sys.modules} & {'cvxpy', 'ot', 'networkx'}))\n"
+        "import adoc_cvx.ot as aot\n"
+        "from adoc_cvx.ot.wg_metric import wg_distance\n"
+        "assert aot.wg_distance is wg_distance and 'ot' in sys.modules\n"
+        "print('wg_distance' in dir(aot), hasattr(aot, 'no_such_name'))\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.splitlines() == ["[]", "True False"]
+
+
 def test_version_and_help_in_process(capsys) -> None:
     code, out, _ = _main(capsys, "--version")
     assert code == 0 and out.strip() == f"adoc-cvx {__version__}"

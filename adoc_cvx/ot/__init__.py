@@ -4,8 +4,12 @@ interpolation), mixtures, the WG metric (17), the transport LP (48) and the solv
 Modules: :mod:`~adoc_cvx.ot.gaussian` (single Gaussians), :mod:`~adoc_cvx.ot.mixture`
 (:class:`GMM`), :mod:`~adoc_cvx.ot.solvers` (solver names, fallbacks, the CVXPY solve call),
 :mod:`~adoc_cvx.ot.wg_metric` (the WG metric (17) and the exact ``"emd"`` method) and
-:mod:`~adoc_cvx.ot.step_lp` (LP (48) of one ADOC step).
+:mod:`~adoc_cvx.ot.step_lp` (LP (48) of one ADOC step). The last three import CVXPY or POT
+and are imported on first use of one of their names.
 """
+
+import importlib
+from typing import Any
 
 from .gaussian import (
     displaced_covariances,
@@ -17,15 +21,23 @@ from .gaussian import (
     w2_squared,
 )
 from .mixture import GMM
-from .solvers import EMD, available_solvers, check_solver
-from .step_lp import StepLPResult, clear_problem_cache, composed_cost, solve_transport_lp
-from .wg_metric import (
-    TransportResult,
-    WarmTransport,
-    exact_transport_plan,
-    warm_transport_plan,
-    wg_distance,
-)
+
+# the modules that import CVXPY or POT are imported on first use of one of their names, so
+# that ``import adoc_cvx`` (and ``adoc-cvx --help``) does not pay for the solvers
+_LAZY = {
+    "EMD": "solvers",
+    "available_solvers": "solvers",
+    "check_solver": "solvers",
+    "StepLPResult": "step_lp",
+    "clear_problem_cache": "step_lp",
+    "composed_cost": "step_lp",
+    "solve_transport_lp": "step_lp",
+    "TransportResult": "wg_metric",
+    "WarmTransport": "wg_metric",
+    "exact_transport_plan": "wg_metric",
+    "warm_transport_plan": "wg_metric",
+    "wg_distance": "wg_metric",
+}
 
 __all__ = [
     "exact_transport_plan",
@@ -49,3 +61,16 @@ __all__ = [
     "composed_cost",
     "clear_problem_cache",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(__all__)

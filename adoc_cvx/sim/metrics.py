@@ -54,7 +54,6 @@ from adoc_cvx.sim.separations import (
     _reach,
     _separation_metrics,
     _separations,
-    nearest_other_distance,
 )
 from adoc_cvx.world import OccupancyGrid
 
@@ -70,7 +69,6 @@ __all__ = [
     "separation_violations",
     "summarize",
     "compute_metrics",
-    "nearest_other_distance",
     "oracle_bound_or_none",
     "Precomputed",
 ]
@@ -91,7 +89,8 @@ class Precomputed:
         ``oracle() -> OracleBound | None``: :func:`oracle_bound_or_none` of the first frame,
         the goal and the final truth, with the oracle options of the call.
     nearest : callable, optional
-        ``nearest(t) -> ndarray, shape (N,)``: :func:`nearest_other_distance` of frame t.
+        ``nearest(t) -> ndarray, shape (N,)``: frame t's
+        :func:`~adoc_cvx.sim.separations.nearest_other_distance`.
     """
 
     oracle: Callable[[], OracleBound | None] | None = None

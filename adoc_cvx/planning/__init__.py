@@ -16,7 +16,7 @@ graph (45)), :mod:`~adoc_cvx.planning.interpolants` (52), :mod:`~adoc_cvx.planni
 """
 
 from .adoc_planner import ADOCPlanner
-from .arrival import SuccessCheck, SuccessParams, check_success, success_rule
+from .arrival import SuccessCheck, SuccessParams, check_success, goal_regions, success_rule
 from .collocation import collocation_components
 from .edge_costs import CostUpdate, TransportCosts, changed_bbox
 from .estimation import SwarmEstimator, estimate_component_weights
@@ -55,6 +55,7 @@ __all__ = [
     "success_rule",
     "SuccessCheck",
     "check_success",
+    "goal_regions",
     "collocation_components",
     "SwarmEstimator",
     "estimate_component_weights",

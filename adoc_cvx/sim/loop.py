@@ -461,7 +461,10 @@ def _step(
     with record.timed("metrics_s"):
         # trapped robots are out of the success rule (docs/decisions.md, trapped robots)
         check = check_success(
-            moving if moving.shape[0] else swarm.positions, config.goal, config.success
+            moving if moving.shape[0] else swarm.positions,
+            config.goal,
+            config.success,
+            obstacles=setup.world.grid,
         )
         if k % record.every == 0 or check.success:
             record.series_steps.append(k + 1)

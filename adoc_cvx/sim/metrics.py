@@ -402,7 +402,8 @@ def summarize(
     eta : float
         Unit conversion of (64).
     success_fraction, mahalanobis2, weight_tolerance : float
-        Passed to :func:`success_rule` (``fraction=success_fraction``) on the final frame.
+        Passed to :func:`success_rule` (``fraction=success_fraction``) on the final frame,
+        with the map of the last frame as its ``obstacles``.
     frame_stride : int
         Passed to :func:`min_separation_km`.
     truth_changes : sequence of (int, OccupancyGrid)
@@ -433,17 +434,19 @@ def summarize(
     traj = _as_trajectory(trajectory)
     distance = mean_distance_km(traj)
     energy = mean_energy_j_per_kg(traj, dt, eta=eta)
+    final_truth = truth_changes[-1][1] if truth_changes else truth
     check = success_rule(
         traj[-1],
         goal,
         fraction=success_fraction,
         mahalanobis2=mahalanobis2,
         weight_tolerance=weight_tolerance,
+        obstacles=final_truth,
     )
     collisions, swept = _collisions_over_time(traj, truth, truth_changes)
     inside = {
         f"arrived_fraction_{level}": success_rule(
-            traj[-1], goal, mahalanobis2=chi2
+            traj[-1], goal, mahalanobis2=chi2, obstacles=final_truth
         ).arrived_fraction
         for level, chi2 in ((95, CHI2_2DOF_95), (99, CHI2_2DOF_99))
     }
@@ -468,7 +471,6 @@ def summarize(
         from_d, from_e = step_equivalents(distance, energy, speed=speed, dt=dt, eta=eta)
         out["moving_steps_from_distance"] = from_d
         out["moving_steps_from_energy"] = from_e
-        final_truth = truth_changes[-1][1] if truth_changes else truth
         oracle = _oracle_metrics(
             traj,
             distance,

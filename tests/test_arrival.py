@@ -102,8 +102,9 @@ def brute_force_regions(goal: GMM, grid: OccupancyGrid, mahalanobis2: float) -> 
         else:
             start = min(
                 cells,
-                key=lambda rc: (xs[rc[1]] - goal.means[comp][0]) ** 2
-                + (ys[rc[0]] - goal.means[comp][1]) ** 2,
+                key=lambda rc: (
+                    (xs[rc[1]] - goal.means[comp][0]) ** 2 + (ys[rc[0]] - goal.means[comp][1]) ** 2
+                ),
             )
         for r, c in nx.node_connected_component(graph, start):
             out[comp, r * nx_ + c] = True

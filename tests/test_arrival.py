@@ -171,3 +171,38 @@ def test_robots_outside_an_enclosed_goal_do_not_arrive_at_it() -> None:
     final = run.positions[-1]
     without_walls = success_rule(final, load_config(data).goal)  # the rule without the map
     assert without_walls.arrived_fraction > metrics["arrived_fraction"] + 0.3
+
+
+def test_of_the_built_in_scenarios_only_enclosed_goal_has_a_wall_across_a_goal_ellipse() -> None:
+    # where every free cell of every (grown) goal ellipse is in its region, on every true
+    # map of the run, the rule with the map equals the rule without it; this is why the
+    # efficiency suite's other scenarios kept their results when the rule came in
+    from scipy import ndimage
+
+    from adoc_cvx.config import builtin_scenarios, load_config
+    from adoc_cvx.world import ChangingWorld
+
+    cut = {}
+    for name in builtin_scenarios():
+        cfg = load_config(name)
+        world = ChangingWorld(
+            cfg.obstacles.truth, cfg.obstacles.events, cfg.region, cfg.mapping.resolution
+        )
+        grids = [world.grid]
+        for step in sorted(set(world.event_steps)):
+            if world.advance(step) is not None:
+                grids.append(world.grid)
+        m2 = cfg.success.mahalanobis2
+        lost = 0
+        for grid in grids:
+            regions = goal_regions(cfg.goal, grid, mahalanobis2=m2)
+            xs, ys = grid.cell_centers()
+            centres = np.stack(np.meshgrid(xs, ys), axis=-1).reshape(-1, 2)
+            maha = cfg.goal.mahalanobis_squared(centres)
+            for comp in range(cfg.goal.n_components):
+                ellipse = (maha[:, comp] <= m2).reshape(grid.shape)
+                grown = ndimage.binary_dilation(ellipse, structure=np.ones((3, 3)))
+                lost += int(((grown & ~grid.occupied).ravel() & ~regions[comp]).sum())
+        cut[name] = lost
+    assert cut.pop("enclosed-goal") > 100  # the ring's outside, inside the middle ellipse
+    assert cut == dict.fromkeys(cut, 0)

@@ -107,7 +107,8 @@ def test_a_run_without_figures_loads_no_plotting_or_table_library(tmp_path: Path
 
 def test_help_loads_neither_cvxpy_nor_pot() -> None:
     """``adoc-cvx run --help`` (and ``import adoc_cvx``) imports no solver library: the
-    modules of :mod:`adoc_cvx.ot` that need CVXPY or POT load on first use of a name."""
+    modules of :mod:`adoc_cvx.ot` that need CVXPY or POT load on first use of a name, and POT
+    itself only with the first exact transport (``adoc-cvx scenarios`` does not import it)."""
     code = (
         "import contextlib, io, sys\n"
         "import adoc_cvx\n"
@@ -118,12 +119,18 @@ def test_help_loads_neither_cvxpy_nor_pot() -> None:
         "print(sorted({m.split('.')[0] for m in sys.modules} & {'cvxpy', 'ot', 'networkx'}))\n"
         "import adoc_cvx.ot as aot\n"
         "from adoc_cvx.ot.wg_metric import wg_distance\n"
-        "assert aot.wg_distance is wg_distance and 'ot' in sys.modules\n"
+        "assert aot.wg_distance is wg_distance and 'cvxpy' in sys.modules\n"
         "print('wg_distance' in dir(aot), hasattr(aot, 'no_such_name'))\n"
+        "with contextlib.redirect_stdout(io.StringIO()) as out:\n"
+        "    code = main(['scenarios'])\n"  # loads every built-in configuration
+        "assert code == 0 and 'paper' in out.getvalue()\n"
+        "print('ot' in sys.modules)\n"  # POT is imported by the first exact transport
+        "aot.exact_transport_plan([0.5, 0.5], [1.0], [[1.0], [2.0]])\n"
+        "print('ot' in sys.modules)\n"
     )
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
-    assert done.stdout.splitlines() == ["[]", "True False"]
+    assert done.stdout.splitlines() == ["[]", "True False", "False", "True"]
 
 
 def test_version_and_help_in_process(capsys) -> None:

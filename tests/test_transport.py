@@ -673,7 +673,7 @@ def test_warm_transport_is_exact_from_any_start(monkeypatch, pot: bool) -> None:
         other = warm_transport_plan(a, b, cost + rng.normal(0, 0.5, cost.shape)).v
         for v_init in (other, rng.normal(0, 100, m), cold.v):
             warm = warm_transport_plan(a, b, cost, v_init)
-            assert warm.warm == (pot and wg_metric._EMD_WARM_STARTS)
+            assert warm.warm == (pot and wg_metric._emd_warm_starts())
             _check_warm_result(warm, a, b, cost)
             assert float((warm.plan * cost).sum()) == pytest.approx(best, rel=1e-12)
             # integer marginals give an integral vertex

@@ -44,13 +44,30 @@ from adoc_cvx.ot.gaussian import w2_squared
 from adoc_cvx.ot.mixture import GMM
 from adoc_cvx.ot.solvers import EMD, _check_options, _solve_cvxpy, check_solver
 
-try:  # POT is optional: "emd" falls back to scipy's HiGHS without it
-    import ot as _ot
-except ImportError:  # pragma: no cover - exercised by monkeypatching _ot in the tests
-    _ot = None
+#: POT (optional: "emd" falls back to scipy's HiGHS without it), imported on the first exact
+#: transport: its own imports (scipy.stats among them) took 0.45-1.1 s, which a command that
+#: solves nothing (``adoc-cvx scenarios``, a configuration error) need not pay. None: no POT
+#: (the tests set it to exercise the fallback); ``_NOT_LOADED`` until first used.
+_NOT_LOADED: Any = object()
+_ot: Any = _NOT_LOADED
 
-#: whether the installed POT's ``emd`` takes warm-start potentials (POT >= 0.9.6)
-_EMD_WARM_STARTS = _ot is not None and "potentials_init" in inspect.signature(_ot.emd).parameters
+
+def _pot() -> Any:
+    """The POT module, or None when it is not installed (imported once, on first use)."""
+    global _ot
+    if _ot is _NOT_LOADED:
+        try:
+            import ot
+        except ImportError:  # pragma: no cover - exercised by setting _ot to None
+            ot = None
+        _ot = ot
+    return _ot
+
+
+def _emd_warm_starts() -> bool:
+    """Whether the installed POT's ``emd`` takes warm-start potentials (POT >= 0.9.6)."""
+    pot = _pot()
+    return pot is not None and "potentials_init" in inspect.signature(pot.emd).parameters
 
 __all__ = [
     "TransportResult",
@@ -97,14 +114,15 @@ def _exact_ot(
     or, without POT, ``scipy.optimize.linprog(method="highs")`` over the finite entries.
     """
     finite = np.isfinite(cost)
-    if _ot is not None:
+    pot = _pot()
+    if pot is not None:
         finite_values = cost[finite]
         shifted = np.where(finite, cost - finite_values.min(), 0.0)
         # Any plan using a forbidden pair can be rerouted along a cycle of at most
         # 2 min(n, m) arcs; this penalty makes that rerouting always pay (exact penalty).
         penalty = (min(cost.shape) + 1) * float(shifted.max()) + 1.0
         shifted[~finite] = penalty
-        plan, log = _ot.emd(a, b, np.ascontiguousarray(shifted), log=True, **options)
+        plan, log = pot.emd(a, b, np.ascontiguousarray(shifted), log=True, **options)
         if log.get("warning") is not None or int(log.get("result_code", 1)) != 1:
             raise SolverError(
                 f"ot.emd did not reach an optimum: {log.get('warning')}",
@@ -230,16 +248,17 @@ def warm_transport_plan(
         raise ValueError(f"cost must be finite with shape {(a.size, b.size)}, got {cost.shape}")
     if v_init is not None and np.shape(v_init) != (b.size,):
         raise ValueError(f"v_init must have shape {(b.size,)}, got {np.shape(v_init)}")
-    if _ot is None:
+    pot = _pot()
+    if pot is None:
         return WarmTransport(*_highs_with_duals(a, b, cost), False)
     shift = float(cost.min())
     shifted = np.ascontiguousarray(cost - shift)
     options: dict[str, Any] = {}
-    warm = v_init is not None and _EMD_WARM_STARTS
+    warm = v_init is not None and _emd_warm_starts()
     if warm:
         beta = np.asarray(v_init, dtype=float)
         options["potentials_init"] = ((shifted - beta[None, :]).min(axis=1), beta)
-    plan, log = _ot.emd(a, b, shifted, log=True, **options)
+    plan, log = pot.emd(a, b, shifted, log=True, **options)
     if log.get("warning") is not None or int(log.get("result_code", 1)) != 1:
         raise SolverError(
             f"ot.emd did not reach an optimum: {log.get('warning')}",

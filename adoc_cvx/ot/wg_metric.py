@@ -69,6 +69,7 @@ def _emd_warm_starts() -> bool:
     pot = _pot()
     return pot is not None and "potentials_init" in inspect.signature(pot.emd).parameters
 
+
 __all__ = [
     "TransportResult",
     "WarmTransport",

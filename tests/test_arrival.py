@@ -206,3 +206,45 @@ def test_of_the_built_in_scenarios_only_enclosed_goal_has_a_wall_across_a_goal_e
         cut[name] = lost
     assert cut.pop("enclosed-goal") > 100  # the ring's outside, inside the middle ellipse
     assert cut == dict.fromkeys(cut, 0)
+
+
+def test_the_planner_restarts_a_swarm_that_waits_behind_a_wall_of_its_map(monkeypatch) -> None:
+    # the plan rests at phi_f and the robots wait inside the goal's ellipse, but on the far
+    # side of a wall of m_k: with the map they have not arrived, so the plan restarts
+    from types import SimpleNamespace
+
+    import adoc_cvx.planning.feedback as feedback
+    from adoc_cvx.planning import SuccessParams, SwarmFeedback
+
+    goal = one_goal()
+    starts = []
+
+    class RestingPlanner:
+        finished = True
+        current = None
+
+        def restart(self, start):
+            starts.append(start)
+
+        def replan_due(self, obstacle_map, map_update):
+            return False
+
+        def next_target(self, obstacle_map, map_update, measured=None):
+            return goal
+
+    monkeypatch.setattr(feedback, "restart_start", lambda *args: "from the robots")
+    far = np.column_stack([np.full(40, 7.0), np.linspace(4.0, 6.0, 40)])
+    no_sensing = SimpleNamespace(sensed_occupied=None)
+    for grid, restarts in ((walled_grid(), 0), (walled_grid((6.0, 6.4, 0.0, 10.0)), 1)):
+        loop = SwarmFeedback(
+            RestingPlanner(),
+            None,
+            goal,
+            SuccessParams(),
+            feedback="planned",
+            tolerance=0.5,
+            restart_after_steps=50,
+        )
+        assert loop.next_target(60, far, grid, no_sensing) is goal
+        assert loop.restarts == restarts
+    assert starts == ["from the robots"]

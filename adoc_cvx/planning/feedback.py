@@ -381,7 +381,9 @@ class SwarmFeedback:
             planner.finished
             and self.restart_after_steps > 0
             and step - self._settled_since >= self.restart_after_steps
-            and not check_success(positions, self.goal, self.success).success
+            and not check_success(
+                positions, self.goal, self.success, obstacles=obstacle_map
+            ).success
         ):
             # the plan is at phi_f but the robots are not: plan again from where they are
             planner.restart(restart_start(positions, planner.current, self.estimator, planner))

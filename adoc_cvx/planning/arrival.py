@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy import ndimage
 
-from adoc_cvx.ot import GMM
+from adoc_cvx.ot import GMM, mahalanobis_squared
 from adoc_cvx.params import Checks
 from adoc_cvx.world import OccupancyGrid
 
@@ -216,8 +216,7 @@ def goal_regions(goal: GMM, obstacles: OccupancyGrid, *, mahalanobis2: float) ->
         xs = x0 + (np.arange(c0, c1) + 0.5) * res
         ys = y0 + (np.arange(r0, r1) + 0.5) * res
         centres = np.stack(np.meshgrid(xs, ys), axis=-1).reshape(-1, 2)
-        d = centres - mean
-        maha = np.einsum("ni,ij,nj->n", d, np.linalg.inv(cov), d).reshape(r1 - r0, c1 - c0)
+        maha = mahalanobis_squared(centres, mean[None], cov[None]).reshape(r1 - r0, c1 - c0)
         grown = ndimage.binary_dilation(maha <= mahalanobis2, structure=np.ones((3, 3)))
         free = grown & ~obstacles.occupied[r0:r1, c0:c1]
         if not free.any():
@@ -226,8 +225,9 @@ def goal_regions(goal: GMM, obstacles: OccupancyGrid, *, mahalanobis2: float) ->
         # the mean's cell, or the free cell of the window nearest to the mean
         cells = np.flatnonzero(free)
         nearest = cells[np.argmin(((centres[cells] - mean) ** 2).sum(axis=1))]
-        mc, mr = np.floor((mean - (x0, y0)) / res).astype(int)
-        own = (mr - r0) * (c1 - c0) + (mc - c0) if r0 <= mr < r1 and c0 <= mc < c1 else -1
+        (mr,), (mc,), (inside,) = obstacles.cell_index(mean[None])
+        in_window = inside and r0 <= mr < r1 and c0 <= mc < c1
+        own = (mr - r0) * (c1 - c0) + (mc - c0) if in_window else -1
         start = own if own >= 0 and free.flat[own] else nearest
         piece = labels == labels.flat[start]
         window = np.zeros((ny, nx), dtype=bool)

@@ -1,5 +1,6 @@
 """The simulator loop shared by every method, the run metrics and the oracle bound."""
 
+from .environment import environment_summary, run_environment
 from .loop import SimulationResult, StepInfo, initial_grids, sample_initial_positions, simulate
 from .metrics import (
     ETA_KMH_TO_MS_SQUARED,
@@ -52,4 +53,6 @@ __all__ = [
     "oracle_bound",
     "bottleneck_assignment_cost",
     "planned_distance_km",
+    "run_environment",
+    "environment_summary",
 ]

@@ -57,6 +57,7 @@ from adoc_cvx.mapping import make_mapper
 from adoc_cvx.ot import GMM
 from adoc_cvx.planning import SuccessCheck, SwarmEstimator, check_success
 from adoc_cvx.sim.background import MetricWork
+from adoc_cvx.sim.environment import run_environment
 from adoc_cvx.sim.metrics import summarize
 from adoc_cvx.sim.protocol import MethodFactory, SwarmMethod
 from adoc_cvx.sim.sampling import CrowdedSamplesError, sample_free_positions
@@ -551,6 +552,7 @@ def _metrics(
         "timings_s": dict(record.timings),
         "planning_time_by_part_s": _planning_parts(records),
         "success": status == "success",
+        "environment": dict(run_environment()),
     }
 
 

@@ -20,7 +20,10 @@ The key columns :data:`~adoc_cvx.sweep.cells.KEY_COLUMNS` and one per ``set`` ke
 ``solver_failed`` — or ``error`` when the cell raised), ``error`` (the exception, else
 empty), ``success``, ``wall_time_s`` (the cell in its worker, run and save), ``n_warnings``
 and ``warnings`` (the package's log records of level WARNING or above during the cell, the
-first few joined by `` | ``) and every scalar of the run's ``metrics.json``. The warnings
+first few joined by `` | ``), every scalar of the run's ``metrics.json``, and
+``environment`` (what the cell ran with, one line of
+:func:`~adoc_cvx.sim.environment_summary`: package versions, CPU, numpy's SIMD kernels and
+BLAS; a result that does not reproduce elsewhere can be traced by it). The warnings
 of cells that ran in workers are logged again in the client (logger ``adoc_cvx.sweep``, one
 line per cell), so that the CLI shows them as it shows a single run's.
 """
@@ -40,6 +43,7 @@ from typing import Any
 
 from adoc_cvx.config import ScenarioConfig
 from adoc_cvx.io import METRICS_FILE, atomic_write
+from adoc_cvx.sim import environment_summary
 
 from .cells import Cell, expand_cells
 from .spec import SweepSpec, load_sweep, spec_to_dict
@@ -194,7 +198,9 @@ def run_cell(config: ScenarioConfig, keys: Mapping[str, Any], run_dir: str) -> d
         "success": bool(result.success),
         "wall_time_s": time.perf_counter() - start,
     } | capture.columns()
-    return row | head | {k: v for k, v in _scalars(result.metrics).items() if k not in row | head}
+    scalars = {k: v for k, v in _scalars(result.metrics).items() if k not in row | head}
+    environment = result.metrics.get("environment")
+    return row | head | scalars | {"environment": environment_summary(environment)}
 
 
 def _failure(status: str, error: str | None, start: float | None) -> dict[str, Any]:

@@ -10,7 +10,7 @@ from scipy import ndimage
 from scipy.sparse import csgraph
 
 from adoc_cvx.planning import grid_graph
-from adoc_cvx.planning.grid_paths import free_neighbours
+from adoc_cvx.planning.grid_paths import coarsen_cells, free_neighbours
 from adoc_cvx.world import OccupancyGrid
 
 __all__ = ["GeodesicFields"]
@@ -45,25 +45,20 @@ class GeodesicFields:
         return self._buffer[: len(self._row_of)]
 
     def update(self, obstacle_map: OccupancyGrid) -> None:
+        """Move to the coarse grid of ``obstacle_map`` (nothing when it is the same); a new
+        coarse grid drops every row."""
         if obstacle_map is self._map:
             return
         factor = max(1, int(round(self.resolution / obstacle_map.resolution)))
-        ny, nx = obstacle_map.shape
-        cy, cx = -(-ny // factor), -(-nx // factor)
-
-        def coarsen(fine: np.ndarray) -> np.ndarray:
-            padded = np.zeros((cy * factor, cx * factor), dtype=bool)
-            padded[:ny, :nx] = fine
-            return padded.reshape(cy, factor, cx, factor).any(axis=(1, 3))
-
-        blocked = coarsen(obstacle_map.occupied)
+        blocked = coarsen_cells(obstacle_map.occupied, factor)
         self._map = obstacle_map
         self.res = factor * obstacle_map.resolution
         self.origin = obstacle_map.origin
         if self._blocked is not None and np.array_equal(blocked, self._blocked):
             return
         # the soft clearance is read only when the coarse grid changes
-        near = coarsen(obstacle_map.closer_than(self.clearance))
+        near = coarsen_cells(obstacle_map.closer_than(self.clearance), factor)
+        factor_field = 1.0 + self.clearance_penalty * near
         self._blocked = blocked
         self.shape = blocked.shape
         self._nearest = ndimage.distance_transform_edt(blocked, return_indices=True)[1]
@@ -73,7 +68,6 @@ class GeodesicFields:
             if blocked.any()
             else np.full(blocked.shape, np.inf)
         )
-        factor_field = 1.0 + self.clearance_penalty * near
         self._graph = grid_graph(blocked, self.res, node_factor=factor_field)
         self._row_of.clear()
         self._buffer = np.zeros((0, blocked.size))

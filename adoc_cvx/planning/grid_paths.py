@@ -22,7 +22,14 @@ from scipy.sparse import csgraph
 from adoc_cvx.planning.interpolants import _segment_index
 from adoc_cvx.world import OccupancyGrid
 
-__all__ = ["GridGraphs", "GridPathPlanner", "free_neighbours", "grid_graph"]
+__all__ = [
+    "GridGraphs",
+    "GridPathPlanner",
+    "coarse_occupancy",
+    "coarsen_cells",
+    "free_neighbours",
+    "grid_graph",
+]
 
 _NEIGHBOUR_OFFSETS = np.array(
     [(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)], dtype=np.intp
@@ -62,15 +69,19 @@ def coarse_occupancy(obstacle_map: OccupancyGrid, resolution: float) -> tuple[np
         The coarse cell side (km).
     """
     factor = max(1, int(round(resolution / obstacle_map.resolution)))
-    occ = obstacle_map.occupied
-    ny, nx = occ.shape
+    return coarsen_cells(obstacle_map.occupied, factor), factor * obstacle_map.resolution
+
+
+def coarsen_cells(cells: np.ndarray, factor: int) -> np.ndarray:
+    """Blocks of ``factor`` x ``factor`` cells (the last ones padded with False) joined by
+    OR: shape (ceil(ny / factor), ceil(nx / factor)) for ``cells`` of shape (ny, nx)."""
+    ny, nx = cells.shape
     cy, cx = -(-ny // factor), -(-nx // factor)
     padded = np.zeros((cy * factor, cx * factor), dtype=bool)
-    padded[:ny, :nx] = occ
+    padded[:ny, :nx] = cells
     # OR of the factor x factor strided views (a handful): 30x faster than a 4-d any()
     rows = np.logical_or.reduce([padded[i::factor] for i in range(factor)])
-    blocked = np.logical_or.reduce([rows[:, j::factor] for j in range(factor)])
-    return blocked, factor * obstacle_map.resolution
+    return np.logical_or.reduce([rows[:, j::factor] for j in range(factor)])
 
 
 class GridPathPlanner:

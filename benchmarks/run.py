@@ -10,14 +10,19 @@ scaling probe at N = 500 / 2,000 / 8,000.
 Parts of ``adoc-cvx run`` (issue 13: <= 10 s wall on 2 cores), each written to ``--json``:
 
     python benchmarks/run.py --cli . /tmp/base-src --repeat 3 --json docs/benchmarks/run_cli.json
+    python benchmarks/run.py --against b14bcb6 --repeat 3 --json docs/benchmarks/run_against.json
     python benchmarks/run.py --oracle --json docs/benchmarks/run_oracle.json
     python benchmarks/run.py --figures --json docs/benchmarks/run_figures.json
 
 ``--cli SRC ...`` times ``python -m adoc_cvx.cli run <scenario>`` (with and without figures)
 with each source tree first on ``PYTHONPATH``, interleaved round by round so that the trees
 share the machine's load; wall and CPU (user + system of the child) medians, and whether the
-metrics T, D, E and arrived agree across the trees. ``--oracle`` times the oracle's geodesic
-table direct (a Dijkstra per distinct cell) and through a separator, on several scenarios.
+metrics T, D, E and arrived agree across the trees. ``--against REV ...`` runs the scenario
+in-process (figures off) with this tree and with the package's files at each git revision,
+interleaved, and times the whole run and the controller's ``step`` (how issue 13 measured
+"17 ms per step, 11.7 s of a 20 s paper run"), with paired ratios. ``--oracle`` times the
+oracle's geodesic table direct (a Dijkstra per distinct cell) and through a separator, on
+several scenarios.
 ``--figures`` times saving each figure of a paper run with constrained layout and with the
 fixed margins the figures use.
 
@@ -173,6 +178,123 @@ def cli_timings(sources: list[str], scenario: str, repeat: int) -> dict:
     return out
 
 
+#: One run of a scenario in this process, figures off, with the time spent in the controller's
+#: ``step`` (issue 13's "17 ms per step, 11.7 s of a 20 s paper run" measured this way):
+#: ``python -c _INPROCESS SCENARIO [MAX_STEPS]`` prints one JSON line. It uses only the API
+#: that every release since the issue has (``load_config``, ``config_to_dict``,
+#: ``run_config`` and the controller classes), so old trees run it too.
+_INPROCESS = """
+import json, sys, time
+import adoc_cvx.control as control
+from adoc_cvx.api import run_config
+from adoc_cvx.config import config_to_dict, load_config
+try:  # older trees import POT with the package, newer ones on the first exact transport:
+    import ot  # imported here, outside the timed run, in every tree
+except ImportError:
+    pass
+spent = {"control_s": 0.0, "control_steps": 0}
+def timed(cls):
+    original = cls.step
+    def step(self, *args, **kwargs):
+        t0 = time.perf_counter()
+        try:
+            return original(self, *args, **kwargs)
+        finally:
+            spent["control_s"] += time.perf_counter() - t0
+            spent["control_steps"] += 1
+    cls.step = step
+for name in ("TransportController", "APFController"):
+    if hasattr(control, name):
+        timed(getattr(control, name))
+data = config_to_dict(load_config(sys.argv[1]))
+data["output"]["figures"] = False
+if len(sys.argv) > 2:
+    data["time"]["max_steps"] = int(sys.argv[2])
+config = load_config(data)
+t0 = time.perf_counter()
+result = run_config(config)
+wall = time.perf_counter() - t0
+m = result.sim.metrics
+keys = ("steps", "mean_distance_km", "arrived_fraction")
+print(json.dumps({"wall_s": wall, **spent, "metrics": {k: m[k] for k in keys}}))
+"""
+
+
+def _inprocess_once(src: str, scenario: str, max_steps: int | None) -> dict:
+    env = {**os.environ, "PYTHONPATH": os.path.abspath(src)}
+    cmd = [sys.executable, "-c", _INPROCESS, scenario]
+    if max_steps is not None:
+        cmd.append(str(max_steps))
+    with tempfile.TemporaryDirectory(prefix="bench-run-") as tmp:
+        done = subprocess.run(cmd, env=env, check=True, capture_output=True, cwd=tmp)
+    return json.loads(done.stdout.decode().strip().splitlines()[-1])
+
+
+def _tree_at(rev: str, into: str) -> str:
+    """The package's files at git revision ``rev`` (``git archive``), unpacked in ``into``."""
+    root = Path(__file__).resolve().parents[1]
+    out = os.path.join(into, rev)
+    os.makedirs(out)
+    done = subprocess.run(["git", "-C", str(root), "archive", rev, "adoc_cvx"], capture_output=True)
+    if done.returncode != 0:
+        raise ValueError(f"--against: no package at git revision {rev!r}: {done.stderr.decode()}")
+    archive = done.stdout
+    subprocess.run(["tar", "-x", "-C", out], input=archive, check=True)
+    return out
+
+
+def inprocess_timings(
+    revisions: list[str], scenario: str, repeat: int, *, max_steps: int | None = None
+) -> dict:
+    """Paired in-process runs of this tree and of each git revision in ``revisions``: per
+    tree the median wall of the run and of the controller's step per step, and their
+    ratios to this tree's in the same round (interleaved, the order reversed every other
+    round, each round with :func:`machine_probe`; the trees byte-compiled first)."""
+    root = str(Path(__file__).resolve().parents[1])
+    with tempfile.TemporaryDirectory(prefix="bench-trees-") as tmp:
+        trees = {"this tree": root, **{rev: _tree_at(rev, tmp) for rev in revisions}}
+        for src in trees.values():
+            compileall.compile_dir(os.path.join(src, "adoc_cvx"), quiet=1)
+        runs: dict = {name: [] for name in trees}
+        probes = []
+        for k in range(repeat):
+            probes.append(machine_probe())
+            for name in list(trees) if k % 2 == 0 else list(trees)[::-1]:
+                runs[name].append(_inprocess_once(trees[name], scenario, max_steps))
+    first = runs["this tree"]
+    out: dict = {"scenario": scenario, "repeat": repeat, "probe_s": probes, "trees": {}}
+    for name, got in runs.items():
+        per_step = [g["control_s"] / max(g["control_steps"], 1) for g in got]
+        entry = {
+            "wall_s": float(np.median([g["wall_s"] for g in got])),
+            "walls_s": [g["wall_s"] for g in got],
+            "control_ms_per_step": 1e3 * float(np.median(per_step)),
+            "control_ms_per_step_runs": [1e3 * v for v in per_step],
+            "control_s": float(np.median([g["control_s"] for g in got])),
+            "metrics": got[0]["metrics"],
+            "wall_ratio_to_this_tree": float(
+                np.median([g["wall_s"] / f["wall_s"] for g, f in zip(got, first, strict=True)])
+            ),
+            "control_per_step_ratio_to_this_tree": float(
+                np.median(
+                    [
+                        (g["control_s"] / max(g["control_steps"], 1))
+                        / (f["control_s"] / max(f["control_steps"], 1))
+                        for g, f in zip(got, first, strict=True)
+                    ]
+                )
+            ),
+        }
+        out["trees"][name] = entry
+        print(
+            f"{name}: run {entry['wall_s']:.1f} s (x{entry['wall_ratio_to_this_tree']:.2f} "
+            f"of this tree, paired), controller {entry['control_ms_per_step']:.2f} ms a step "
+            f"(x{entry['control_per_step_ratio_to_this_tree']:.2f}), {entry['metrics']}"
+        )
+    print(f"machine probe (10^7 Python additions): {np.round(probes, 2).tolist()} s")
+    return out
+
+
 def oracle_timings(scenarios=_ORACLE_SCENARIOS) -> dict:
     """CPU s of the oracle's geodesic table, direct and through a separator (seed 0)."""
     from adoc_cvx.planning import grid_graph
@@ -245,6 +367,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--scenario", default="paper")
     parser.add_argument("--robot-radius", choices=("density", "paper"), default="density")
     parser.add_argument("--cli", nargs="+", metavar="SRC", help="time adoc-cvx run per tree")
+    parser.add_argument(
+        "--against",
+        nargs="+",
+        metavar="REV",
+        help="in-process runs of this tree and of these git revisions, paired",
+    )
+    parser.add_argument("--max-steps", type=int, help="with --against: stop runs here")
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--oracle", action="store_true")
     parser.add_argument("--figures", action="store_true")
@@ -252,6 +381,10 @@ def main(argv: list[str] | None = None) -> int:
     parts = {}
     if args.cli:
         parts["cli"] = cli_timings(args.cli, args.scenario, args.repeat)
+    if args.against:
+        parts["against"] = inprocess_timings(
+            args.against, args.scenario, args.repeat, max_steps=args.max_steps
+        )
     if args.oracle:
         parts["oracle"] = oracle_timings()
     if args.figures:

@@ -100,3 +100,32 @@ def test_benchmark_rejects_bad_arguments() -> None:
         run_solver_benchmark(
             quick=True, json_path=None, repeats=1, echo=lambda s: None, solvers=("NOPE",)
         )
+
+
+def _run_script():
+    import importlib.util
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[1] / "benchmarks" / "run.py"
+    spec = importlib.util.spec_from_file_location("run_benchmark", script)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_against_times_this_tree_and_a_revision_side_by_side() -> None:
+    """``benchmarks/run.py --against``: the committed HEAD runs the same steps as this tree
+    (the same metrics), each tree's controller time is part of its run, and the ratios are
+    to this tree's run of the same round."""
+    bench = _run_script()
+    out = bench.inprocess_timings(["HEAD"], "small", 1, max_steps=15)
+    this, head = out["trees"]["this tree"], out["trees"]["HEAD"]
+    assert this["wall_ratio_to_this_tree"] == 1.0
+    assert this["control_per_step_ratio_to_this_tree"] == 1.0
+    for tree in (this, head):
+        assert tree["metrics"]["steps"] == 15
+        assert 0 < tree["control_s"] < tree["wall_s"]
+        assert tree["control_ms_per_step"] > 0
+    assert len(out["probe_s"]) == 1
+    with pytest.raises(ValueError, match="no-such-revision"):
+        bench.inprocess_timings(["no-such-revision"], "small", 1, max_steps=5)

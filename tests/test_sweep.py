@@ -42,6 +42,7 @@ from adoc_cvx.sweep import (
     sweep_statistics,
 )
 from adoc_cvx.sweep import runner as sweep_runner
+from adoc_cvx.sweep.report import report_markdown
 
 ROOT = Path(__file__).resolve().parents[1]
 #: A ring of obstacles around the goal mean (4.5, 2): the goal cannot be reached.
@@ -608,6 +609,23 @@ def test_build_report_writes_markdown_and_figures(tmp_path) -> None:
     assert "| adoc | failures | 2 | 50 [45, 55] |" in md
     assert "71% (5/7, 1 raised)" in md and "T / oracle" in md
     assert "`c7`: RuntimeError: x" in md
+
+
+def test_the_report_says_what_the_cells_were_computed_with(tmp_path) -> None:
+    """One environment: one line. Two (a sweep spread over machines): each with its cell
+    count. A table without the column (an older sweep): nothing."""
+    same = ["python 3.11 | numpy 2.4"] * 11
+    md = report_markdown(_table(environment=same), *_stats(_table()), title="t")
+    assert "Computed with: python 3.11 | numpy 2.4." in md
+    mixed = ["cpu A"] * 4 + ["cpu B"] * 6 + [None]
+    md = report_markdown(_table(environment=mixed), *_stats(_table()), title="t")
+    assert "Computed in 2 environments (cells):" in md
+    assert "- 4: cpu A" in md and "- 6: cpu B" in md
+    assert "Computed" not in report_markdown(_table(), *_stats(_table()), title="t")
+
+
+def _stats(table):
+    return sweep_statistics(table), success_rates(table)
 
 
 # --- command line ---------------------------------------------------------------------------

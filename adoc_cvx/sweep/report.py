@@ -11,7 +11,9 @@ the collisions — over the successes and over the failures separately (a failed
 (linear interpolation).
 
 :func:`build_report` writes ``DIR/report/report.md``, ``DIR/report/box_<family>.png`` and
-``DIR/report/success_heatmap.png``.
+``DIR/report/success_heatmap.png``. The report says what the cells were computed with (the
+``environment`` column: package versions, CPU, numpy's and BLAS's kernels), listing each
+environment with its cell count when they differ.
 """
 
 from __future__ import annotations
@@ -215,6 +217,21 @@ def _errors_section(table) -> list[str]:
     return [*lines, ""]
 
 
+def _environment_section(table) -> list[str]:
+    """What the cells ran with (their ``environment`` column): one line, or each distinct
+    environment with its cell count when they differ (cells of older tables have none)."""
+    if "environment" not in table.columns:
+        return []
+    counts = table["environment"].dropna().value_counts(sort=False)
+    if counts.empty:
+        return []
+    if len(counts) == 1:
+        return [f"Computed with: {counts.index[0]}.", ""]
+    lines = [f"Computed in {len(counts)} environments (cells):", ""]
+    lines += [f"- {count}: {env}" for env, count in counts.items()]
+    return [*lines, ""]
+
+
 def report_markdown(table, stats, rates, title: str) -> str:
     """The Markdown text of a report (see :func:`build_report`)."""
     group = _group_column(table)
@@ -226,6 +243,7 @@ def report_markdown(table, stats, rates, title: str) -> str:
         "Each entry is the median [Q1, Q3] over the successes or over the failures of a "
         "method; cells that raised enter no statistic.",
         "",
+        *_environment_section(table),
         *_rates_section(rates, group),
     ]
     metrics = _metrics(table)

@@ -2,7 +2,7 @@
 kernels numpy and BLAS chose on it.
 
 A run is deterministic on one machine (same configuration and seed, same result to the
-bit), but not across machines: numpy picks its SIMD kernels and OpenBLAS its core type at
+bit), but need not be across machines: numpy picks its SIMD kernels and OpenBLAS its core type at
 run time from the CPU, and a chaotic run (a potential-field swarm jostling for hundreds of
 steps) amplifies a last-bit difference into metres. So every run records its environment
 (``metrics.json``'s ``environment``, a sweep's ``environment`` column), and a result that

@@ -35,6 +35,8 @@ def test_numpy_simd_lists_what_numpy_itself_reports(capsys) -> None:
     exactly those."""
     np.show_runtime()
     printed = capsys.readouterr().out
+    if "'found'" not in printed:
+        pytest.skip("this numpy's show_runtime() prints no 'found' list")
     found_block = printed.split("'found'", 1)[1].split("]", 1)[0]
     found = {token.strip(" '\"[\n,:") for token in found_block.split(",")}
     found.discard("")
@@ -43,9 +45,10 @@ def test_numpy_simd_lists_what_numpy_itself_reports(capsys) -> None:
 
 
 def test_blas_names_the_library_numpy_was_built_with() -> None:
-    blas = np.show_config(mode="dicts")["Build Dependencies"]["blas"]["name"]
-    library = "openblas" if "openblas" in blas.lower() else blas.lower()
-    assert library in run_environment()["blas"].lower()
+    built = np.show_config(mode="dicts")["Build Dependencies"]["blas"]["name"].lower()
+    recorded = run_environment()["blas"].lower()
+    # e.g. "scipy-openblas" built, "openblas 0.3.31 Haswell" loaded; "mkl-sdl" and "mkl ..."
+    assert any(part in recorded for part in built.split("-") if len(part) > 2), (built, recorded)
 
 
 def test_the_summary_holds_every_recorded_value_in_one_line() -> None:

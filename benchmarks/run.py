@@ -238,8 +238,7 @@ def _tree_at(rev: str, into: str) -> str:
     done = subprocess.run(["git", "-C", str(root), "archive", rev, "adoc_cvx"], capture_output=True)
     if done.returncode != 0:
         raise ValueError(f"--against: no package at git revision {rev!r}: {done.stderr.decode()}")
-    archive = done.stdout
-    subprocess.run(["tar", "-x", "-C", out], input=archive, check=True)
+    subprocess.run(["tar", "-x", "-C", out], input=done.stdout, check=True)
     return out
 
 
@@ -261,29 +260,27 @@ def inprocess_timings(
             probes.append(machine_probe())
             for name in list(trees) if k % 2 == 0 else list(trees)[::-1]:
                 runs[name].append(_inprocess_once(trees[name], scenario, max_steps))
+
+    def per_step(got: list[dict]) -> list[float]:
+        return [g["control_s"] / max(g["control_steps"], 1) for g in got]
+
+    def paired(values: list[float], base: list[float]) -> float:
+        return float(np.median([v / b for v, b in zip(values, base, strict=True)]))
+
     first = runs["this tree"]
+    base_walls, base_steps = [f["wall_s"] for f in first], per_step(first)
     out: dict = {"scenario": scenario, "repeat": repeat, "probe_s": probes, "trees": {}}
     for name, got in runs.items():
-        per_step = [g["control_s"] / max(g["control_steps"], 1) for g in got]
+        walls, steps = [g["wall_s"] for g in got], per_step(got)
         entry = {
-            "wall_s": float(np.median([g["wall_s"] for g in got])),
-            "walls_s": [g["wall_s"] for g in got],
-            "control_ms_per_step": 1e3 * float(np.median(per_step)),
-            "control_ms_per_step_runs": [1e3 * v for v in per_step],
+            "wall_s": float(np.median(walls)),
+            "walls_s": walls,
+            "control_ms_per_step": 1e3 * float(np.median(steps)),
+            "control_ms_per_step_runs": [1e3 * v for v in steps],
             "control_s": float(np.median([g["control_s"] for g in got])),
             "metrics": got[0]["metrics"],
-            "wall_ratio_to_this_tree": float(
-                np.median([g["wall_s"] / f["wall_s"] for g, f in zip(got, first, strict=True)])
-            ),
-            "control_per_step_ratio_to_this_tree": float(
-                np.median(
-                    [
-                        (g["control_s"] / max(g["control_steps"], 1))
-                        / (f["control_s"] / max(f["control_steps"], 1))
-                        for g, f in zip(got, first, strict=True)
-                    ]
-                )
-            ),
+            "wall_ratio_to_this_tree": paired(walls, base_walls),
+            "control_per_step_ratio_to_this_tree": paired(steps, base_steps),
         }
         out["trees"][name] = entry
         print(

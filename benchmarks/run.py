@@ -26,6 +26,17 @@ several scenarios.
 ``--figures`` times saving each figure of a paper run with constrained layout and with the
 fixed margins the figures use.
 
+Delay pricing at scale (``control.delay_levels``, decision "the transport law's fields price
+the delays its robots meet"), written to ``docs/benchmarks/delay_pricing.json``::
+
+    python benchmarks/run.py --queues paper narrow serpentine goals --robots 10000 \
+        --json docs/benchmarks/delay_pricing.json
+
+runs each scenario, sized to ``--robots`` (``--robot-radius``), for each ``--seeds``, with
+delay pricing off and at ``--delay-levels`` (0.5), two runs at a time in worker processes,
+and gives per run T, D/oracle, T/oracle, the share of robots the safety layer slowed and the
+transport law's time per step.
+
 Robot radius at scale (``--robot-radius``, default ``density``): the paper's repulsion
 threshold phi = 0.1 km is set for N = 500. In the same region, at fixed phi the number of
 neighbours within phi of a robot grows like N (at N = 100,000 the paper's phi_0 would put
@@ -93,6 +104,65 @@ def _scaling_probe(config, robots: int, steps: int, solver: str, rule: str) -> d
         "wall_s": wall,
         "timings_s": result.metrics["timings_s"],
     }
+
+
+def _queue_run(job: tuple) -> dict:
+    """One delay-pricing run (``--queues``): (scenario, robots, seed, levels, solver, rule,
+    max_steps)."""
+    from dataclasses import replace
+
+    scenario, robots, seed, levels, solver, rule, max_steps = job
+    cfg = with_overrides(_sized(load_config(scenario), robots, solver, rule), seed=seed)
+    cfg = replace(cfg, control=replace(cfg.control, delay_levels=levels))
+    if max_steps:
+        cfg = _with_max_steps(cfg, max_steps)
+    t0 = time.perf_counter()
+    result = run(cfg)
+    m = result.metrics
+    keys = ("status", "steps", "mean_distance_km", "distance_ratio", "time_ratio")
+    keys += ("robots_slowed_fraction", "arrived_fraction_99", "swept_collisions")
+    return {
+        "scenario": scenario,
+        "robots": robots,
+        "seed": seed,
+        "delay_levels": levels,
+        **{k: m.get(k) for k in keys + ("separation_violations",)},
+        "control_ms_per_step": 1e3 * m["timings_s"]["control_s"] / max(m["steps"], 1),
+        "wall_s": time.perf_counter() - t0,
+    }
+
+
+def queue_runs(
+    scenarios: list[str],
+    robots: int,
+    seeds: list[int],
+    levels: float,
+    *,
+    solver: str = "CLARABEL",
+    rule: str = "density",
+    max_steps: int | None = None,
+    workers: int = 2,
+) -> list[dict]:
+    """Each scenario x seed with delay pricing off and at ``levels`` (``--queues``), in
+    ``workers`` processes; the rows in that order."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    jobs = [
+        (s, robots, seed, lv, solver, rule, max_steps)
+        for s in scenarios
+        for seed in seeds
+        for lv in (0.0, levels)
+    ]
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        rows = list(pool.map(_queue_run, jobs))
+    for r in rows:
+        print(
+            f"{r['scenario']} N={r['robots']} seed {r['seed']} delay_levels {r['delay_levels']:g}: "
+            f"{r['status']} T={r['steps']} T/or={r['time_ratio'] or float('nan'):.2f} "
+            f"D/or={r['distance_ratio'] or float('nan'):.2f} "
+            f"slowed={r['robots_slowed_fraction']:.2f} control {r['control_ms_per_step']:.1f} ms"
+        )
+    return rows
 
 
 def _with_max_steps(cfg, steps: int):
@@ -370,10 +440,14 @@ def main(argv: list[str] | None = None) -> int:
         metavar="REV",
         help="in-process runs of this tree and of these git revisions, paired",
     )
-    parser.add_argument("--max-steps", type=int, help="with --against: stop runs here")
+    parser.add_argument("--max-steps", type=int, help="with --against, --queues: stop there")
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--oracle", action="store_true")
     parser.add_argument("--figures", action="store_true")
+    parser.add_argument("--queues", nargs="+", metavar="SCENARIO", help="delay pricing at scale")
+    parser.add_argument("--robots", type=int, default=10_000, help="with --queues")
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0], help="with --queues")
+    parser.add_argument("--delay-levels", type=float, default=0.5, help="with --queues")
     args = parser.parse_args(argv)
     parts = {}
     if args.cli:
@@ -386,6 +460,16 @@ def main(argv: list[str] | None = None) -> int:
         parts["oracle"] = oracle_timings()
     if args.figures:
         parts["figures"] = figure_timings(args.repeat)
+    if args.queues:
+        parts["queues"] = queue_runs(
+            args.queues,
+            args.robots,
+            args.seeds,
+            args.delay_levels,
+            solver=args.solver,
+            rule=args.robot_radius,
+            max_steps=args.max_steps,
+        )
     if parts:
         if args.json:
             atomic_write_json(args.json, parts, default=float)

@@ -4,6 +4,7 @@ benchmark's output (table, JSON written atomically, gaps to the exact method).""
 from __future__ import annotations
 
 import json
+import sys
 
 import numpy as np
 import ot
@@ -109,6 +110,7 @@ def _run_script():
     script = Path(__file__).resolve().parents[1] / "benchmarks" / "run.py"
     spec = importlib.util.spec_from_file_location("run_benchmark", script)
     module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # so that worker processes can unpickle its functions
     spec.loader.exec_module(module)
     return module
 
@@ -129,3 +131,25 @@ def test_against_times_this_tree_and_a_revision_side_by_side() -> None:
     assert len(out["probe_s"]) == 1
     with pytest.raises(ValueError, match="no-such-revision"):
         bench.inprocess_timings(["no-such-revision"], "small", 1, max_steps=5)
+
+
+def test_queue_runs_compare_delay_pricing_off_and_on_per_scenario_and_seed() -> None:
+    """``--queues``: one row per scenario x seed x (off, levels), in that order; the off row
+    is the sized scenario's own run (the same T and D as running it directly)."""
+    module = _run_script()
+    rows = module.queue_runs(["small"], 120, [0, 1], 0.5, max_steps=40, workers=2)
+    assert [(r["seed"], r["delay_levels"]) for r in rows] == [
+        (0, 0.0),
+        (0, 0.5),
+        (1, 0.0),
+        (1, 0.5),
+    ]
+    assert all(r["robots"] == 120 and r["steps"] == 40 for r in rows)
+    assert all(r["swept_collisions"] == 0 and r["control_ms_per_step"] > 0 for r in rows)
+    from adoc_cvx.api import run
+    from adoc_cvx.config import load_config, with_overrides
+
+    sized = module._sized(load_config("small"), 120, "CLARABEL", "density")
+    direct = run(module._with_max_steps(with_overrides(sized, seed=1), 40)).metrics
+    assert rows[2]["steps"] == direct["steps"]
+    assert rows[2]["mean_distance_km"] == direct["mean_distance_km"]

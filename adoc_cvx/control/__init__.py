@@ -44,6 +44,9 @@ Modules
 ``geodesic_fields``    :class:`~adoc_cvx.control.geodesic_fields.GeodesicFields`: the
                        transport law's coarse-grid distance fields, line of sight and
                        next path cells
+``delays``             :class:`~adoc_cvx.control.delays.DelayMap`: delay pricing, each
+                       coarse cell's measured delay that the transport law's fields price
+                       (``control.delay_levels``)
 ``laws``               :func:`make_controller`: ``transport``, ``apf`` (the paper's APF,
                        no rules beyond it), ``apf-assisted`` (with them)
 ``safety``             :func:`enforce_safety`, :class:`SafetyParams`: robot bodies and

@@ -6,7 +6,7 @@ straight-line test and the next cell of a robot's path around obstacles.
 from __future__ import annotations
 
 import numpy as np
-from scipy import ndimage
+from scipy import ndimage, sparse
 from scipy.sparse import csgraph
 
 from adoc_cvx.planning import grid_graph
@@ -26,6 +26,11 @@ class GeodesicFields:
     fancy index into the table, so a step copies no field. The graph is stored symmetric
     and searched as directed, which gives the same distances as an undirected search of
     the one-sided graph without transposing it at every call.
+
+    :meth:`price` multiplies each cell's cost by ``1 + delay`` (delay pricing,
+    :mod:`adoc_cvx.control.delays`): the edges are re-weighted on the coarse grid's
+    unweighted graph (the weights :func:`~adoc_cvx.planning.grid_graph` gives with the
+    product as node factor) and every row is dropped.
     """
 
     def __init__(self, resolution: float, clearance: float, clearance_penalty: float = 4.0):
@@ -35,6 +40,9 @@ class GeodesicFields:
         self._map: OccupancyGrid | None = None
         self._blocked: np.ndarray | None = None
         self._graph = None
+        self._lengths = None  # the coarse grid's unweighted graph and its edges' end cells
+        self._clearance_factor: np.ndarray | None = None
+        self._delay: np.ndarray | None = None  # the priced delay of each cell, or None
         self._row_of: dict[int, int] = {}
         self._buffer = np.zeros((0, 0))  # capacity doubles, so adding rows is amortised O(1)
         self.n_dijkstra = 0
@@ -43,6 +51,11 @@ class GeodesicFields:
     def table(self) -> np.ndarray:
         """The distance fields computed on the current coarse grid, shape (rows, cells)."""
         return self._buffer[: len(self._row_of)]
+
+    @property
+    def n_cells(self) -> int:
+        """Cells of the current coarse grid."""
+        return int(self._blocked.size)
 
     def update(self, obstacle_map: OccupancyGrid) -> None:
         """Move to the coarse grid of ``obstacle_map`` (nothing when it is the same); a new
@@ -58,7 +71,7 @@ class GeodesicFields:
             return
         # the soft clearance is read only when the coarse grid changes
         near = coarsen_cells(obstacle_map.closer_than(self.clearance), factor)
-        factor_field = 1.0 + self.clearance_penalty * near
+        self._clearance_factor = (1.0 + self.clearance_penalty * near).ravel()
         self._blocked = blocked
         self.shape = blocked.shape
         self._nearest = ndimage.distance_transform_edt(blocked, return_indices=True)[1]
@@ -68,9 +81,40 @@ class GeodesicFields:
             if blocked.any()
             else np.full(blocked.shape, np.inf)
         )
-        self._graph = grid_graph(blocked, self.res, node_factor=factor_field)
+        lengths = grid_graph(blocked, self.res)
+        ends = np.repeat(np.arange(blocked.size), np.diff(lengths.indptr)), lengths.indices
+        self._lengths = (lengths, ends)
+        if self._delay is not None and self._delay.size != blocked.size:
+            self._delay = None
+        self._reweight()
+
+    def price(self, delay: np.ndarray | None) -> bool:
+        """Multiply each cell's cost by ``1 + delay`` (shape (cells,); None or all 0: plain
+        costs) and drop every row when that changes the graph; returns whether it did."""
+        if delay is not None and not delay.any():
+            delay = None
+        current = self._delay
+        if (delay is None and current is None) or (
+            delay is not None and current is not None and np.array_equal(delay, current)
+        ):
+            return False
+        self._delay = None if delay is None else np.array(delay, dtype=float)
+        self._reweight()
+        return True
+
+    def _reweight(self) -> None:
+        """The graph of the current node factors (soft clearance times priced delay); drops
+        every row."""
+        lengths, (start, end) = self._lengths
+        factor = self._clearance_factor
+        if self._delay is not None:
+            factor = factor * (1.0 + self._delay)
+        weights = lengths.data * (0.5 * (factor[start] + factor[end]))
+        self._graph = sparse.csr_matrix(
+            (weights, lengths.indices, lengths.indptr), shape=lengths.shape
+        )
         self._row_of.clear()
-        self._buffer = np.zeros((0, blocked.size))
+        self._buffer = np.zeros((0, self._blocked.size))
 
     def cells(self, points: np.ndarray) -> np.ndarray:
         cy, cx = self.shape
@@ -108,7 +152,8 @@ class GeodesicFields:
 
     def fields(self, sources: np.ndarray) -> np.ndarray:
         """Distances from each source cell to every cell, shape (len(sources), cells)."""
-        return self.table[self.rows(sources)]
+        rows = self.rows(sources)  # first: it may add rows to the table
+        return self.table[rows]
 
     def line_of_sight(self, starts: np.ndarray, ends: np.ndarray, max_length: float, check=None):
         """Whether the first ``max_length`` km of each segment ``start -> end`` are clear of

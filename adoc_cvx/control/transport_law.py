@@ -13,7 +13,8 @@ a straight line where the way is clear and along the shortest path of a coarse g
 transit the target points are pulled halfway to the means (``TRANSIT_SPREAD``). Steps are
 projected against :math:`m_k` dilated by ``clearance_cells`` like the APF's
 (:func:`~adoc_cvx.control.project_steps`). There is no robot-robot term: crowding is
-resolved by the simulator's safety layer.
+resolved by the simulator's safety layer, and the geodesic costs and paths price the delays
+it causes (``delay_levels``, :mod:`adoc_cvx.control.delays`), so robots route around queues.
 
 Decisions (docs/decisions.md, "control"):
 
@@ -21,6 +22,7 @@ Decisions (docs/decisions.md, "control"):
 * the transport law steers moving robots apart (`control.separation`)
 * the transport law's group transport is warm-started from 2000 groups on
 * the transport law serves the scouts first, by their nearest robots
+* the transport law's fields price the delays its robots meet (`control.delay_levels`)
 
 Symbols
 -------
@@ -50,6 +52,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.spatial import cKDTree
 
+from adoc_cvx.control.delays import DelayMap, achieved_fractions
 from adoc_cvx.control.geodesic_fields import GeodesicFields
 from adoc_cvx.control.params import APFParams, ControlStep, _as_positions
 from adoc_cvx.control.projection import clearance_map, project_steps
@@ -112,6 +115,13 @@ class TrackingParams:
         last step, else only sideways and in proportion to the speed at which the two
         close in (:meth:`TransportController._separated`), so robots pass each other
         instead of waiting in the safety layer. 0 disables it.
+    delay_levels : float
+        Delay pricing, >= 0 (:mod:`adoc_cvx.control.delays`): the geodesic fields multiply
+        each coarse cell's cost by ``1 + level``, its measured delay (extra crossing times
+        the robots the law sent through it needed, from the steps the safety layer
+        shortened) rounded down to a multiple of ``delay_levels``, so the fields give travel
+        times and new robots route around queues. 0 (the default) disables it; 0.5 is the
+        measured setting for swarms that queue at passages (docs/decisions.md).
     """
 
     law: ControlLaw = "transport"
@@ -120,6 +130,7 @@ class TrackingParams:
     path_grid: float = 0.25
     target_quantile: float = 0.9
     separation: float = 1.0
+    delay_levels: float = 0.0
 
     def __post_init__(self) -> None:
         check = Checks(self)
@@ -129,6 +140,7 @@ class TrackingParams:
         check.number("path_grid", rule="must be > 0", test=lambda v: v > 0)
         check.number("target_quantile", rule="must be in (0, 1)", test=lambda v: 0 < v < 1)
         check.number("separation", rule="must be >= 0", test=lambda v: v >= 0)
+        check.number("delay_levels", rule="must be >= 0", test=lambda v: v >= 0)
         check.done()
 
 
@@ -190,9 +202,18 @@ class TransportController:
         self._steps = 0
         self._duals: np.ndarray | None = None  # the components' potentials of the last solve
         self._sent: np.ndarray | None = None  # where the last step sent the robots
+        self._start: np.ndarray | None = None  # where the last step started
+        self._delays = (
+            DelayMap(
+                self.tracking.delay_levels, min(1.0, params.step_length / self._fields.resolution)
+            )
+            if self.tracking.delay_levels > 0
+            else None
+        )
         self.assignment: np.ndarray | None = None
         self.n_switches = 0
         self.total_switches = 0
+        self.n_repricings = 0
 
     # ------------------------------------------------------------------ assignment
     def _kept_components(self, means: np.ndarray, n: int) -> np.ndarray:
@@ -327,10 +348,11 @@ class TransportController:
             empty = np.zeros((0, 2))
             return ControlStep(empty, np.zeros(0, bool), empty, 0, np.zeros(0, bool), 0.0, 0.0)
         self._fields.update(obstacle_map)
+        cells = self._fields.nearest_free(self._fields.cells(p))
+        self._price_delays(p, cells)
         mean_rows = self._fields.rows(
             self._fields.nearest_free(self._fields.cells(target_pdf.means))
         )
-        cells = self._fields.nearest_free(self._fields.cells(p))
         scouts = None if scouts is None else np.asarray(scouts, dtype=bool)
         if scouts is not None and scouts.shape != (target_pdf.n_components,):
             raise ValueError(
@@ -349,7 +371,7 @@ class TransportController:
         ell = self.params.step_length
         steps = direction * np.where(reach > 0.5 * ell, ell, 0.0)[:, None]
         new, projected = project_steps(p, steps, self._clearance(obstacle_map))
-        self._sent = new
+        self._sent, self._start = new, p
         velocities = (new - p) / self.params.dt + 0.0
         moving = np.any(new != p, axis=1)
         before = float(np.linalg.norm(goal - p, axis=1).mean())
@@ -403,6 +425,20 @@ class TransportController:
         norm = np.linalg.norm(steered, axis=1)
         unit = np.where(norm[:, None] > 0, steered / np.maximum(norm, 1e-300)[:, None], 0.0)
         return np.where(moving[:, None], unit, direction)
+
+    def _price_delays(self, p: np.ndarray, cells: np.ndarray) -> None:
+        """Fold the last step's achieved fractions into the delay map and let the fields
+        price it (delay pricing, :mod:`adoc_cvx.control.delays`); nothing on the first step,
+        when N changed or with ``delay_levels`` 0."""
+        if self._delays is None:
+            return
+        start, sent = self._start, self._sent
+        if start is None or start.shape != p.shape:
+            moved, fraction = np.zeros(p.shape[0], dtype=bool), np.zeros(0)
+        else:
+            moved, fraction = achieved_fractions(start, sent, p)
+        levels = self._delays.observe(cells[moved], fraction, self._fields.n_cells)
+        self.n_repricings += self._fields.price(levels)
 
     def _held_back(self, p: np.ndarray) -> np.ndarray:
         """Robots more than ``_HELD_BACK_KM`` from where the last step sent them (the safety

@@ -2,13 +2,14 @@ r"""Delay pricing: the transport law's fields measure travel time at the speeds 
 achieve (``control.delay_levels``; beyond the paper).
 
 The transport law routes robots along shortest paths of a coarse grid
-(:class:`~adoc_cvx.control.GeodesicFields`). Shortest paths from many starts meet at the
-corners of obstacles, so with many robots the few cells at a corner fill up, the safety layer
-holds the robots there back and a queue forms, while the rest of the passage stays empty: the
-fields price length, and a queue costs time. Delay pricing measures each coarse cell's delay
-from the steps the safety layer shortened and lets the fields price it, the cost of a route
-becoming its travel time at the speeds the robots achieve (a Wardrop equilibrium's cost; the
-speed field of continuum crowds, Treuille et al. 2006, measured instead of modelled).
+(:class:`~adoc_cvx.control.geodesic_fields.GeodesicFields`). Shortest paths from many starts
+meet at the corners of obstacles, so with many robots the few cells at a corner fill up, the
+safety layer holds the robots there back and a queue forms, while the rest of the passage
+stays empty: the fields price length, and a queue costs time. Delay pricing measures each
+coarse cell's delay from the steps the safety layer shortened and lets the fields price it,
+the cost of a route becoming its travel time at the speeds the robots achieve (a Wardrop
+equilibrium's cost; the speed field of continuum crowds, Treuille et al. 2006, measured
+instead of modelled).
 
 * **Observation.** For each robot the law sent a step at its last call (of length
   :math:`\ell_i > 0`), the achieved fraction :math:`a_i = |p_i - p_i^{prev}| / \ell_i`, clipped
@@ -18,8 +19,8 @@ speed field of continuum crowds, Treuille et al. 2006, measured instead of model
   A queue's waiting time per cell is the same number: with a share :math:`1 - a` of its
   robots held, a cell's throughput is :math:`a` of the free flow's.
 * **Memory.** An exponential average at the rate :math:`\alpha = \min(1, v\Delta t / s)`
-  per step (:math:`s` the coarse cell): one cell crossing time. Cells without an observation
-  decay toward 0 at the same rate.
+  per step (:math:`s` the coarse cell, ``control.path_grid``): one cell crossing time.
+  Cells without an observation decay toward 0 at the same rate.
 * **Levels.** The delay is priced in whole multiples of ``delay_levels`` crossing times
   (rounded down): a cell's cost is multiplied by ``1 + level``, smaller delays are not
   priced, and the fields are rebuilt only when a cell changes level. Without bodies the

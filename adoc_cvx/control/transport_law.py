@@ -13,8 +13,9 @@ a straight line where the way is clear and along the shortest path of a coarse g
 transit the target points are pulled halfway to the means (``TRANSIT_SPREAD``). Steps are
 projected against :math:`m_k` dilated by ``clearance_cells`` like the APF's
 (:func:`~adoc_cvx.control.project_steps`). There is no robot-robot term: crowding is
-resolved by the simulator's safety layer, and the geodesic costs and paths price the delays
-it causes (``delay_levels``, :mod:`adoc_cvx.control.delays`), so robots route around queues.
+resolved by the simulator's safety layer; with ``delay_levels`` > 0 (off by default) the
+geodesic costs and paths also price the delays it causes (:mod:`adoc_cvx.control.delays`),
+so robots route around queues.
 
 Decisions (docs/decisions.md, "control"):
 

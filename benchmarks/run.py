@@ -29,7 +29,7 @@ fixed margins the figures use.
 Delay pricing at scale (``control.delay_levels``, decision "the transport law's fields price
 the delays its robots meet"), written to ``docs/benchmarks/delay_pricing.json``::
 
-    python benchmarks/run.py --queues paper narrow serpentine goals --robots 10000 \
+    python benchmarks/run.py --queues paper narrow serpentine goals clutter --robots 10000 \
         --json docs/benchmarks/delay_pricing.json
 
 runs each scenario, sized to ``--robots`` (``--robot-radius``), for each ``--seeds``, with
@@ -119,14 +119,23 @@ def _queue_run(job: tuple) -> dict:
     t0 = time.perf_counter()
     result = run(cfg)
     m = result.metrics
-    keys = ("status", "steps", "mean_distance_km", "distance_ratio", "time_ratio")
-    keys += ("robots_slowed_fraction", "arrived_fraction_99", "swept_collisions")
+    keys = (
+        "status",
+        "steps",
+        "mean_distance_km",
+        "distance_ratio",
+        "time_ratio",
+        "robots_slowed_fraction",
+        "arrived_fraction_99",
+        "swept_collisions",
+        "separation_violations",
+    )
     return {
         "scenario": scenario,
         "robots": robots,
         "seed": seed,
         "delay_levels": levels,
-        **{k: m.get(k) for k in keys + ("separation_violations",)},
+        **{k: m.get(k) for k in keys},
         "control_ms_per_step": 1e3 * m["timings_s"]["control_s"] / max(m["steps"], 1),
         "wall_s": time.perf_counter() - t0,
     }

@@ -274,7 +274,7 @@ def test_ctrl_c_while_saving_exits_130_without_partial_files(
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(np, "savez_compressed", interrupted)
+    monkeypatch.setattr(np.lib.format, "write_array", interrupted)
     out_dir = tmp_path / "o"
     code, _, err = _main(capsys, "run", config_file, "--out", str(out_dir), "-q")
     assert code == 130 and err == "adoc-cvx: interrupted\n"

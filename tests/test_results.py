@@ -122,11 +122,33 @@ def test_padded_pdfs_with_different_component_counts_round_trip(small_result, tm
         assert data["maps"].dtype == bool and data["maps"].ndim == 3
 
 
+def test_npz_deflates_the_maps_stores_the_numbers_and_is_reproducible(small_result, tmp_path):
+    import zipfile
+
+    small_result.save(tmp_path / "a", figures=False)
+    small_result.save(tmp_path / "b", figures=False)
+    first = (tmp_path / "a" / TRAJECTORIES_FILE).read_bytes()
+    assert first == (tmp_path / "b" / TRAJECTORIES_FILE).read_bytes()  # no timestamps
+    with zipfile.ZipFile(tmp_path / "a" / TRAJECTORIES_FILE) as archive:
+        kinds = {m.filename: m.compress_type for m in archive.infolist()}
+    assert kinds["maps.npy"] == kinds["truth.npy"] == zipfile.ZIP_DEFLATED
+    assert kinds["positions.npy"] == kinds["map_origin.npy"] == zipfile.ZIP_STORED
+    # numpy reads it as its own archive: the same arrays as numpy's compressed writer gives
+    reference = tmp_path / "reference.npz"
+    arrays = results._trajectory_arrays(small_result.sim)
+    np.savez_compressed(reference, **arrays)
+    with np.load(tmp_path / "a" / TRAJECTORIES_FILE) as ours, np.load(reference) as theirs:
+        assert sorted(ours.files) == sorted(theirs.files) == sorted(arrays)
+        for name in arrays:
+            assert ours[name].dtype == theirs[name].dtype
+            np.testing.assert_array_equal(ours[name], theirs[name])
+
+
 def test_failure_while_serialising_leaves_no_file(small_result, tmp_path, monkeypatch) -> None:
     def boom(*args, **kwargs):
         raise OSError("disk full")
 
-    monkeypatch.setattr(results.np, "savez_compressed", boom)
+    monkeypatch.setattr(results, "npz_bytes", boom)
     out = tmp_path / "run"
     with pytest.raises(OSError, match="disk full"):
         small_result.save(out, figures=False)

@@ -71,6 +71,39 @@ def test_assignment_marginals_equal_the_capacities_and_the_cost_is_optimal() -> 
     assert ours == pytest.approx(best, rel=1e-12, abs=1e-9)
 
 
+def test_components_of_no_capacity_get_no_robot_and_the_rest_is_optimal(monkeypatch) -> None:
+    """Components whose weight rounds to no robot are left out of the group transport: they
+    get nobody, the others get their capacities, and the cost is the brute-force optimum
+    over every component (the dropped columns could carry nothing)."""
+    rng = np.random.default_rng(4)
+    grid = open_map()
+    p = rng.uniform((0.2, 0.2), (9.8, 7.8), size=(41, 2))
+    cov = np.array([0.3 * np.eye(2), 0.2 * np.eye(2), 0.2 * np.eye(2), 0.1 * np.eye(2)])
+    means = [[7.0, 2.0], [1.0, 1.0], [3.0, 6.5], [5.0, 4.0]]
+    target = GMM([0.6, 0.004, 0.392, 0.004], means, cov)  # 0.004 * 41 rounds to no robot
+    cap = component_capacities(target.weights, p.shape[0])
+    assert cap.tolist() == [25, 0, 16, 0]
+    shapes = []
+    original = transport_law.exact_transport_plan
+
+    def recording(a, b, cost):
+        shapes.append(np.shape(cost))
+        return original(a, b, cost)
+
+    monkeypatch.setattr(transport_law, "exact_transport_plan", recording)
+    ctrl = TransportController(APFParams(), TrackingParams(switching_cost=0.0))
+    ctrl.step(p, grid, target_pdf=target)
+    assert shapes and all(shape[1] == 2 for shape in shapes)  # the two filled components
+    assert np.array_equal(np.bincount(ctrl.assignment, minlength=4), cap)
+    fields = ctrl._fields
+    mean_cells = fields.nearest_free(fields.cells(target.means))
+    cost = fields.fields(mean_cells)[:, fields.nearest_free(fields.cells(p))].T  # (N, C)
+    slots = np.repeat(np.arange(4), cap)
+    rows, cols = linear_sum_assignment(cost[:, slots])
+    ours = cost[np.arange(p.shape[0]), ctrl.assignment].sum()
+    assert ours == pytest.approx(cost[rows, slots[cols]].sum(), rel=1e-12, abs=1e-9)
+
+
 def _surplus_swarm() -> tuple[np.ndarray, GMM]:
     """19 robots near (1, 2) and 31 near (1, 6) for components of 19.5 and 29.5 robots and a
     one-robot scout at (8, 2): the upper group has a surplus robot to send somewhere."""

@@ -287,7 +287,12 @@ class TransportController:
         components)."""
         if counts.size < WARM_START_MIN_GROUPS:
             self._duals = None
-            return exact_transport_plan(counts, capacity, cost)
+            # a component of no capacity takes no robot: the transport without its column
+            # has the same optima (and a smaller network for the simplex)
+            filled = np.flatnonzero(capacity > 0)
+            plan = np.zeros(cost.shape)
+            plan[:, filled] = exact_transport_plan(counts, capacity[filled], cost[:, filled])
+            return plan
         last = self._duals
         solved = warm_transport_plan(
             counts,

@@ -42,6 +42,7 @@ import io
 import json
 import math
 import os
+import zipfile
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -168,6 +169,33 @@ def _trajectory_arrays(result: Any) -> dict[str, np.ndarray]:
     }
 
 
+def npz_bytes(arrays: Mapping[str, Any]) -> bytes:
+    """The ``.npz`` archive of ``arrays`` (read by :func:`numpy.load`), boolean arrays
+    deflated and the others stored.
+
+    The map snapshots (bool) shrink about fiftyfold; the float trajectories deflate only
+    to about 77 % of their size, at several times the cost of writing the whole file (paper
+    scenario: 0.20 s for ``numpy.savez_compressed``, 0.05 s this way, 4.4 MB against
+    3.3 MB; docs/decisions.md, "trajectories.npz: the maps deflated, the numbers stored").
+    Every member carries the same fixed date, so the same arrays give the same bytes.
+    """
+    buffer = io.BytesIO()
+    with zipfile.ZipFile(buffer, "w", allowZip64=True) as archive:
+        for name, value in arrays.items():
+            array = np.asanyarray(value)
+            member = zipfile.ZipInfo(f"{name}.npy", date_time=_NPZ_DATE)
+            member.compress_type = (
+                zipfile.ZIP_DEFLATED if array.dtype == bool else zipfile.ZIP_STORED
+            )
+            with archive.open(member, "w", force_zip64=True) as handle:
+                np.lib.format.write_array(handle, array, allow_pickle=False)
+    return buffer.getvalue()
+
+
+#: the date of every member of ``trajectories.npz`` (the earliest a zip file can hold)
+_NPZ_DATE = (1980, 1, 1, 0, 0, 0)
+
+
 def save_run(result: Any, config_yaml: str, out_dir: str | os.PathLike) -> dict[str, Path]:
     """Write a :class:`~adoc_cvx.sim.SimulationResult` to ``out_dir``, all files or none.
 
@@ -192,10 +220,8 @@ def save_run(result: Any, config_yaml: str, out_dir: str | os.PathLike) -> dict[
     missing = [k for k in REQUIRED_METRICS if k not in result.metrics]
     if missing:
         raise ValueError(f"result.metrics lacks the keys {missing}")
-    buffer = io.BytesIO()
-    np.savez_compressed(buffer, **_trajectory_arrays(result))
     files = {
-        TRAJECTORIES_FILE: buffer.getvalue(),
+        TRAJECTORIES_FILE: npz_bytes(_trajectory_arrays(result)),
         CONFIG_FILE: config_yaml.encode("utf-8"),
         REPLANS_FILE: _json_bytes(list(result.replan_records)),
         METRICS_FILE: _json_bytes(result.metrics),

@@ -22,7 +22,8 @@ refuses a directory without it.
     ``planned_weights`` (P, C) / ``planned_means`` (P, C, 2) / ``planned_covariances``
     (P, C, 2, 2) padded to the largest component count C; the map snapshots (at step 0, at
     every replan and at the end) ``map_steps`` (M,), ``maps`` (M, ny, nx) bool; ``truth``,
-    ``prior`` (ny, nx) bool; ``map_resolution``, ``map_origin``.
+    ``prior`` (ny, nx) bool; ``map_resolution``, ``map_origin``. The boolean arrays are
+    deflated and the others stored (:func:`npz_bytes`).
 
 ``config.yaml``
     The resolved configuration (:func:`adoc_cvx.config.dump_config`); ``load_config`` reads
@@ -34,6 +35,7 @@ refuses a directory without it.
 Decisions (docs/decisions.md, "io, api and CLI"):
 
 * all-or-nothing result directories
+* trajectories.npz: the maps deflated, the numbers stored
 """
 
 from __future__ import annotations

@@ -221,3 +221,23 @@ def test_free_neighbours_are_the_moves_of_the_grid_graph() -> None:
         edges |= set(np.flatnonzero(graph[:, cell].toarray().ravel()))
         allowed = {int(nr[k, m] * cx + nc[k, m]) for m in range(8) if valid[k, m]}
         assert allowed == edges
+
+
+def test_flat_cells_is_the_clamped_row_major_cell_of_each_point() -> None:
+    """Against the definition, cell by cell: the cell whose square holds the point, the
+    index truncated toward zero and clamped to the grid (points outside, on either side)."""
+    from adoc_cvx.planning.grid_paths import flat_cells
+
+    rng = np.random.default_rng(7)
+    shape, origin, res = (13, 17), (-1.5, 2.0), 0.25
+    points = rng.uniform((-3.0, 0.0), (4.0, 6.0), size=(500, 2))
+    got = flat_cells(points, origin, res, shape)
+    for (x, y), cell in zip(points, got, strict=True):
+        col = min(max(int((x - origin[0]) / res), 0), shape[1] - 1)
+        row = min(max(int((y - origin[1]) / res), 0), shape[0] - 1)
+        assert cell == row * shape[1] + col
+    inside = (points[:, 0] > origin[0]) & (points[:, 1] > origin[1])
+    inside &= (points[:, 0] < origin[0] + shape[1] * res) & (
+        points[:, 1] < origin[1] + shape[0] * res
+    )
+    assert inside.any() and (~inside).any()

@@ -10,7 +10,7 @@ from scipy import ndimage, sparse
 from scipy.sparse import csgraph
 
 from adoc_cvx.planning import grid_graph
-from adoc_cvx.planning.grid_paths import coarsen_cells, free_neighbours
+from adoc_cvx.planning.grid_paths import coarsen_cells, flat_cells, free_neighbours
 from adoc_cvx.world import OccupancyGrid
 
 __all__ = ["GeodesicFields"]
@@ -117,10 +117,7 @@ class GeodesicFields:
         self._buffer = np.zeros((0, self._blocked.size))
 
     def cells(self, points: np.ndarray) -> np.ndarray:
-        cy, cx = self.shape
-        c = np.clip(((points[:, 0] - self.origin[0]) / self.res).astype(np.intp), 0, cx - 1)
-        r = np.clip(((points[:, 1] - self.origin[1]) / self.res).astype(np.intp), 0, cy - 1)
-        return r * cx + c
+        return flat_cells(points, self.origin, self.res, self.shape)
 
     def nearest_free(self, cells: np.ndarray) -> np.ndarray:
         """Blocked cells replaced by the nearest free one (a goal next to a wall)."""

@@ -271,7 +271,7 @@ def _conflicts(pairs: _Pairs, steps: np.ndarray) -> np.ndarray:
     rel_sq = _dot(rel, rel)
     along = _dot(pairs.offset, rel)
     with np.errstate(divide="ignore", invalid="ignore"):
-        t = np.where(rel_sq > 0, np.clip(-along / rel_sq, 0.0, 1.0), 0.0)
+        t = np.where(rel_sq > 0, np.minimum(np.maximum(-along / rel_sq, 0.0), 1.0), 0.0)
     closest = pairs.offset + t[:, None] * rel
     return _dot(closest, closest) < pairs.limit_sq
 

@@ -57,7 +57,7 @@ from scipy import ndimage, sparse
 from scipy.sparse import csgraph
 
 from adoc_cvx.ot import GMM
-from adoc_cvx.planning.grid_paths import GridGraphs, coarse_occupancy
+from adoc_cvx.planning.grid_paths import GridGraphs, coarse_occupancy, flat_cells
 from adoc_cvx.world import OccupancyGrid
 
 __all__ = ["ScoutPlan", "scout_points", "with_scouts"]
@@ -296,10 +296,7 @@ class _Fields:
         return self._route_hits
 
     def cells(self, points: np.ndarray) -> np.ndarray:
-        cy, cx = self.shape
-        c = np.clip(((points[:, 0] - self.origin[0]) / self.cell).astype(np.intp), 0, cx - 1)
-        r = np.clip(((points[:, 1] - self.origin[1]) / self.cell).astype(np.intp), 0, cy - 1)
-        return r * cx + c
+        return flat_cells(points, self.origin, self.cell, self.shape)
 
     def still_open(self, points: np.ndarray, cells: np.ndarray, pinch: np.ndarray) -> np.ndarray:
         """Whether each scout point is still to be visited (a frontier target stays until it

@@ -60,11 +60,16 @@ def test_assignment_marginals_equal_the_capacities_and_the_cost_is_optimal() -> 
     ctrl.step(p, grid, target_pdf=target)
     cap = component_capacities(target.weights, p.shape[0])
     assert np.array_equal(np.bincount(ctrl.assignment, minlength=3), cap)
-    # brute force: the same geodesic costs, one column per robot slot
+    assert_brute_force_optimal(ctrl, p, target, cap)
+
+
+def assert_brute_force_optimal(ctrl, p, target: GMM, cap: np.ndarray) -> None:
+    """The law's assignment costs what the best one does: the same geodesic costs, one
+    column per robot slot, solved by ``linear_sum_assignment``."""
     fields = ctrl._fields
     mean_cells = fields.nearest_free(fields.cells(target.means))
     cost = fields.fields(mean_cells)[:, fields.nearest_free(fields.cells(p))].T  # (N, C)
-    slots = np.repeat(np.arange(3), cap)
+    slots = np.repeat(np.arange(cap.size), cap)
     rows, cols = linear_sum_assignment(cost[:, slots])
     best = cost[rows, slots[cols]].sum()
     ours = cost[np.arange(p.shape[0]), ctrl.assignment].sum()
@@ -95,13 +100,7 @@ def test_components_of_no_capacity_get_no_robot_and_the_rest_is_optimal(monkeypa
     ctrl.step(p, grid, target_pdf=target)
     assert shapes and all(shape[1] == 2 for shape in shapes)  # the two filled components
     assert np.array_equal(np.bincount(ctrl.assignment, minlength=4), cap)
-    fields = ctrl._fields
-    mean_cells = fields.nearest_free(fields.cells(target.means))
-    cost = fields.fields(mean_cells)[:, fields.nearest_free(fields.cells(p))].T  # (N, C)
-    slots = np.repeat(np.arange(4), cap)
-    rows, cols = linear_sum_assignment(cost[:, slots])
-    ours = cost[np.arange(p.shape[0]), ctrl.assignment].sum()
-    assert ours == pytest.approx(cost[rows, slots[cols]].sum(), rel=1e-12, abs=1e-9)
+    assert_brute_force_optimal(ctrl, p, target, cap)
 
 
 def _surplus_swarm() -> tuple[np.ndarray, GMM]:

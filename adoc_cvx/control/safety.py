@@ -184,7 +184,7 @@ def _origin_to_edge_sq(start: np.ndarray, edge: np.ndarray) -> np.ndarray:
     """Squared distance from the origin to the segments ``start + tau * edge``, tau in [0, 1]."""
     edge_sq = _dot(edge, edge)
     tau = np.divide(-_dot(start, edge), edge_sq, out=np.zeros_like(edge_sq), where=edge_sq > 0)
-    closest = start + np.clip(tau, 0.0, 1.0)[:, None] * edge
+    closest = start + np.minimum(np.maximum(tau, 0.0), 1.0)[:, None] * edge
     return _dot(closest, closest)
 
 
@@ -242,8 +242,8 @@ def _candidate_pairs(
     tree = cKDTree(p + 0.5 * d, balanced_tree=False)
     pairs = tree.query_pairs(separation + longest, output_type="ndarray")
     i, j = (pairs[:, 0], pairs[:, 1]) if pairs.size else (empty, empty)
-    offset = np.take(p, j, axis=0) - np.take(p, i, axis=0)
     if i.size <= (FILTER_MIN_PAIRS if filter_min_pairs is None else filter_min_pairs):
+        offset = np.take(p, j, axis=0) - np.take(p, i, axis=0)
         return _Pairs(i, j, offset, np.minimum(separation**2, _dot(offset, offset)))
     with np.errstate(divide="ignore", invalid="ignore"):
         normal = np.where(length[:, None] > 0, d[:, ::-1] * [-1.0, 1.0] / length[:, None], 0.0)

@@ -153,3 +153,38 @@ def test_queue_runs_compare_delay_pricing_off_and_on_per_scenario_and_seed() -> 
     direct = run(module._with_max_steps(with_overrides(sized, seed=1), 40)).metrics
     assert rows[2]["steps"] == direct["steps"]
     assert rows[2]["mean_distance_km"] == direct["mean_distance_km"]
+
+
+def test_part_timings_nest_restore_and_repeat_the_same_run() -> None:
+    """``benchmarks/parts.py``: the parts of a short run, each counted once per call; the
+    nested ones within their parents; the wrapped functions restored afterwards; repeated
+    runs are the same run."""
+    import importlib.util
+    from pathlib import Path
+
+    import adoc_cvx.sim.loop as loop
+    from adoc_cvx.control import TransportController
+
+    script = Path(__file__).resolve().parents[1] / "benchmarks" / "parts.py"
+    spec = importlib.util.spec_from_file_location("parts_benchmark", script)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    before = (loop.enforce_safety, TransportController.step)
+    out = module.part_timings("small", 2, max_steps=12)
+    assert (loop.enforce_safety, TransportController.step) == before
+    parts = out["parts"]
+    assert out["same_positions"] and out["steps"] == 12 and len(out["runs_s"]) == 2
+    for name in ("target", "planner", "scouts", "control", "mapping", "safety", "arrival"):
+        assert parts[name]["calls"] == 12, name
+    assert parts["set_up"]["calls"] == parts["metrics"]["calls"] == 1
+    assert parts["lp"]["calls"] == parts["replans"]["calls"] >= 1
+    for inner, outer in (
+        ("lp", "replans"),
+        ("planner", "target"),
+        ("scouts", "target"),
+        ("control_dijkstra_rows", "control"),
+        ("sensing", "mapping"),
+    ):
+        assert parts[inner]["seconds"] <= parts[outer]["seconds"], (inner, outer)
+    top = ("set_up", "target", "control", "mapping", "safety", "arrival", "metrics")
+    assert sum(parts[n]["seconds"] for n in top) <= out["run_s"] * 1.001

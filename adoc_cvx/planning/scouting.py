@@ -195,9 +195,12 @@ class _Fields:
         #: rows of distances to a goal on the pessimistic map, computed on demand
         #: (:meth:`pessimistic_distance`) and dropped when that map or m_k changes
         self._pessimistic_rows: dict[int, tuple[float, np.ndarray]] = {}
+        #: rows of distances on earlier pessimistic maps of this m_k that blocked every cell
+        #: the current one blocks: upper bounds of the current distances where finite
+        self._pessimistic_bounds: dict[int, np.ndarray] = {}
         self._route_hits: np.ndarray | None = None
-        #: (pred_believed, its :func:`_child_trees`), kept while m_k is the same
-        self._trees: tuple[np.ndarray, list] | None = None
+        #: (pred_believed, its :class:`_AncestorTables`), kept while m_k is the same
+        self._trees: tuple[np.ndarray, _AncestorTables] | None = None
         #: the (obstacle map, belief grid, resolution) the coarse maps were made of, and the
         #: (radius, cells near an obstacle of m_k) of the pessimistic map
         self._maps: tuple | None = None
@@ -240,6 +243,7 @@ class _Fields:
                 f.d_believed, f.pred_believed = _distances(f.graphs, believed, f.goal_cells)
                 f.n_updates += 1
                 f._pessimistic_rows, f._route_hits, f._near = {}, None, None
+                f._pessimistic_bounds = {}
             if not np.array_equal(f.optimistic, optimistic.ravel()):
                 f.optimistic = optimistic.ravel()
                 f.d_optimistic, f.pred = _distances(f.graphs, optimistic, f.goal_cells)
@@ -256,7 +260,12 @@ class _Fields:
             pessimistic.flat[f.goal_cells] = False
             f.observed = seen.ravel()
         if not np.array_equal(f.pessimistic, pessimistic.ravel()):
+            opened = f.pessimistic.dtype == bool and not np.any(pessimistic.ravel() > f.pessimistic)
             f.pessimistic = pessimistic.ravel()
+            if opened:  # only cells opened (more sensed): the distances can only shrink
+                f._pessimistic_bounds.update((g, row) for g, (_, row) in f._pessimistic_rows.items())
+            else:
+                f._pessimistic_bounds = {}
             f._pessimistic_rows, f._route_hits = {}, None
         return f
 
@@ -285,11 +294,11 @@ class _Fields:
         (``pred_believed``) enters a cell the pessimistic map blocks or cuts one of its
         corners, shape (L, cells). Where it does not, that path is a path of the
         pessimistic graph too, so d_p = d_b there and no Dijkstra on the pessimistic map is
-        needed (one breadth-first search per goal down the predecessor tree, whose child
-        lists are kept while m_k is the same: :func:`_route_hits`)."""
+        needed (pointer doubling up the predecessor trees, whose ancestor tables are kept
+        while m_k is the same: :func:`_route_hits`)."""
         if self._route_hits is None:
             if self._trees is None or self._trees[0] is not self.pred_believed:
-                self._trees = (self.pred_believed, _child_trees(self.pred_believed))
+                self._trees = (self.pred_believed, _AncestorTables(self.pred_believed, self.shape))
             self._route_hits = _route_hits(
                 self.pred_believed, self.pessimistic, self.shape, self._trees[1]
             )
@@ -330,9 +339,18 @@ class _Fields:
         if finite.any():
             exposed = finite & self.route_hits()[:, cells]
             for goal in np.flatnonzero(exposed.any(axis=1)):  # a goal or two
+                base = np.where(finite[goal], d_b[goal], 0)
+                bound = self._pessimistic_bounds.get(int(goal))
+                if bound is not None and goal not in self._pessimistic_rows:
+                    # an earlier pessimistic map of m_k blocked more: its distances bound
+                    # d_p from above, and where no bound exceeds two cells neither does d_p
+                    at_most = np.where(exposed[goal], bound[cells] - base, 0)
+                    if not np.any(at_most > 2 * self.cell):
+                        risk[goal] = at_most
+                        continue
                 within = float(d_b[goal][exposed[goal]].max()) + 2 * self.cell
                 d_p = self.pessimistic_distance(int(goal), within=within)[cells]
-                risk[goal] = np.where(exposed[goal], d_p - np.where(finite[goal], d_b[goal], 0), 0)
+                risk[goal] = np.where(exposed[goal], d_p - base, 0)
         points, found, pairs, kinds = [], [], [], []
         for goal, i in np.argwhere(saving > 2 * self.cell):  # a handful of pairs
             cell, last = int(cells[i]), -1
@@ -370,55 +388,54 @@ def _route_hits(
     pred: np.ndarray,
     blocked: np.ndarray,
     shape: tuple[int, int],
-    trees: list[tuple[np.ndarray, np.ndarray]] | None = None,
+    tree: _AncestorTables | None = None,
 ) -> np.ndarray:
     """For each goal row of ``pred`` (predecessors toward the goal, < 0 at the goal and
     where unreachable) and each cell, whether its path enters a ``blocked`` cell (flat) or
     makes a diagonal move past a blocked corner, shape (L, cells).
 
     A cell's own step is hit when the cell is blocked or the move to its predecessor cuts a
-    blocked corner; its path is hit when the step of the cell or of one of its ancestors is,
-    i.e. when it descends from a hit step in the tree of ``pred``. One breadth-first search
-    per goal, from a root joined to every hit step, down the tree's child edges
-    (``trees``, :func:`_child_trees` of ``pred``, computed here if not given), finds them.
+    blocked corner; its path is hit when the step of the cell or of one of its ancestors is.
+    By pointer doubling (``tree``, the :class:`_AncestorTables` of ``pred``, made here if not
+    given): after pass k each cell holds whether one of the first 2^(k+1) steps of its path
+    is hit, and the last pass covers every path to its root.
     """
-    n_goals, n = pred.shape
-    cx = shape[1]
-    trees = _child_trees(pred) if trees is None else trees
-    r, c = np.divmod(np.arange(n), cx)
-    hits = np.zeros((n_goals, n), dtype=bool)
-    for goal, (children, indptr) in enumerate(trees):  # a goal or a few
-        parent = pred[goal]
-        has = parent >= 0
-        nr, nc = np.divmod(np.where(has, parent, 0), cx)
-        corner = has & (r != nr) & (c != nc) & (blocked[r * cx + nc] | blocked[nr * cx + c])
-        start = np.flatnonzero(blocked | corner)
-        if start.size == 0:
-            continue
-        tree = sparse.csr_matrix(
-            (
-                np.ones(children.size + start.size),
-                np.concatenate([children, start]),
-                np.append(indptr, children.size + start.size),
-            ),
-            shape=(n + 1, n + 1),
-        )
-        reached = csgraph.breadth_first_order(tree, n, directed=True, return_predecessors=False)
-        hits[goal, reached[reached < n]] = True
-    return hits
+    tree = _AncestorTables(pred, shape) if tree is None else tree
+    hits = np.tile(blocked, pred.shape[0])
+    hits[tree.diagonal] |= blocked[tree.corner_a] | blocked[tree.corner_b]
+    if not hits.any():
+        return hits.reshape(pred.shape)
+    for ancestor in tree.jumps:
+        hits |= hits[ancestor]
+    return hits.reshape(pred.shape)
 
 
-def _child_trees(pred: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Per goal row of ``pred``, the tree's children grouped by parent and the row pointers
-    of its cells (the first ``cells + 1`` of a CSR matrix with one more row to come)."""
-    n = pred.shape[1]
-    trees = []
-    for parent in pred:
-        children = np.flatnonzero(parent >= 0)
-        children = children[np.argsort(parent[children], kind="stable")]
-        counts = np.bincount(parent[children], minlength=n)
-        trees.append((children, np.concatenate([[0], np.cumsum(counts)])))
-    return trees
+class _AncestorTables:
+    """What :func:`_route_hits` needs of ``pred`` (shape (L, cells)), in flat (L * cells)
+    indices: ``jumps[k]``, the 2^k-th ancestor of every cell (a root is its own parent; the
+    last table takes every cell to its root), and the cells whose step to their parent is
+    diagonal (``diagonal``) with the two cells of the corner it passes (``corner_a`` on
+    the cell's row, ``corner_b`` on its parent's, as cells of the map)."""
+
+    def __init__(self, pred: np.ndarray, shape: tuple[int, int]) -> None:
+        n_goals, n = pred.shape
+        cx = shape[1]
+        cell = np.arange(n)
+        parent = np.where(pred >= 0, pred, cell).astype(np.intp)
+        r, c = np.divmod(cell, cx)
+        pr, pc = np.divmod(parent, cx)
+        diagonal = np.flatnonzero((r != pr) & (c != pc))  # flat (goal, cell); roots never
+        at = diagonal % n
+        self.diagonal = diagonal
+        self.corner_a = r[at] * cx + pc.ravel()[diagonal]
+        self.corner_b = pr.ravel()[diagonal] * cx + c[at]
+        step = parent + (np.arange(n_goals) * n)[:, None]
+        self.jumps = [step.ravel()]
+        while True:
+            further = self.jumps[-1][self.jumps[-1]]
+            if np.array_equal(further, self.jumps[-1]):
+                break
+            self.jumps.append(further)
 
 
 def _pessimistic_map(

@@ -192,6 +192,9 @@ class _Fields:
         #: (``pred_believed``) and on the optimistic map (``pred``)
         self.d_believed = self.d_optimistic = np.zeros((0, size))
         self.pred = self.pred_believed = np.zeros((0, size), dtype=np.int32)
+        #: ``d_optimistic`` is of an earlier optimistic map that blocked a subset of the
+        #: current one's cells: a lower bound, made exact when a saving needs it
+        self._optimistic_stale = False
         #: rows of distances to a goal on the pessimistic map, computed on demand
         #: (:meth:`pessimistic_distance`) and dropped when that map or m_k changes
         self._pessimistic_rows: dict[int, tuple[float, np.ndarray]] = {}
@@ -245,9 +248,13 @@ class _Fields:
                 f._pessimistic_rows, f._route_hits, f._near = {}, None, None
                 f._pessimistic_bounds = {}
             if not np.array_equal(f.optimistic, optimistic.ravel()):
+                # closed cells only (a belief sensed occupied): the distances can only grow,
+                # so the last ones bound them from below until a saving needs them exact
+                closed = f.optimistic.dtype == bool and not np.any(f.optimistic > optimistic.ravel())
                 f.optimistic = optimistic.ravel()
-                f.d_optimistic, f.pred = _distances(f.graphs, optimistic, f.goal_cells)
-                f.n_updates += 1
+                f._optimistic_stale = closed and f.d_optimistic.shape[0] == f.goal_cells.size
+                if not f._optimistic_stale:
+                    f._optimistic_distances()
         if observed is None:
             f.observed = np.ones(believed.size, dtype=bool)
             pessimistic = believed
@@ -317,6 +324,23 @@ class _Fields:
         passage = ~self.believed[cells] & ~self.observed[cells]
         return np.where(pinch, passage, belief)
 
+    def _optimistic_distances(self) -> None:
+        """The Dijkstras of the optimistic map (``d_optimistic``, ``pred``), exact."""
+        self.d_optimistic, self.pred = _distances(
+            self.graphs, self.optimistic.reshape(self.shape), self.goal_cells
+        )
+        self.n_updates += 1
+        self._optimistic_stale = False
+
+    def _saving(self, d_b: np.ndarray, cells: np.ndarray) -> np.ndarray:
+        """``d_b - d_o`` at ``cells`` where the optimistic map reaches them, else 0 (inf:
+        cut off on m_k only), shape (L, C); an upper bound while ``d_optimistic`` is a
+        stale lower bound (:meth:`refreshed`), where no bound over two cells means no
+        exact saving over two cells either."""
+        d_o = self.d_optimistic[:, cells]
+        reachable = np.isfinite(d_o)
+        return np.where(reachable, d_b - np.where(reachable, d_o, 0.0), 0.0)
+
     def scout_points(
         self, means: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -325,9 +349,11 @@ class _Fields:
         cells = self.cells(means)
         d_b = self.d_believed[:, cells]  # (L, C)
         finite = np.isfinite(d_b)
+        saving = self._saving(d_b, cells)
+        if self._optimistic_stale and np.any(saving > 2 * self.cell):
+            self._optimistic_distances()  # a bound admits a scout: the exact distances
+            saving = self._saving(d_b, cells)
         d_o = self.d_optimistic[:, cells]
-        reachable = np.isfinite(d_o)
-        saving = np.where(reachable, d_b - np.where(reachable, d_o, 0.0), 0.0)  # inf: cut off
         # of the pairs m_k cuts off, one per goal: the component nearest to it
         cut = np.isinf(saving)
         nearest = np.argmin(np.where(cut, d_o, np.inf), axis=1)

@@ -53,7 +53,7 @@ Decisions (docs/decisions.md, "planning"):
 from __future__ import annotations
 
 import numpy as np
-from scipy import ndimage, sparse
+from scipy import ndimage
 from scipy.sparse import csgraph
 
 from adoc_cvx.ot import GMM
@@ -250,7 +250,9 @@ class _Fields:
             if not np.array_equal(f.optimistic, optimistic.ravel()):
                 # closed cells only (a belief sensed occupied): the distances can only grow,
                 # so the last ones bound them from below until a saving needs them exact
-                closed = f.optimistic.dtype == bool and not np.any(f.optimistic > optimistic.ravel())
+                closed = f.optimistic.dtype == bool and not np.any(
+                    f.optimistic > optimistic.ravel()
+                )
                 f.optimistic = optimistic.ravel()
                 f._optimistic_stale = closed and f.d_optimistic.shape[0] == f.goal_cells.size
                 if not f._optimistic_stale:
@@ -270,7 +272,9 @@ class _Fields:
             opened = f.pessimistic.dtype == bool and not np.any(pessimistic.ravel() > f.pessimistic)
             f.pessimistic = pessimistic.ravel()
             if opened:  # only cells opened (more sensed): the distances can only shrink
-                f._pessimistic_bounds.update((g, row) for g, (_, row) in f._pessimistic_rows.items())
+                f._pessimistic_bounds.update(
+                    (g, row) for g, (_, row) in f._pessimistic_rows.items()
+                )
             else:
                 f._pessimistic_bounds = {}
             f._pessimistic_rows, f._route_hits = {}, None

@@ -26,16 +26,18 @@ several scenarios.
 ``--figures`` times saving each figure of a paper run with constrained layout and with the
 fixed margins the figures use.
 
-Delay pricing at scale (``control.delay_levels``, decision "the transport law's fields price
-the delays its robots meet"), written to ``docs/benchmarks/delay_pricing.json``::
+Delay pricing at scale (``control.delay_levels``, ``control.delay_trigger``, decisions "the
+transport law's fields price the delays its robots meet" and "delay pricing starts when the
+swarm queues"), written to ``docs/benchmarks/delay_pricing.json``::
 
     python benchmarks/run.py --queues paper narrow serpentine goals clutter --robots 10000 \
         --json docs/benchmarks/delay_pricing.json
 
 runs each scenario, sized to ``--robots`` (``--robot-radius``), for each ``--seeds``, with
-delay pricing off and at ``--delay-levels`` (0.5), two runs at a time in worker processes,
-and gives per run T, D/oracle, T/oracle, the share of robots the safety layer slowed and the
-transport law's time per step.
+delay pricing off (``delay_levels`` 0), on from the first step (``delay_trigger`` 0) and as
+configured (the trigger), two runs at a time in worker processes, and gives per run T,
+D/oracle, T/oracle, the share of robots the safety layer slowed, the step pricing started at
+and the transport law's time per step.
 
 Robot radius at scale (``--robot-radius``, default ``density``): the paper's repulsion
 threshold phi = 0.1 km is set for N = 500. In the same region, at fixed phi the number of
@@ -107,17 +109,33 @@ def _scaling_probe(config, robots: int, steps: int, solver: str, rule: str) -> d
 
 
 def _queue_run(job: tuple) -> dict:
-    """One delay-pricing run (``--queues``): (scenario, robots, seed, levels, solver, rule,
-    max_steps)."""
+    """One delay-pricing run (``--queues``): (scenario, robots, seed, mode, solver, rule,
+    max_steps), mode one of :data:`QUEUE_MODES`."""
     from dataclasses import replace
 
-    scenario, robots, seed, levels, solver, rule, max_steps = job
+    from adoc_cvx.control import TransportController
+
+    scenario, robots, seed, mode, solver, rule, max_steps = job
     cfg = with_overrides(_sized(load_config(scenario), robots, solver, rule), seed=seed)
-    cfg = replace(cfg, control=replace(cfg.control, delay_levels=levels))
+    if mode == "off":
+        cfg = replace(cfg, control=replace(cfg.control, delay_levels=0.0))
+    elif mode == "from the first step":
+        cfg = replace(cfg, control=replace(cfg.control, delay_trigger=0.0))
     if max_steps:
         cfg = _with_max_steps(cfg, max_steps)
+    laws: list[TransportController] = []
+    init = TransportController.__init__
+
+    def kept(self, *args, **kwargs):  # the run's law, to read when its pricing started
+        init(self, *args, **kwargs)
+        laws.append(self)
+
+    TransportController.__init__ = kept
     t0 = time.perf_counter()
-    result = run(cfg)
+    try:
+        result = run(cfg)
+    finally:
+        TransportController.__init__ = init
     m = result.metrics
     keys = (
         "status",
@@ -134,39 +152,46 @@ def _queue_run(job: tuple) -> dict:
         "scenario": scenario,
         "robots": robots,
         "seed": seed,
-        "delay_levels": levels,
+        "mode": mode,
+        "delay_levels": cfg.control.delay_levels,
+        "delay_trigger": cfg.control.delay_trigger,
+        "pricing_from_step": laws[-1].pricing_from if laws else None,
         **{k: m.get(k) for k in keys},
         "control_ms_per_step": 1e3 * m["timings_s"]["control_s"] / max(m["steps"], 1),
         "wall_s": time.perf_counter() - t0,
     }
 
 
+#: the delay-pricing settings ``--queues`` compares: off, from the first step, as configured
+QUEUE_MODES = ("off", "from the first step", "triggered")
+
+
 def queue_runs(
     scenarios: list[str],
     robots: int,
     seeds: list[int],
-    levels: float,
     *,
     solver: str = "CLARABEL",
     rule: str = "density",
     max_steps: int | None = None,
     workers: int = 2,
 ) -> list[dict]:
-    """Each scenario x seed with delay pricing off and at ``levels`` (``--queues``), in
-    ``workers`` processes; the rows in that order."""
+    """Each scenario x seed x :data:`QUEUE_MODES` (``--queues``), in ``workers`` processes;
+    the rows in that order."""
     from concurrent.futures import ProcessPoolExecutor
 
     jobs = [
-        (s, robots, seed, lv, solver, rule, max_steps)
+        (s, robots, seed, mode, solver, rule, max_steps)
         for s in scenarios
         for seed in seeds
-        for lv in (0.0, levels)
+        for mode in QUEUE_MODES
     ]
     with ProcessPoolExecutor(max_workers=workers) as pool:
         rows = list(pool.map(_queue_run, jobs))
     for r in rows:
         print(
-            f"{r['scenario']} N={r['robots']} seed {r['seed']} delay_levels {r['delay_levels']:g}: "
+            f"{r['scenario']} N={r['robots']} seed {r['seed']} {r['mode']} "
+            f"(from step {r['pricing_from_step']}): "
             f"{r['status']} T={r['steps']} T/or={r['time_ratio'] or float('nan'):.2f} "
             f"D/or={r['distance_ratio'] or float('nan'):.2f} "
             f"slowed={r['robots_slowed_fraction']:.2f} control {r['control_ms_per_step']:.1f} ms"
@@ -456,7 +481,6 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--queues", nargs="+", metavar="SCENARIO", help="delay pricing at scale")
     parser.add_argument("--robots", type=int, default=10_000, help="with --queues")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0], help="with --queues")
-    parser.add_argument("--delay-levels", type=float, default=0.5, help="with --queues")
     args = parser.parse_args(argv)
     parts = {}
     if args.cli:
@@ -474,7 +498,6 @@ def main(argv: list[str] | None = None) -> int:
             args.queues,
             args.robots,
             args.seeds,
-            args.delay_levels,
             solver=args.solver,
             rule=args.robot_radius,
             max_steps=args.max_steps,

@@ -133,17 +133,19 @@ def test_against_times_this_tree_and_a_revision_side_by_side() -> None:
         bench.inprocess_timings(["no-such-revision"], "small", 1, max_steps=5)
 
 
-def test_queue_runs_compare_delay_pricing_off_and_on_per_scenario_and_seed() -> None:
-    """``--queues``: one row per scenario x seed x (off, levels), in that order; the off row
-    is the sized scenario's own run (the same T and D as running it directly)."""
+def test_queue_runs_compare_delay_pricing_off_from_the_start_and_triggered() -> None:
+    """``--queues``: one row per scenario x seed x mode, in that order; the triggered row is
+    the sized scenario's own run (the same T and D as running it directly), which within 40
+    steps (under the trigger's 100-step window) prices nothing, as the off row."""
     module = _run_script()
-    rows = module.queue_runs(["small"], 120, [0, 1], 0.5, max_steps=40, workers=2)
-    assert [(r["seed"], r["delay_levels"]) for r in rows] == [
-        (0, 0.0),
-        (0, 0.5),
-        (1, 0.0),
-        (1, 0.5),
+    rows = module.queue_runs(["small"], 120, [0, 1], max_steps=40, workers=2)
+    assert [(r["seed"], r["mode"], r["pricing_from_step"]) for r in rows] == [
+        (seed, mode, 0 if mode == "from the first step" else None)
+        for seed in (0, 1)
+        for mode in ("off", "from the first step", "triggered")
     ]
+    assert [r["delay_levels"] for r in rows[:3]] == [0.0, 0.5, 0.5]
+    assert [r["delay_trigger"] for r in rows[:3]] == [0.45, 0.0, 0.45]
     assert all(r["robots"] == 120 and r["steps"] == 40 for r in rows)
     assert all(r["swept_collisions"] == 0 and r["control_ms_per_step"] > 0 for r in rows)
     from adoc_cvx.api import run
@@ -151,8 +153,9 @@ def test_queue_runs_compare_delay_pricing_off_and_on_per_scenario_and_seed() -> 
 
     sized = module._sized(load_config("small"), 120, "CLARABEL", "density")
     direct = run(module._with_max_steps(with_overrides(sized, seed=1), 40)).metrics
-    assert rows[2]["steps"] == direct["steps"]
-    assert rows[2]["mean_distance_km"] == direct["mean_distance_km"]
+    for row in (rows[3], rows[5]):
+        assert row["steps"] == direct["steps"]
+        assert row["mean_distance_km"] == direct["mean_distance_km"]
 
 
 def test_part_timings_nest_restore_and_repeat_the_same_run() -> None:

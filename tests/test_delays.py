@@ -122,7 +122,7 @@ def test_a_queue_in_one_gap_sends_the_next_robot_through_the_other(levels: float
     queue = np.array([[4.5 + x, 6.0 + y] for x in cells for y in cells])
     p = np.vstack([[[3.0, 4.5]], queue])
     goal = GMM([1.0], [[8.0, 6.5]], [0.01 * np.eye(2)])
-    law = TransportController(APFParams(), TrackingParams(delay_levels=levels))
+    law = TransportController(APFParams(), TrackingParams(delay_levels=levels, delay_trigger=0))
     first = law.step(p, grid, target_pdf=goal)
     assert first.velocities[0, 1] > 0  # toward gap A
     for _ in range(5):
@@ -146,8 +146,52 @@ def test_without_bodies_nothing_is_priced() -> None:
         runs = []
         for levels in (0.5, 0.0):
             raw["control"]["delay_levels"] = levels
+            raw["control"]["delay_trigger"] = 0.0  # from the first step
             runs.append(run_config(load_config(raw)).positions)
         assert (runs[0].shape == runs[1].shape and np.array_equal(runs[0], runs[1])) is same
+
+
+@pytest.mark.parametrize(("trigger", "starts"), [(0.99, 99), (0.995, 100), (1.0, None)])
+def test_pricing_starts_when_the_held_back_share_over_the_window_reaches_the_trigger(
+    trigger: float, starts: int | None
+) -> None:
+    """The queue of the two-gap test, held for good: every robot is held back from the second
+    step on (share 1; 0 at the first, when no step was sent). The mean over the last
+    QUEUE_WINDOW = 100 steps is 0.99 at step 99 and 1 from step 100, so pricing starts at 99
+    for a trigger of 0.99, at 100 for 0.995, and not within 100 steps for 1; before it the
+    law moves every robot as the law without pricing, and turns the robot to gap B after."""
+    from adoc_cvx.control.transport_law import QUEUE_WINDOW
+
+    assert QUEUE_WINDOW == 100
+    grid = _two_gaps()
+    cells = (np.arange(4) + 0.5) * 0.25
+    p = np.vstack([[[3.0, 4.5]], [[4.5 + x, 6.0 + y] for x in cells for y in cells]])
+    goal = GMM([1.0], [[8.0, 6.5]], [0.01 * np.eye(2)])
+    law = TransportController(APFParams(), TrackingParams(delay_trigger=trigger))
+    plain = TransportController(APFParams(), TrackingParams(delay_levels=0.0))
+    for step in range(QUEUE_WINDOW + 8 if starts else QUEUE_WINDOW):
+        out, ref = law.step(p, grid, target_pdf=goal), plain.step(p, grid, target_pdf=goal)
+        if starts is None or step < starts:
+            assert law.pricing_from is None and law.n_repricings == 0
+            np.testing.assert_array_equal(out.new_positions, ref.new_positions)
+        else:
+            assert law.pricing_from == starts
+    if starts is not None:
+        assert law.n_repricings >= 1
+        assert out.velocities[0, 1] < 0 < ref.velocities[0, 1]  # gap B, against gap A
+
+
+def test_delay_trigger_zero_prices_from_the_first_step_and_levels_zero_never() -> None:
+    assert TransportController(APFParams(), TrackingParams(delay_trigger=0)).pricing_from == 0
+    off = TrackingParams(delay_levels=0.0, delay_trigger=0)
+    assert TransportController(APFParams(), off).pricing_from is None
+
+
+def test_delay_trigger_is_validated_with_its_key() -> None:
+    raw = config_to_dict(load_config("small"))
+    raw["control"]["delay_trigger"] = 1.5
+    with pytest.raises(ConfigError, match=r"control\.delay_trigger.*\[0, 1\]"):
+        load_config(raw)
 
 
 def test_delay_levels_is_validated_with_its_key() -> None:

@@ -312,7 +312,7 @@ def test_separation_steering_turns_closing_robots_sideways_and_held_back_robots_
     direction = np.array([[s, s], [-s, s], [0, 1], [0, 1], [0, 1], [0, 1], [0, 1]], float)
     moving = np.array([True, True, True, True, False, True, True])
     steer = TransportController(APFParams(), TrackingParams(separation=1.0))
-    out = steer._separated(p, direction, moving)
+    out = steer._separated(p, direction, moving, steer._held_back(p))
     np.testing.assert_allclose(np.linalg.norm(out, axis=1), 1.0)
     assert out[0, 0] < direction[0, 0] and out[1, 0] > direction[1, 0]  # apart along x
     np.testing.assert_array_equal(out[2], direction[2])  # no neighbour within rho_robot
@@ -325,15 +325,16 @@ def test_separation_steering_turns_closing_robots_sideways_and_held_back_robots_
     # the safety layer held robot 5 back at the last step: the whole push of robot 6
     steer._sent = p.copy()
     steer._sent[5, 1] += 0.05
-    held = steer._separated(p, direction, moving)
+    held = steer._separated(p, direction, moving, steer._held_back(p))
     np.testing.assert_allclose(held[5], np.array([-0.5, 1.0]) / np.hypot(0.5, 1.0))
     np.testing.assert_array_equal(held[6], direction[6])
     diagonal = direction.copy()
     diagonal[5] = [s, s]  # toward 6 as well: the push is not cut to the part across it
-    held = steer._separated(p, diagonal, moving)
+    held = steer._separated(p, diagonal, moving, steer._held_back(p))
     np.testing.assert_allclose(held[5], np.array([s - 0.5, s]) / np.hypot(s - 0.5, s))
     off = TransportController(APFParams(), TrackingParams(separation=0.0))
-    np.testing.assert_array_equal(off._separated(p, direction, moving), direction)
+    unheld = off._held_back(p)
+    np.testing.assert_array_equal(off._separated(p, direction, moving, unheld), direction)
 
 
 def test_warm_started_group_transport_keeps_the_marginals_and_the_optimum(monkeypatch) -> None:

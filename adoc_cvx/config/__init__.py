@@ -174,10 +174,13 @@ Control (:class:`~adoc_cvx.control.APFParams`; ``robots.speed`` and ``time.dt`` 
 ``control.separation`` = ``1.0``
     Weight of the sideways separation steering away from the robots within ``rho_robot``
     that a robot is closing in on (``transport``).
-``control.delay_levels`` = ``0``
-    Delay pricing (off at 0): the geodesic fields multiply each coarse cell's cost by 1 + its
-    measured delay (crossing times) rounded down to a multiple of this (``transport``; 0.5
-    for swarms that queue at passages).
+``control.delay_levels`` = ``0.5``
+    Delay pricing (off at 0): once ``delay_trigger`` is met the geodesic fields multiply
+    each coarse cell's cost by 1 + its measured delay (crossing times) rounded down to a
+    multiple of this (``transport``).
+``control.delay_trigger`` = ``0.45``
+    The share of robots the safety layer held back, averaged over the last 100 steps, from
+    which delay pricing runs (0: from the first step; ``transport``).
 ``control.gamma`` = ``1``
     :math:`\gamma` (53) (the paper's 0.85 over-fills the heaviest goal components).
 ``control.rho_obstacle`` = ``0.3``

@@ -46,7 +46,7 @@ Modules
                        next path cells
 ``delays``             :class:`~adoc_cvx.control.delays.DelayMap`: delay pricing, each
                        coarse cell's measured delay that the transport law's fields price
-                       (``control.delay_levels``)
+                       (``control.delay_levels``, from ``control.delay_trigger`` on)
 ``laws``               :func:`make_controller`: ``transport``, ``apf`` (the paper's APF,
                        no rules beyond it), ``apf-assisted`` (with them)
 ``safety``             :func:`enforce_safety`, :class:`SafetyParams`: robot bodies and

@@ -13,9 +13,9 @@ a straight line where the way is clear and along the shortest path of a coarse g
 transit the target points are pulled halfway to the means (``TRANSIT_SPREAD``). Steps are
 projected against :math:`m_k` dilated by ``clearance_cells`` like the APF's
 (:func:`~adoc_cvx.control.project_steps`). There is no robot-robot term: crowding is
-resolved by the simulator's safety layer; with ``delay_levels`` > 0 (off by default) the
-geodesic costs and paths also price the delays it causes (:mod:`adoc_cvx.control.delays`),
-so robots route around queues.
+resolved by the simulator's safety layer; once it holds back a large share of the swarm for
+long (``delay_trigger``: a queue, not a passing crowd) the geodesic costs and paths also price
+the delays it causes (:mod:`adoc_cvx.control.delays`), so robots route around queues.
 
 Decisions (docs/decisions.md, "control"):
 
@@ -24,6 +24,7 @@ Decisions (docs/decisions.md, "control"):
 * the transport law's group transport is warm-started from 2000 groups on
 * the transport law serves the scouts first, by their nearest robots
 * the transport law's fields price the delays its robots meet (`control.delay_levels`)
+* delay pricing starts when the swarm queues (`control.delay_trigger`)
 
 Symbols
 -------
@@ -86,6 +87,11 @@ TRANSIT_SPREAD = 0.5
 #: from this many robot groups on, the group transport starts from the last step's dual
 #: potentials of the components (same optimum; docs/decisions.md, "control")
 WARM_START_MIN_GROUPS = 2000
+#: steps over which the share of robots the safety layer held back is averaged for
+#: ``delay_trigger``: about an hour, twenty crossings of a coarse cell, which a crowd passing
+#: a gap does not fill and a queue does (docs/decisions.md, "delay pricing starts when the
+#: swarm queues")
+QUEUE_WINDOW = 100
 
 
 @dataclass(frozen=True)
@@ -117,12 +123,20 @@ class TrackingParams:
         close in (:meth:`TransportController._separated`), so robots pass each other
         instead of waiting in the safety layer. 0 disables it.
     delay_levels : float
-        Delay pricing, >= 0 (:mod:`adoc_cvx.control.delays`): the geodesic fields multiply
-        each coarse cell's cost by ``1 + level``, its measured delay (extra crossing times
-        the robots the law sent through it needed, from the steps the safety layer
-        shortened) rounded down to a multiple of ``delay_levels``, so the fields give travel
-        times and new robots route around queues. 0 (the default) disables it; 0.5 is the
-        measured setting for swarms that queue at passages (docs/decisions.md).
+        Delay pricing, >= 0 (:mod:`adoc_cvx.control.delays`): once ``delay_trigger`` is met
+        the geodesic fields multiply each coarse cell's cost by ``1 + level``, its measured
+        delay (extra crossing times the robots the law sent through it needed, from the
+        steps the safety layer shortened) rounded down to a multiple of ``delay_levels``, so
+        the fields give travel times and new robots route around queues. 0 disables it; 0.5
+        (the default) is the measured setting for swarms that queue at passages
+        (docs/decisions.md).
+    delay_trigger : float
+        In [0, 1]: delay pricing starts (and stays on) at the first step where the share of
+        robots the safety layer held back, averaged over the last :data:`QUEUE_WINDOW` steps,
+        reaches this; 0 starts it at the first step. The default 0.45 lies between the
+        largest such average of the efficiency suite's ADOC runs (N <= 3,000), where pricing
+        lengthened the routes, and the smallest of the N = 10,000 runs where it shortened
+        the times (docs/decisions.md, "delay pricing starts when the swarm queues").
     """
 
     law: ControlLaw = "transport"
@@ -131,7 +145,8 @@ class TrackingParams:
     path_grid: float = 0.25
     target_quantile: float = 0.9
     separation: float = 1.0
-    delay_levels: float = 0.0
+    delay_levels: float = 0.5
+    delay_trigger: float = 0.45
 
     def __post_init__(self) -> None:
         check = Checks(self)
@@ -142,6 +157,7 @@ class TrackingParams:
         check.number("target_quantile", rule="must be in (0, 1)", test=lambda v: 0 < v < 1)
         check.number("separation", rule="must be >= 0", test=lambda v: v >= 0)
         check.number("delay_levels", rule="must be >= 0", test=lambda v: v >= 0)
+        check.number("delay_trigger", rule="must be in [0, 1]", test=lambda v: 0 <= v <= 1)
         check.done()
 
 
@@ -210,6 +226,11 @@ class TransportController:
             )
             if self.tracking.delay_levels > 0
             else None
+        )
+        self._held_shares = np.zeros(QUEUE_WINDOW)  # the last steps' held-back shares, a ring
+        #: the step from which delay pricing runs (``delay_trigger``; None: not yet, or never)
+        self.pricing_from: int | None = (
+            0 if self._delays is not None and self.tracking.delay_trigger == 0 else None
         )
         self.assignment: np.ndarray | None = None
         self.n_switches = 0
@@ -355,6 +376,8 @@ class TransportController:
             return ControlStep(empty, np.zeros(0, bool), empty, 0, np.zeros(0, bool), 0.0, 0.0)
         self._fields.update(obstacle_map)
         cells = self._fields.nearest_free(self._fields.cells(p))
+        held = self._held_back(p)
+        self._watch_queue(held)
         self._price_delays(p, cells)
         mean_rows = self._fields.rows(
             self._fields.nearest_free(self._fields.cells(target_pdf.means))
@@ -371,7 +394,7 @@ class TransportController:
         self._steps += 1
         goal = self.target_points(target_pdf, assignment, n, final=final_target)
         direction, reach = self._directions(p, goal, target_pdf, (mean_rows, cells), assignment)
-        direction = self._separated(p, direction, reach > 0.5 * self.params.step_length)
+        direction = self._separated(p, direction, reach > 0.5 * self.params.step_length, held)
         # the paper's constant speed, as for target points (decision 12): a full step unless
         # the robot is within half a step of its target point
         ell = self.params.step_length
@@ -384,7 +407,9 @@ class TransportController:
         after = float(np.linalg.norm(goal - new, axis=1).mean())
         return ControlStep(velocities, moving, new, int(projected.sum()), projected, before, after)
 
-    def _separated(self, p: np.ndarray, direction: np.ndarray, moving: np.ndarray) -> np.ndarray:
+    def _separated(
+        self, p: np.ndarray, direction: np.ndarray, moving: np.ndarray, held: np.ndarray
+    ) -> np.ndarray:
         """The moving robots' unit directions turned away from their neighbours within
         ``rho_robot`` (separation steering, :class:`TrackingParams`); shape (N, 2).
 
@@ -425,18 +450,29 @@ class TransportController:
 
         closing_push = summed(push * np.clip(closing, 0.0, 1.0)[:, None])
         across = closing_push - (closing_push * direction).sum(axis=1)[:, None] * direction
-        held = self._held_back(p)
         away = np.where(held[:, None], summed(push), across) if held.any() else across
         steered = direction + weight * away
         norm = np.linalg.norm(steered, axis=1)
         unit = np.where(norm[:, None] > 0, steered / np.maximum(norm, 1e-300)[:, None], 0.0)
         return np.where(moving[:, None], unit, direction)
 
+    def _watch_queue(self, held: np.ndarray) -> None:
+        """Record this step's held-back share (``held``: :meth:`_held_back`) and start delay
+        pricing once its mean over the last :data:`QUEUE_WINDOW` steps reaches
+        ``delay_trigger``."""
+        if self._delays is None or self.pricing_from is not None:
+            return
+        self._held_shares[self._steps % QUEUE_WINDOW] = held.mean() if held.size else 0.0
+        full = self._steps + 1 >= QUEUE_WINDOW
+        if full and self._held_shares.mean() >= self.tracking.delay_trigger:
+            self.pricing_from = self._steps
+
     def _price_delays(self, p: np.ndarray, cells: np.ndarray) -> None:
         """Fold the last step's achieved fractions into the delay map and let the fields
-        price it (delay pricing, :mod:`adoc_cvx.control.delays`); nothing on the first step,
-        when N changed or with ``delay_levels`` 0."""
-        if self._delays is None:
+        price it (delay pricing, :mod:`adoc_cvx.control.delays`); nothing before
+        ``delay_trigger`` is met, on the first step, when N changed or with ``delay_levels``
+        0."""
+        if self._delays is None or self.pricing_from is None:
             return
         start, sent = self._start, self._sent
         if start is None or start.shape != p.shape:

@@ -1,5 +1,6 @@
 r"""Delay pricing: the transport law's fields measure travel time at the speeds the robots
-achieve (``control.delay_levels``; beyond the paper).
+achieve (``control.delay_levels``; beyond the paper), from the step the swarm queues
+(``control.delay_trigger``, :class:`~adoc_cvx.control.transport_law.TrackingParams`).
 
 The transport law routes robots along shortest paths of a coarse grid
 (:class:`~adoc_cvx.control.geodesic_fields.GeodesicFields`). Shortest paths from many starts

@@ -412,3 +412,55 @@ def test_the_pessimistic_distance_is_exact_within_its_bound_and_cached_for_small
     assert len(calls) == 1
     again = fields.pessimistic_distance(0)
     assert len(calls) == 2 and np.array_equal(again, full)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_fields_kept_across_sensing_give_the_scout_points_of_fresh_ones(seed: int) -> None:
+    """m_k fixed while sensing goes on: belief cells are sensed occupied (the optimistic map
+    only closes cells) and more cells are observed (the pessimistic map only opens cells).
+    Fields refreshed step by step, which keep the earlier distances as bounds, give at
+    every step the scout points of fields built afresh on that step's maps, and do skip
+    Dijkstras on the way (the optimistic bound was enough at some step, and the pessimistic
+    Dijkstras are no more than the fresh fields'; seed 2 exercises the pessimistic bounds)."""
+    from adoc_cvx.planning import scouting
+
+    rng = np.random.default_rng(seed)
+    ny, nx_ = 40, 60
+    occ = np.zeros((ny, nx_), dtype=bool)
+    for _ in range(6):  # walls with gaps
+        c = int(rng.integers(8, 52))
+        occ[:, c : c + 2] = True
+        gap = int(rng.integers(2, 34))
+        occ[gap : gap + int(rng.integers(2, 5)), c : c + 2] = False
+    m_k = OccupancyGrid(occ, RES)
+    belief = occ & (rng.random(occ.shape) < 0.7)
+    seen = rng.random(occ.shape) < 0.05
+    goals = np.array([[5.7, 0.3], [5.7, 3.7]])
+    kept, kept_calls, fresh_calls, bounded = None, [0], [0], False
+    original = scouting._Fields.pessimistic_distance
+
+    def counted(calls):
+        def call(self, goal, *, within=np.inf):
+            calls[0] += 1
+            return original(self, goal, within=within)
+
+        return call
+
+    for _ in range(25):
+        means = rng.uniform([0.2, 0.2], [2.0, 3.8], size=(6, 2))
+        belief_grid, seen_grid = OccupancyGrid(belief.copy(), RES), OccupancyGrid(seen.copy(), RES)
+        args = (m_k, belief_grid, seen_grid, goals, CELL)
+        scouting._Fields.pessimistic_distance = counted(kept_calls)
+        try:
+            kept = scouting._Fields.refreshed(kept, *args, pinch_radius=0.6)
+            got = kept.scout_points(means)
+            bounded |= kept._optimistic_stale
+            scouting._Fields.pessimistic_distance = counted(fresh_calls)
+            want = scouting._Fields.refreshed(None, *args, pinch_radius=0.6).scout_points(means)
+        finally:
+            scouting._Fields.pessimistic_distance = original
+        for a, b in zip(got, want, strict=True):
+            np.testing.assert_array_equal(a, b)
+        belief &= rng.random(occ.shape) < 0.9  # some beliefs sensed occupied
+        seen |= rng.random(occ.shape) < 0.08  # more cells observed
+    assert bounded and kept_calls[0] <= fresh_calls[0]

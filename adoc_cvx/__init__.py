@@ -16,6 +16,7 @@ import importlib
 from importlib.metadata import PackageNotFoundError, version
 from typing import Any
 
+import adoc_cvx.deferred_imports  # noqa: F401 - first: defers numpy.f2py before scipy loads
 from adoc_cvx.exceptions import ConfigError, MissingDependency, SolverError, UnreachableGoalError
 from adoc_cvx.ot.gaussian import interpolate, w2_squared
 from adoc_cvx.ot.mixture import GMM

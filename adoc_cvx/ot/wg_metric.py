@@ -39,14 +39,17 @@ import scipy.optimize
 import scipy.sparse as sp
 from numpy.typing import ArrayLike
 
+from adoc_cvx.deferred_imports import defer_import
 from adoc_cvx.exceptions import SolverError
 from adoc_cvx.ot.gaussian import w2_squared
 from adoc_cvx.ot.mixture import GMM
 from adoc_cvx.ot.solvers import EMD, _check_options, _solve_cvxpy, check_solver
 
 #: POT (optional: "emd" falls back to scipy's HiGHS without it), imported on the first exact
-#: transport: its own imports (scipy.stats among them) took 0.45-1.1 s, which a command that
-#: solves nothing (``adoc-cvx scenarios``, a configuration error) need not pay. None: no POT
+#: transport: its own imports took 0.45-1.1 s, which a command that solves nothing
+#: (``adoc-cvx scenarios``, a configuration error) need not pay; its ``ot.datasets`` (with
+#: the scipy.stats it imports, most of that time) runs only if used
+#: (:mod:`adoc_cvx.deferred_imports`). None: no POT
 #: (the tests set it to exercise the fallback); ``_NOT_LOADED`` until first used.
 _NOT_LOADED: Any = object()
 _ot: Any = _NOT_LOADED
@@ -56,6 +59,7 @@ def _pot() -> Any:
     """The POT module, or None when it is not installed (imported once, on first use)."""
     global _ot
     if _ot is _NOT_LOADED:
+        defer_import("ot.datasets")
         try:
             import ot
         except ImportError:  # pragma: no cover - exercised by setting _ot to None

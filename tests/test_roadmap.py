@@ -282,6 +282,35 @@ def test_blocked_edge_rule():
 # ----------------------------------------------------------------------------- updates
 
 
+def test_the_networkx_graph_is_built_on_first_use_and_follows_the_costs():
+    """The default scipy backend never builds the networkx graph; built late (after map
+    updates and a change of the hard-wall rule) or early (then updated), it holds the same
+    weights, equal to ``edge_costs``, and the networkx backend gives scipy's cost to go."""
+    occupied = np.zeros((60, 80), dtype=bool)
+    occupied[10:40, 38:42] = True
+    late, early = _roadmap(), _roadmap()
+    assert isinstance(early.graph, nx.DiGraph)
+    for rm in (late, early):
+        rm.update_costs(OccupancyGrid(occupied, RES))
+        second = occupied.copy()
+        second[20:45, 10:14] = True
+        rm.update_costs(OccupancyGrid(second, RES))
+        assert rm.set_hard_walls(False) > 0
+        rm.cost_to_go()  # the scipy backend
+    assert late._graph is None
+    for rm in (late, early):
+        weights = np.array([rm.graph[u][v]["weight"] for u, v in rm.edges.tolist()])
+        np.testing.assert_array_equal(weights, rm.edge_costs)
+        assert rm.graph.number_of_edges() == rm.n_edges
+    np.testing.assert_allclose(
+        late.cost_to_go(backend="networkx"), late.cost_to_go(backend="scipy"), rtol=1e-12
+    )
+    with pytest.raises(ValueError, match="n_nodes"):
+        from adoc_cvx.planning.cost_to_go import cost_to_go_table
+
+        cost_to_go_table(None, late.goal_nodes, late.edges, late.edge_costs, "scipy")
+
+
 def test_incremental_updates_equal_a_rebuild():
     rng = np.random.default_rng(7)
     base = np.zeros((60, 80), dtype=bool)

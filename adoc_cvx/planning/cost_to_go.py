@@ -54,33 +54,41 @@ def _check_backend(backend: str) -> str:
 
 
 def cost_to_go_table(
-    graph: nx.DiGraph,
+    graph: nx.DiGraph | None,
     goal_nodes: np.ndarray,
     edges: np.ndarray,
     edge_costs: np.ndarray,
     backend: str,
+    *,
+    n_nodes: int | None = None,
 ) -> np.ndarray:
     r"""Shortest-path costs (30) from every node to every goal node.
 
     Parameters
     ----------
-    graph : networkx.DiGraph
-        Nodes ``0 .. n - 1``, edge attribute ``"weight"`` equal to ``edge_costs``.
+    graph : networkx.DiGraph or None
+        Nodes ``0 .. n - 1``, edge attribute ``"weight"`` equal to ``edge_costs``; the
+        ``"scipy"`` backend reads only the arrays and takes None (with ``n_nodes``).
     goal_nodes : ndarray of int, shape (L,)
     edges : ndarray of int, shape (E, 2)
         (source, target) of every edge of ``graph``, in the order of ``edge_costs``.
     edge_costs : ndarray, shape (E,)
         ``inf`` on blocked edges.
     backend : {"networkx", "scipy"}
+    n_nodes : int, keyword-only, optional
+        n; default: the nodes of ``graph``.
 
     Returns
     -------
     ndarray, shape (n, L), read-only
         :math:`\tilde{\mathcal{L}}^{j, \jmath}`; ``inf`` where no finite path exists.
     """
-    n_nodes = graph.number_of_nodes()
+    backend = _check_backend(backend)
+    if graph is None and (backend == "networkx" or n_nodes is None):
+        raise ValueError("cost_to_go_table needs the graph (networkx backend) or n_nodes (scipy backend)")
+    n_nodes = graph.number_of_nodes() if n_nodes is None else int(n_nodes)
     table = np.full((n_nodes, goal_nodes.shape[0]), np.inf)
-    if _check_backend(backend) == "networkx":
+    if backend == "networkx":
         reverse = graph.reverse(copy=False)
         # L single-source runs on the reversed graph, not |I_k| * L pair queries
         for col, goal_node in enumerate(goal_nodes.tolist()):

@@ -37,8 +37,11 @@ fastest); node ``K + l`` is goal component ``l``.
 Only the map changes between steps, so all geometry is cached at construction: the
 :math:`W_2^2` of every edge, every interpolant mean (about 587k at the paper's sizes) and a
 covariance class per interpolant; :meth:`Roadmap.update_costs` then re-evaluates only what a
-map change can alter and rewrites the ``"weight"`` attribute only of edges whose cost changed
-(a Python loop over the *changed* edges: networkx stores attributes in dicts).
+map change can alter. The networkx graph ``Roadmap.graph`` is built on first access (the
+``"networkx"`` shortest-path backend, :meth:`Roadmap.path`), from then on with the
+``"weight"`` attribute rewritten only on edges whose cost changed (a Python loop over the
+*changed* edges: networkx stores attributes in dicts); the default ``"scipy"`` backend works
+on the arrays and never builds it (0.05 s at set-up and 0.04 s of updates in the paper run).
 
 Decisions (docs/decisions.md, "planning"):
 
@@ -112,7 +115,7 @@ class Roadmap:
     ----------
     graph : networkx.DiGraph
         Nodes 0..K+L-1 (attributes ``mean``, ``goal``); edges with ``weight`` (the cost)
-        and ``w2_squared``.
+        and ``w2_squared``. Built on first access, then kept in step with the costs.
     edges : ndarray of int, shape (E, 2)
         (source, target), sorted by source; self-edges included.
     """
@@ -167,7 +170,8 @@ class Roadmap:
             tie_break=params.tie_break,
             obstacle_weight=params.obstacle_factor,
         )
-        self._set_graph()
+        self._graph: nx.DiGraph | None = None  # built on first use (module notes)
+        self._edge_data: list[dict] | None = None
         self._ctg_cache: dict[str, np.ndarray] = {}
 
     # ------------------------------------------------------------------ construction
@@ -201,6 +205,14 @@ class Roadmap:
         self.edge_steps = _steps(self.edge_w2_squared, self.step_length)
         self.edge_steps[src == dst] = 0
 
+    @property
+    def graph(self) -> nx.DiGraph:
+        """The networkx graph of the current costs, built on first access and kept in step
+        with the costs from then on (the default ``"scipy"`` backend never needs it)."""
+        if self._graph is None:
+            self._set_graph()
+        return self._graph
+
     def _set_graph(self) -> None:
         """The networkx graph; edge data dicts kept in edge order for O(changed) updates."""
         src, dst = self._src, self._dst
@@ -219,9 +231,20 @@ class Roadmap:
                 strict=True,
             )
         )
-        self.graph = graph
+        self._graph = graph
         succ = graph.succ
         self._edge_data = [succ[u][v] for u, v in zip(src.tolist(), dst.tolist(), strict=True)]
+
+    def _costs_changed(self, changed: np.ndarray) -> None:
+        """After the costs of edges ``changed`` changed: drop the cached cost-to-go tables
+        and, once the networkx graph is built, rewrite those edges' ``"weight"``."""
+        if changed.size == 0:
+            return
+        self._ctg_cache.clear()
+        data = self._edge_data
+        if data is not None:
+            for e, c in zip(changed.tolist(), self.edge_costs[changed].tolist(), strict=True):
+                data[e]["weight"] = c  # networkx attributes of changed edges only
 
     # ------------------------------------------------------------------ properties
 
@@ -331,11 +354,7 @@ class Roadmap:
                 self._costs.replace_map(obstacle_map)
                 return CostUpdate(False, None, 0, 0, 0, time.perf_counter() - start)
         n_interp, n_nodes, changed = self._costs.update(obstacle_map, region)
-        data = self._edge_data
-        for e, c in zip(changed.tolist(), self.edge_costs[changed].tolist(), strict=True):
-            data[e]["weight"] = c  # networkx attributes of changed edges only
-        if changed.size:
-            self._ctg_cache.clear()
+        self._costs_changed(changed)
         return CostUpdate(
             rebuild,
             None if rebuild else region,
@@ -395,11 +414,7 @@ class Roadmap:
         differs = new != costs.costs
         changed = edges[differs]
         costs.costs[changed] = new[differs]
-        data = self._edge_data
-        for e, c in zip(changed.tolist(), new[differs].tolist(), strict=True):
-            data[e]["weight"] = c  # networkx attributes of changed edges only
-        if changed.size:
-            self._ctg_cache.clear()
+        self._costs_changed(changed)
         return int(changed.size)
 
     @property
@@ -473,7 +488,10 @@ class Roadmap:
         name = self._check_backend(self.shortest_path_backend if backend is None else backend)
         table = self._ctg_cache.get(name)
         if table is None:
-            table = cost_to_go_table(self.graph, self.goal_nodes, self.edges, self.edge_costs, name)
+            graph = self.graph if name == "networkx" else None
+            table = cost_to_go_table(
+                graph, self.goal_nodes, self.edges, self.edge_costs, name, n_nodes=self.n_nodes
+            )
             self._ctg_cache[name] = table
         if nodes is None:
             return table.copy()

@@ -9,8 +9,7 @@ import numpy as np
 from scipy import ndimage, sparse
 from scipy.sparse import csgraph
 
-from adoc_cvx.planning import grid_graph
-from adoc_cvx.planning.grid_paths import coarsen_cells, flat_cells, free_neighbours
+from adoc_cvx.planning.grid_paths import GridGraphs, coarsen_cells, flat_cells, free_neighbours
 from adoc_cvx.world import OccupancyGrid
 
 __all__ = ["GeodesicFields"]
@@ -30,7 +29,10 @@ class GeodesicFields:
     :meth:`price` multiplies each cell's cost by ``1 + delay`` (delay pricing,
     :mod:`adoc_cvx.control.delays`): the edges are re-weighted on the coarse grid's
     unweighted graph (the weights :func:`~adoc_cvx.planning.grid_graph` gives with the
-    product as node factor) and every row is dropped.
+    product as node factor) and every row is dropped. The unweighted graphs of successive
+    coarse grids come from one :class:`~adoc_cvx.planning.grid_paths.GridGraphs` (edges a
+    grid leaves out kept at infinite length, a grid sensed a little more built from the last
+    one), whose Dijkstras give the same distances as on ``grid_graph``.
     """
 
     def __init__(self, resolution: float, clearance: float, clearance_penalty: float = 4.0):
@@ -40,6 +42,7 @@ class GeodesicFields:
         self._map: OccupancyGrid | None = None
         self._blocked: np.ndarray | None = None
         self._graph = None
+        self._graphs: GridGraphs | None = None  # the coarse grids' graphs, built incrementally
         self._lengths = None  # the coarse grid's unweighted graph and its edges' end cells
         self._clearance_factor: np.ndarray | None = None
         self._delay: np.ndarray | None = None  # the priced delay of each cell, or None
@@ -81,7 +84,11 @@ class GeodesicFields:
             if blocked.any()
             else np.full(blocked.shape, np.inf)
         )
-        lengths = grid_graph(blocked, self.res)
+        graphs = self._graphs
+        if graphs is None or graphs.shape != blocked.shape or graphs.res != self.res:
+            graphs = self._graphs = GridGraphs(blocked.shape, self.res)
+        # grid_graph's edges, and those it leaves out at infinite length (no path takes them)
+        lengths = graphs.graph(blocked)
         ends = np.repeat(np.arange(blocked.size), np.diff(lengths.indptr)), lengths.indices
         self._lengths = (lengths, ends)
         if self._delay is not None and self._delay.size != blocked.size:

@@ -85,7 +85,9 @@ def cost_to_go_table(
     """
     backend = _check_backend(backend)
     if graph is None and (backend == "networkx" or n_nodes is None):
-        raise ValueError("cost_to_go_table needs the graph (networkx backend) or n_nodes (scipy backend)")
+        raise ValueError(
+            "cost_to_go_table needs the graph (networkx backend) or n_nodes (scipy backend)"
+        )
     n_nodes = graph.number_of_nodes() if n_nodes is None else int(n_nodes)
     table = np.full((n_nodes, goal_nodes.shape[0]), np.inf)
     if backend == "networkx":

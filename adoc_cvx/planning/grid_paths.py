@@ -354,6 +354,7 @@ class GridGraphs:
 
     def __init__(self, shape: tuple[int, int], res: float) -> None:
         self.shape = (int(shape[0]), int(shape[1]))
+        self.res = float(res)
         full = grid_graph(np.zeros(self.shape, dtype=bool), res)
         self._indptr, self._indices, self._lengths = full.indptr, full.indices, full.data
         cx = self.shape[1]

@@ -17,7 +17,7 @@ from _scenarios import diag_cov, free_scenario, interrupt_at_call
 
 from adoc_cvx import __version__, api, cli
 from adoc_cvx import bench as benchmarking_module
-from adoc_cvx.config import PLANNER_METHODS
+from adoc_cvx.config import PLANNER_METHODS, config_to_dict, dump_config, load_config
 from adoc_cvx.methods import method_names
 
 
@@ -103,6 +103,46 @@ def test_a_run_without_figures_loads_no_plotting_or_table_library(tmp_path: Path
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert (tmp_path / "run" / "metrics.json").exists(), done.stderr
     assert done.stdout.strip().splitlines()[-1] == "[]", done.stdout
+
+
+@pytest.mark.parametrize("configured_by", ["set", "file"])
+def test_run_collects_no_garbage_before_the_run_and_leaves_the_collector_on(
+    tmp_path: Path, configured_by: str
+) -> None:
+    """``adoc-cvx run`` imports the package and reads its configuration without a garbage
+    collection (without the switch, the imports make a few hundred), then freezes what is
+    alive and turns the collector back on for the run. ``--set`` loads the configuration's
+    modules while the arguments are parsed, a configuration file in the command."""
+    arguments = ["run", "--out", str(tmp_path / "run"), "-q"]
+    if configured_by == "set":
+        arguments += ["small", "--set", "output.figures=false", "--set", "time.max_steps=2"]
+    else:
+        data = config_to_dict(load_config("small"))
+        data["output"]["figures"], data["time"]["max_steps"] = False, 2
+        (tmp_path / "small.yaml").write_text(dump_config(load_config(data)))
+        arguments.append(str(tmp_path / "small.yaml"))
+    code = (
+        "import gc, sys\n"
+        "import adoc_cvx.cli._commands as commands\n"  # light: the package's heavy part is not
+        "assert 'adoc_cvx.api' not in sys.modules and 'cvxpy' not in sys.modules\n"
+        "collections = []\n"
+        "gc.callbacks.append(lambda phase, info: phase == 'stop' and collections.append(1))\n"
+        "seen = {}\n"
+        "original = commands._check_out_dir\n"  # called right after the configuration is read
+        "def check_out_dir(path):\n"
+        "    seen.update(n=len(collections), on=gc.isenabled(), frozen=gc.get_freeze_count())\n"
+        "    return original(path)\n"
+        "commands._check_out_dir = check_out_dir\n"
+        "gc.collect()\n"
+        "collections.clear()\n"
+        "from adoc_cvx.cli import main\n"
+        f"main({arguments!r})\n"
+        "print(seen['n'], seen['on'], seen['frozen'] > 100000, gc.isenabled(),"
+        " 'cvxpy' in sys.modules)\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.splitlines()[-1] == "0 True True True True", done.stdout
 
 
 def test_help_loads_neither_cvxpy_nor_pot() -> None:

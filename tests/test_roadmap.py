@@ -297,7 +297,7 @@ def test_the_networkx_graph_is_built_on_first_use_and_follows_the_costs():
         rm.update_costs(OccupancyGrid(second, RES))
         assert rm.set_hard_walls(False) > 0
         rm.cost_to_go()  # the scipy backend
-    assert late._graph is None
+    assert not late._nx.built
     for rm in (late, early):
         weights = np.array([rm.graph[u][v]["weight"] for u, v in rm.edges.tolist()])
         np.testing.assert_array_equal(weights, rm.edge_costs)

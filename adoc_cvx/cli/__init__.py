@@ -61,6 +61,7 @@ from adoc_cvx.cli._common import (
     EXIT_USAGE,
     METHODS,
     UsageError,
+    collection_paused,
     print_error,
 )
 from adoc_cvx.cli._output import cli_logging, log_level
@@ -93,7 +94,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     """
     parser = build_parser()
     try:
-        args = parser.parse_args(argv)
+        with collection_paused():  # ``--set`` loads the configuration's modules
+            args = parser.parse_args(argv)
     except UsageError as exc:
         print_error(f"error: {exc}")
         return EXIT_USAGE

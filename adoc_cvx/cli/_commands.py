@@ -15,6 +15,7 @@ from adoc_cvx.cli._common import (
     EXIT_OK,
     PROG,
     UsageError,
+    collection_paused,
     print_error,
 )
 from adoc_cvx.cli._output import progress_bar
@@ -89,16 +90,17 @@ FIGURE_PROCESSES = 2
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from adoc_cvx.api import (
-        figures_before_metrics,
-        run_config,
-        save_result,
-        scenario_figure_job,
-    )
-    from adoc_cvx.sim.background import forked_executor
-    from adoc_cvx.viz import FigureWorkers
+    with collection_paused():  # the package's heavy part loads here
+        from adoc_cvx.api import (
+            figures_before_metrics,
+            run_config,
+            save_result,
+            scenario_figure_job,
+        )
+        from adoc_cvx.sim.background import forked_executor
+        from adoc_cvx.viz import FigureWorkers
 
-    config = _resolve_config(args)
+        config = _resolve_config(args)
     out = _check_out_dir(config.output.dir)
     figures = config.output.figures and not args.no_figures
     # the metric parts that feed nothing back are computed in a process forked now (before

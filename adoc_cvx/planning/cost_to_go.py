@@ -39,6 +39,7 @@ _WEIGHT_FIT_TOL = 1e-9
 __all__ = [
     "SHORTEST_PATH_BACKENDS",
     "cost_to_go_table",
+    "LazyDiGraph",
     "shortest_path",
     "check_reachable",
     "goal_list",
@@ -107,6 +108,64 @@ def cost_to_go_table(
         table = _csgraph_dijkstra(reverse, directed=True, indices=goal_nodes).T.copy()
     table.setflags(write=False)
     return table
+
+
+class LazyDiGraph:
+    """A roadmap as a :class:`networkx.DiGraph` (nodes with ``mean`` and ``goal``, edges
+    with ``weight`` and ``w2_squared``), built on the first :meth:`graph` call and from
+    then on given the new ``weight`` of each edge whose cost changes.
+
+    Parameters
+    ----------
+    node_means : ndarray, shape (n, 2)
+    node_is_goal : ndarray of bool, shape (n,)
+    edges : ndarray of int, shape (E, 2)
+    w2_squared : ndarray, shape (E,)
+    """
+
+    def __init__(
+        self,
+        node_means: np.ndarray,
+        node_is_goal: np.ndarray,
+        edges: np.ndarray,
+        w2_squared: np.ndarray,
+    ) -> None:
+        self._nodes = (node_means, node_is_goal)
+        self._edges, self._w2 = edges, w2_squared
+        self._graph: nx.DiGraph | None = None
+        self._edge_data: list[dict] = []  # the edges' attribute dicts, in edge order
+
+    @property
+    def built(self) -> bool:
+        return self._graph is not None
+
+    def graph(self, edge_costs: np.ndarray) -> nx.DiGraph:
+        """The graph (``edge_costs``, shape (E,), are the weights when it is built now)."""
+        if self._graph is None:
+            means, is_goal = self._nodes
+            graph = nx.DiGraph()
+            graph.add_nodes_from(
+                (i, {"mean": tuple(means[i]), "goal": bool(is_goal[i])})
+                for i in range(means.shape[0])
+            )
+            src, dst = self._edges[:, 0].tolist(), self._edges[:, 1].tolist()
+            graph.add_edges_from(
+                (u, v, {"weight": c, "w2_squared": w})
+                for u, v, c, w in zip(src, dst, edge_costs.tolist(), self._w2.tolist(), strict=True)
+            )
+            succ = graph.succ
+            self._edge_data = [succ[u][v] for u, v in zip(src, dst, strict=True)]
+            self._graph = graph
+        return self._graph
+
+    def costs_changed(self, changed: np.ndarray, edge_costs: np.ndarray) -> None:
+        """The new ``weight`` of the edges ``changed`` (a Python loop over them: networkx
+        keeps attributes in dicts); nothing before the graph is built."""
+        if self._graph is None:
+            return
+        data = self._edge_data
+        for e, c in zip(changed.tolist(), edge_costs[changed].tolist(), strict=True):
+            data[e]["weight"] = c
 
 
 def shortest_path(graph: nx.DiGraph, source: int, target: int) -> list[int]:

@@ -67,6 +67,7 @@ from numpy.typing import ArrayLike
 from adoc_cvx.exceptions import UnreachableGoalError
 from adoc_cvx.ot import GMM, validate_covariances, w2_squared
 from adoc_cvx.planning.cost_to_go import (
+    LazyDiGraph,
     _check_backend,
     cost_to_go_table,
     shortest_path,
@@ -170,8 +171,7 @@ class Roadmap:
             tie_break=params.tie_break,
             obstacle_weight=params.obstacle_factor,
         )
-        self._graph: nx.DiGraph | None = None  # built on first use (module notes)
-        self._edge_data: list[dict] | None = None
+        self._nx = LazyDiGraph(self.node_means, self.node_is_goal, self.edges, self.edge_w2_squared)
         self._ctg_cache: dict[str, np.ndarray] = {}
 
     # ------------------------------------------------------------------ construction
@@ -209,42 +209,14 @@ class Roadmap:
     def graph(self) -> nx.DiGraph:
         """The networkx graph of the current costs, built on first access and kept in step
         with the costs from then on (the default ``"scipy"`` backend never needs it)."""
-        if self._graph is None:
-            self._set_graph()
-        return self._graph
-
-    def _set_graph(self) -> None:
-        """The networkx graph; edge data dicts kept in edge order for O(changed) updates."""
-        src, dst = self._src, self._dst
-        graph = nx.DiGraph()
-        graph.add_nodes_from(
-            (i, {"mean": tuple(self.node_means[i]), "goal": bool(self.node_is_goal[i])})
-            for i in range(self.n_nodes)
-        )
-        graph.add_edges_from(
-            (u, v, {"weight": c, "w2_squared": w})
-            for u, v, c, w in zip(
-                src.tolist(),
-                dst.tolist(),
-                self.edge_costs.tolist(),
-                self.edge_w2_squared.tolist(),
-                strict=True,
-            )
-        )
-        self._graph = graph
-        succ = graph.succ
-        self._edge_data = [succ[u][v] for u, v in zip(src.tolist(), dst.tolist(), strict=True)]
+        return self._nx.graph(self.edge_costs)
 
     def _costs_changed(self, changed: np.ndarray) -> None:
         """After the costs of edges ``changed`` changed: drop the cached cost-to-go tables
-        and, once the networkx graph is built, rewrite those edges' ``"weight"``."""
-        if changed.size == 0:
-            return
-        self._ctg_cache.clear()
-        data = self._edge_data
-        if data is not None:
-            for e, c in zip(changed.tolist(), self.edge_costs[changed].tolist(), strict=True):
-                data[e]["weight"] = c  # networkx attributes of changed edges only
+        and bring the networkx graph's weights (if built) up to them."""
+        if changed.size:
+            self._ctg_cache.clear()
+            self._nx.costs_changed(changed, self.edge_costs)
 
     # ------------------------------------------------------------------ properties
 

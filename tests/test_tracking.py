@@ -387,3 +387,46 @@ def test_line_of_sight_skips_only_segments_far_from_the_walls(monkeypatch) -> No
     assert np.array_equal(fast, sampled)
     assert np.array_equal(some, sampled | ~check)
     assert 0.1 < sampled.mean() < 0.9  # both answers occur
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_fields_repaired_after_a_map_change_equal_new_searches(seed: int) -> None:
+    """Along a sequence of map changes (mostly cells sensed occupied, some cleared) and of
+    delay prices, every row the fields return is bit-equal to a new Dijkstra on the current
+    graph; rows are repaired where only edges got dearer and dropped where one got cheaper,
+    and the table holds no row nobody asked for since the last change."""
+    from scipy.sparse import csgraph
+
+    from adoc_cvx.control.geodesic_fields import GeodesicFields
+
+    rng = np.random.default_rng(seed)
+    occupied = np.zeros((128, 160), dtype=bool)  # 0.125 km cells: 2 x 2 per coarse cell
+    occupied[rng.integers(0, 128, 60), rng.integers(0, 160, 60)] = True
+    fields = GeodesicFields(0.25, 0.3)
+    fields.update(OccupancyGrid(occupied, 0.125))
+    sources = rng.choice(fields.n_cells, 8, replace=False)
+    dropped, graph, since, before = 0, None, set(), set()  # sources asked since each change
+    for step in range(14):
+        occupied = occupied.copy()
+        r, c = rng.integers(0, 120), rng.integers(0, 152)
+        if step % 5 == 4:  # cells found free (around an occupied one): edges get cheaper
+            r, c = np.argwhere(occupied)[rng.integers(0, occupied.sum())]
+            occupied[max(r - 3, 0) : r + 3, max(c - 3, 0) : c + 3] = False
+        else:
+            occupied[r : r + rng.integers(1, 5), c : c + rng.integers(1, 5)] = True
+        fields.update(OccupancyGrid(occupied, 0.125))
+        if step % 4 == 3:
+            delay = np.zeros(fields.n_cells)
+            delay[rng.integers(0, fields.n_cells, 40)] = step / 10  # prices only rise
+            fields.price(delay)
+        if fields._graph is not graph:  # the weights changed
+            graph, since, before = fields._graph, set(), since
+            dropped += len(fields._row_of) == 0
+        asked = fields.nearest_free(np.concatenate([sources[: 4 + step % 5], [step * 37]]))
+        rows = fields.rows(asked)
+        fresh = csgraph.dijkstra(fields._graph, directed=True, indices=asked)
+        np.testing.assert_array_equal(fields.table[rows], fresh)
+        since |= set(asked.tolist())
+        assert set(fields._row_of) <= since | before  # no row nobody asked for lately
+        sources = rng.permutation(sources)
+    assert fields.n_repaired > 20 and dropped >= 2

@@ -1,6 +1,10 @@
 r"""Shortest-path distance fields on a coarse grid of the map, for the transport law
 (:mod:`adoc_cvx.control.transport_law`): the geodesic costs of its assignment, the
 straight-line test and the next cell of a robot's path around obstacles.
+
+Decisions (docs/decisions.md, "control"):
+
+* the transport law's distance fields are repaired after a map change
 """
 
 from __future__ import annotations
@@ -10,6 +14,7 @@ from scipy import ndimage, sparse
 from scipy.sparse import csgraph
 
 from adoc_cvx.planning.grid_paths import GridGraphs, coarsen_cells, flat_cells, free_neighbours
+from adoc_cvx.planning.interpolants import _segment_index
 from adoc_cvx.world import OccupancyGrid
 
 __all__ = ["GeodesicFields"]
@@ -17,8 +22,8 @@ __all__ = ["GeodesicFields"]
 
 class GeodesicFields:
     """Shortest-path distances on a coarse 8-connected grid of the map (soft clearance as in
-    :class:`~adoc_cvx.planning.GridPathPlanner`), one Dijkstra per source cell, kept until
-    the coarse grid changes.
+    :class:`~adoc_cvx.planning.GridPathPlanner`), one Dijkstra per source cell, repaired
+    (or searched again) when the coarse grid changes.
 
     The distance fields live as the rows of one table (``table``, shape (rows, cells)); a
     source cell's row is computed once per coarse grid (:meth:`rows`) and every lookup is a
@@ -29,10 +34,21 @@ class GeodesicFields:
     :meth:`price` multiplies each cell's cost by ``1 + delay`` (delay pricing,
     :mod:`adoc_cvx.control.delays`): the edges are re-weighted on the coarse grid's
     unweighted graph (the weights :func:`~adoc_cvx.planning.grid_graph` gives with the
-    product as node factor) and every row is dropped. The unweighted graphs of successive
+    product as node factor). The unweighted graphs of successive
     coarse grids come from one :class:`~adoc_cvx.planning.grid_paths.GridGraphs` (edges a
     grid leaves out kept at infinite length, a grid sensed a little more built from the last
     one), whose Dijkstras give the same distances as on ``grid_graph``.
+
+    A row outlives one change of the graph. When the edge weights change (a new coarse grid,
+    new delay prices) and no edge got cheaper, the rows asked for since the last change are
+    kept, and repaired when asked for again (:meth:`_repair`) instead of searched again:
+    only the cells whose shortest-path tree (kept with the row) runs through an edge that
+    got dearer can change, and their distances come from one Dijkstra over those cells
+    alone, entered from the cells around them at their kept distances. A repaired row
+    equals a new search to the bit (the same sums, in the same order, along each shortest
+    path; see the module's decisions). When an edge got cheaper every row is dropped, as
+    are the rows nobody asked for since the last change (so the table holds about the rows
+    of one grid).
     """
 
     def __init__(self, resolution: float, clearance: float, clearance_penalty: float = 4.0):
@@ -48,11 +64,16 @@ class GeodesicFields:
         self._delay: np.ndarray | None = None  # the priced delay of each cell, or None
         self._row_of: dict[int, int] = {}
         self._buffer = np.zeros((0, 0))  # capacity doubles, so adding rows is amortised O(1)
+        self._pred_buffer = np.zeros((0, 0), dtype=np.int32)  # each row's shortest-path tree
+        self._current = np.zeros(0, dtype=bool)  # rows of the current weights (others: of
+        self._dearer = np.zeros(0, dtype=np.intp)  # the previous, where these edges were cheaper)
         self.n_dijkstra = 0
+        self.n_repaired = 0
 
     @property
     def table(self) -> np.ndarray:
-        """The distance fields computed on the current coarse grid, shape (rows, cells)."""
+        """The distance fields, shape (rows, cells): the rows :meth:`rows` returned since
+        the weights last changed are of the current graph (others may be of an earlier)."""
         return self._buffer[: len(self._row_of)]
 
     @property
@@ -62,7 +83,7 @@ class GeodesicFields:
 
     def update(self, obstacle_map: OccupancyGrid) -> None:
         """Move to the coarse grid of ``obstacle_map`` (nothing when it is the same); a new
-        coarse grid drops every row."""
+        coarse grid is a new version of the weights (the rows are repaired when asked for)."""
         if obstacle_map is self._map:
             return
         factor = max(1, int(round(self.resolution / obstacle_map.resolution)))
@@ -87,17 +108,22 @@ class GeodesicFields:
         graphs = self._graphs
         if graphs is None or graphs.shape != blocked.shape or graphs.res != self.res:
             graphs = self._graphs = GridGraphs(blocked.shape, self.res)
-        # grid_graph's edges, and those it leaves out at infinite length (no path takes them)
+            self._graph = None  # another edge structure: the rows cannot be repaired
+        # grid_graph's edges, and those it leaves out at infinite length (no path takes them);
+        # one edge structure for every grid of this shape
         lengths = graphs.graph(blocked)
         ends = np.repeat(np.arange(blocked.size), np.diff(lengths.indptr)), lengths.indices
         self._lengths = (lengths, ends)
+        # edge -> index by binary search: GridGraphs' rows hold sorted columns
+        self._edge_keys = ends[0] * blocked.size + ends[1]
         if self._delay is not None and self._delay.size != blocked.size:
             self._delay = None
         self._reweight()
 
     def price(self, delay: np.ndarray | None) -> bool:
         """Multiply each cell's cost by ``1 + delay`` (shape (cells,); None or all 0: plain
-        costs) and drop every row when that changes the graph; returns whether it did."""
+        costs), a new version of the weights when that changes the graph; returns whether
+        it did."""
         if delay is not None and not delay.any():
             delay = None
         current = self._delay
@@ -110,18 +136,34 @@ class GeodesicFields:
         return True
 
     def _reweight(self) -> None:
-        """The graph of the current node factors (soft clearance times priced delay); drops
-        every row."""
+        """The graph of the current node factors (soft clearance times priced delay). The
+        rows of the graph it replaces are kept (to be repaired) if they were asked for since
+        the last change and no edge got cheaper; the others are dropped."""
         lengths, (start, end) = self._lengths
         factor = self._clearance_factor
         if self._delay is not None:
             factor = factor * (1.0 + self._delay)
         weights = lengths.data * (0.5 * (factor[start] + factor[end]))
+        old = None if self._graph is None else self._graph.data
         self._graph = sparse.csr_matrix(
             (weights, lengths.indices, lengths.indptr), shape=lengths.shape
         )
-        self._row_of.clear()
-        self._buffer = np.zeros((0, self._blocked.size))
+        kept = np.zeros(0, dtype=np.intp)
+        if old is not None and old.shape == weights.shape and not np.any(weights < old):
+            kept = np.flatnonzero(self._current[: len(self._row_of)])
+            self._dearer = np.flatnonzero(weights > old)
+        sources = [source for source, row in self._row_of.items() if self._current[row]]
+        n = self._blocked.size
+        if kept.size == 0 or self._buffer.shape[1] != n:
+            kept, sources = kept[:0], []
+        # the kept rows, moved to the front in the order of ``sources``
+        order = np.array([self._row_of[source] for source in sources], dtype=np.intp)
+        self._buffer = self._buffer[order] if order.size else np.zeros((0, n))
+        self._pred_buffer = (
+            self._pred_buffer[order] if order.size else np.zeros((0, n), dtype=np.int32)
+        )
+        self._current = np.zeros(order.size, dtype=bool)
+        self._row_of = dict(zip(sources, range(order.size), strict=True))
 
     def cells(self, points: np.ndarray) -> np.ndarray:
         return flat_cells(points, self.origin, self.res, self.shape)
@@ -137,27 +179,133 @@ class GeodesicFields:
         return out
 
     def rows(self, sources: np.ndarray) -> np.ndarray:
-        """The row of ``table`` holding each source cell's distance field (computing the
-        missing ones in one multi-source call), shape (len(sources),)."""
-        unique = np.unique(sources)
-        missing = [int(s) for s in unique if int(s) not in self._row_of]
-        if missing:
-            dist = csgraph.dijkstra(self._graph, directed=True, indices=missing)
-            self.n_dijkstra += len(missing)
-            start = len(self._row_of)
-            if start + len(missing) > self._buffer.shape[0]:
-                grown = np.empty((2 * (start + len(missing)), self._buffer.shape[1]))
-                grown[:start] = self._buffer[:start]
-                self._buffer = grown
-            self._buffer[start : start + len(missing)] = dist
-            self._row_of.update(zip(missing, range(start, start + len(missing)), strict=True))
-        lookup = np.array([self._row_of[int(s)] for s in unique], dtype=np.intp)
+        """The row of ``table`` holding each source cell's distance field on the current
+        graph (repairing kept rows of the previous graph in one search, computing the
+        others in one multi-source call), shape (len(sources),)."""
+        unique = np.unique(sources).tolist()
+        search = [source for source in unique if source not in self._row_of]
+        held = [self._row_of[source] for source in unique if source in self._row_of]
+        kept = [row for row in held if not self._current[row]]  # of the previous graph
+        if kept:
+            self._repair(np.array(kept, dtype=np.intp), self._dearer)
+        if search:
+            dist, pred = csgraph.dijkstra(
+                self._graph, directed=True, indices=search, return_predecessors=True
+            )
+            self.n_dijkstra += len(search)
+            start = self._add_rows(search)
+            self._buffer[start : start + len(search)] = dist
+            self._pred_buffer[start : start + len(search)] = pred
+        lookup = np.array([self._row_of[source] for source in unique], dtype=np.intp)
+        self._current[lookup] = True
         return lookup[np.searchsorted(unique, sources)]
 
     def fields(self, sources: np.ndarray) -> np.ndarray:
         """Distances from each source cell to every cell, shape (len(sources), cells)."""
         rows = self.rows(sources)  # first: it may add rows to the table
         return self.table[rows]
+
+    def _add_rows(self, sources: list[int]) -> int:
+        """Room for the rows of new ``sources`` (capacity doubles: amortised O(1)); returns
+        the first new row."""
+        start = len(self._row_of)
+        if start + len(sources) > self._buffer.shape[0]:
+            size = 2 * (start + len(sources))
+            n = self._buffer.shape[1]
+            for name, dtype in (("_buffer", float), ("_pred_buffer", np.int32), ("_current", bool)):
+                old = getattr(self, name)
+                grown = np.zeros((size, n) if old.ndim == 2 else size, dtype=dtype)
+                grown[:start] = old[:start]
+                setattr(self, name, grown)
+        self._row_of.update(zip(sources, range(start, start + len(sources)), strict=True))
+        return start
+
+    def _repair(self, rows: np.ndarray, dearer: np.ndarray) -> None:
+        """Bring ``rows`` (distances and shortest-path trees of the previous weights, in
+        which no edge was dearer than now and the edges ``dearer`` were cheaper) to the
+        current weights,
+        exactly, all in one search. The cells whose tree path avoids every dearer edge keep
+        their distance (their path is still there, at the same sums, and no other got
+        shorter); the others ("affected") get theirs from one Dijkstra over the affected
+        cells of all rows, from a virtual source per row joined to each of its affected
+        cells at the least kept distance of a neighbour outside plus the edge from it: the
+        sums a full search makes, along the same paths."""
+        dist, pred = self._buffer[rows], self._pred_buffer[rows]
+        n_rows, n = dist.shape
+        start, end = self._lengths[1][0][dearer], self._lengths[1][1][dearer]
+        tree = pred[:, end] == start[None, :]  # the dearer edges in each row's tree
+        head_row, head_at = np.nonzero(tree)
+        below = np.zeros(n_rows * n, dtype=bool)  # the rows' cells, flat
+        below[head_row * n + end[head_at]] = True
+        offset = (np.arange(n_rows) * n)[:, None]
+        ancestor = (np.where(pred >= 0, pred, np.arange(n)[None, :]) + offset).ravel()
+        while True:  # pointer jumping: each round doubles the ancestors looked at
+            below |= below[ancestor]
+            up = ancestor[ancestor]
+            if np.array_equal(up, ancestor):
+                break
+            ancestor = up
+        row_of, cell = np.divmod(np.flatnonzero(below), n)  # the affected cells, row by row
+        if cell.size:
+            new_dist, new_pred = self._reroute(dist, row_of, cell)
+            dist[row_of, cell] = new_dist
+            pred[row_of, cell] = new_pred
+            self._buffer[rows] = dist
+            self._pred_buffer[rows] = pred
+        self.n_repaired += rows.size
+
+    def _reroute(
+        self, dist: np.ndarray, row_of: np.ndarray, cell: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """New distances and tree parents of the affected ``(row_of, cell)`` (see _repair;
+        ``dist`` holds the kept distances of the rows), shapes (k,)."""
+        graph = self._graph
+        k, n_rows = cell.size, dist.shape[0]
+        local = np.full(dist.shape, -1, dtype=np.intp)
+        local[row_of, cell] = np.arange(k)
+        starts = graph.indptr[cell]
+        counts = graph.indptr[cell + 1] - starts
+        edge = _segment_index(starts, counts)  # the edges of the affected cells, cell by cell
+        owner = np.repeat(np.arange(k), counts)
+        owner_row = row_of[owner]
+        other = graph.indices[edge]
+        weight = graph.data[edge]
+        usable = np.isfinite(weight)
+        other_local = local[owner_row, other]
+        inside = usable & (other_local >= 0)
+        # the graph is symmetric: an edge out of an affected cell is also the edge into it
+        entry = np.where(usable & ~inside, dist[owner_row, other] + weight, np.inf)
+        best = np.minimum.reduceat(entry, np.cumsum(counts) - counts)
+        hit_at = np.flatnonzero((entry == best[owner]) & np.isfinite(entry))
+        hit_owner = owner[hit_at]
+        first = np.ones(hit_at.size, dtype=bool)
+        first[1:] = hit_owner[1:] != hit_owner[:-1]  # owners ascend: the first hit per cell
+        via = np.full(k, -1, dtype=np.intp)
+        via[hit_owner[first]] = other[hit_at[first]]
+        # one graph: the affected cells, then a virtual source per row (rows ascend)
+        enter = np.flatnonzero(np.isfinite(best))
+        indptr = np.zeros(k + n_rows + 1, dtype=np.intp)
+        per_node = np.concatenate(
+            [np.bincount(owner[inside], minlength=k), np.bincount(row_of[enter], minlength=n_rows)]
+        )
+        np.cumsum(per_node, out=indptr[1:])
+        sub = sparse.csr_matrix(
+            (
+                np.concatenate([weight[inside], best[enter]]),
+                np.concatenate([other_local[inside], enter]),
+                indptr,
+            ),
+            shape=(k + n_rows, k + n_rows),
+        )
+        sources = np.unique(row_of)
+        sub_dist, sub_pred = csgraph.dijkstra(
+            sub, directed=True, indices=k + sources, return_predecessors=True
+        )
+        at = np.searchsorted(sources, row_of)  # each affected cell's search
+        new_dist = sub_dist[at, np.arange(k)]
+        parent = sub_pred[at, np.arange(k)]
+        new_pred = np.where(parent >= k, via, cell[np.clip(parent, 0, k - 1)])
+        return new_dist, np.where(parent < 0, -9999, new_pred)
 
     def line_of_sight(self, starts: np.ndarray, ends: np.ndarray, max_length: float, check=None):
         """Whether the first ``max_length`` km of each segment ``start -> end`` are clear of

@@ -65,8 +65,10 @@ class GeodesicFields:
         self._row_of: dict[int, int] = {}
         self._buffer = np.zeros((0, 0))  # capacity doubles, so adding rows is amortised O(1)
         self._pred_buffer = np.zeros((0, 0), dtype=np.int32)  # each row's shortest-path tree
-        self._current = np.zeros(0, dtype=bool)  # rows of the current weights (others: of
-        self._dearer = np.zeros(0, dtype=np.intp)  # the previous, where these edges were cheaper)
+        # which rows are of the current weights; the others are of the previous weights, in
+        # which the edges ``_dearer`` were cheaper and no edge was dearer
+        self._current = np.zeros(0, dtype=bool)
+        self._dearer = np.zeros(0, dtype=np.intp)
         self.n_dijkstra = 0
         self.n_repaired = 0
 
@@ -114,8 +116,6 @@ class GeodesicFields:
         lengths = graphs.graph(blocked)
         ends = np.repeat(np.arange(blocked.size), np.diff(lengths.indptr)), lengths.indices
         self._lengths = (lengths, ends)
-        # edge -> index by binary search: GridGraphs' rows hold sorted columns
-        self._edge_keys = ends[0] * blocked.size + ends[1]
         if self._delay is not None and self._delay.size != blocked.size:
             self._delay = None
         self._reweight()
@@ -223,13 +223,12 @@ class GeodesicFields:
     def _repair(self, rows: np.ndarray, dearer: np.ndarray) -> None:
         """Bring ``rows`` (distances and shortest-path trees of the previous weights, in
         which no edge was dearer than now and the edges ``dearer`` were cheaper) to the
-        current weights,
-        exactly, all in one search. The cells whose tree path avoids every dearer edge keep
-        their distance (their path is still there, at the same sums, and no other got
-        shorter); the others ("affected") get theirs from one Dijkstra over the affected
-        cells of all rows, from a virtual source per row joined to each of its affected
-        cells at the least kept distance of a neighbour outside plus the edge from it: the
-        sums a full search makes, along the same paths."""
+        current weights, exactly, all in one search. The cells whose tree path avoids every
+        dearer edge keep their distance (their path is still there, at the same sums, and
+        no other got shorter); the others ("affected") get theirs from one Dijkstra over
+        the affected cells of all rows, from a virtual source per row joined to each of its
+        affected cells at the least kept distance of a neighbour outside plus the edge from
+        it: the sums a full search makes, along the same paths."""
         dist, pred = self._buffer[rows], self._pred_buffer[rows]
         n_rows, n = dist.shape
         start, end = self._lengths[1][0][dearer], self._lengths[1][1][dearer]

@@ -585,6 +585,32 @@ def test_clearance_map_is_the_iterated_eight_neighbour_dilation(cells: int) -> N
     assert np.array_equal(clearance_map(OccupancyGrid(occ, 0.05), cells).occupied, want)
 
 
+@pytest.mark.parametrize("cells", [1, 2, 3])
+def test_clearance_map_from_the_previous_one_equals_the_full_dilation(cells: int) -> None:
+    """Along a sequence of maps that gain and lose blocks (at the edges too), the dilation
+    updated from the previous map's equals the full one; another grid is dilated in full."""
+    from adoc_cvx.control import clearance_map
+
+    rng = np.random.default_rng(cells)
+    occupied = rng.random((60, 80)) < 0.02
+    previous = None
+    for step in range(40):
+        occupied = occupied.copy()
+        r, c = rng.integers(-2, 60), rng.integers(-2, 80)
+        block = (slice(max(r, 0), r + rng.integers(1, 6)), slice(max(c, 0), c + rng.integers(1, 6)))
+        occupied[block] = step % 3 != 2  # sensed occupied, or found free
+        grid = OccupancyGrid(occupied, 0.05)
+        full = clearance_map(grid, cells)
+        updated = clearance_map(grid, cells, previous=previous)
+        assert np.array_equal(updated.occupied, full.occupied), step
+        previous = (grid, updated)
+    other = OccupancyGrid(occupied[:50], 0.05)  # another shape: no window to update
+    assert np.array_equal(
+        clearance_map(other, cells, previous=previous).occupied,
+        clearance_map(other, cells).occupied,
+    )
+
+
 def test_gamma_below_one_overfills_the_heavier_component() -> None:
     """Decision 13: with gamma = 0.85 the attraction (53) prefers a 0.65 / 0.35 split of the
     robots over the target's own 0.6 / 0.4; with gamma = 1 the target's split is preferred."""

@@ -70,17 +70,53 @@ def project_steps(
     return new, blocked
 
 
-def clearance_map(obstacle_map: OccupancyGrid, cells: int) -> OccupancyGrid:
+def clearance_map(
+    obstacle_map: OccupancyGrid,
+    cells: int,
+    *,
+    previous: tuple[OccupancyGrid, OccupancyGrid] | None = None,
+) -> OccupancyGrid:
     """``obstacle_map`` with its occupied cells dilated by ``cells`` cells (8-neighbourhood),
-    the map steps are projected against (decision 11); ``cells = 0`` returns it unchanged."""
+    the map steps are projected against (decision 11); ``cells = 0`` returns it unchanged.
+
+    ``previous`` (an earlier map of the same grid and its dilation) makes it incremental:
+    only the window of the cells that changed, widened by ``cells``, is dilated again (a
+    dilated cell depends on the cells within ``cells`` of it), the same cells as in full.
+    """
     if cells == 0:
         return obstacle_map
     occ = obstacle_map.occupied
+    if previous is not None and _same_grid(previous[0], obstacle_map):
+        changed = previous[0].occupied != occ
+        rows = np.flatnonzero(changed.any(axis=1))
+        out = previous[1].occupied.copy()
+        if rows.size:
+            cols = np.flatnonzero(changed.any(axis=0))
+            ny, nx = occ.shape
+            r0, r1 = max(rows[0] - cells, 0), min(rows[-1] + cells + 1, ny)  # the output
+            c0, c1 = max(cols[0] - cells, 0), min(cols[-1] + cells + 1, nx)
+            i0, i1 = max(r0 - cells, 0), min(r1 + cells, ny)  # the cells it depends on
+            j0, j1 = max(c0 - cells, 0), min(c1 + cells, nx)
+            window = _dilated(occ[i0:i1, j0:j1], cells)
+            out[r0:r1, c0:c1] = window[r0 - i0 : r1 - i0, c0 - j0 : c1 - j0]
+        return OccupancyGrid(out, obstacle_map.resolution, obstacle_map.origin)
     if occ.any():
-        # ``cells`` 3 x 3 dilations are one by the (2 cells + 1)-square, which is separable:
-        # a running maximum along the rows, then along the columns (the same cells, about
-        # 3x faster than iterating binary_dilation)
-        width = 2 * cells + 1
-        rows = ndimage.maximum_filter1d(occ.view(np.uint8), width, axis=1, mode="constant")
-        occ = ndimage.maximum_filter1d(rows, width, axis=0, mode="constant").view(bool)
+        occ = _dilated(occ, cells)
     return OccupancyGrid(occ, obstacle_map.resolution, obstacle_map.origin)
+
+
+def _dilated(occ: np.ndarray, cells: int) -> np.ndarray:
+    """``cells`` 3 x 3 dilations of ``occ``, as one by the (2 cells + 1)-square, which is
+    separable: a running maximum along the rows, then along the columns (the same cells,
+    about 3x faster than iterating binary_dilation); outside the array counts as free."""
+    width = 2 * cells + 1
+    rows = ndimage.maximum_filter1d(occ.view(np.uint8), width, axis=1, mode="constant")
+    return ndimage.maximum_filter1d(rows, width, axis=0, mode="constant").view(bool)
+
+
+def _same_grid(a: OccupancyGrid, b: OccupancyGrid) -> bool:
+    return (
+        a.occupied.shape == b.occupied.shape
+        and a.resolution == b.resolution
+        and a.origin == b.origin
+    )

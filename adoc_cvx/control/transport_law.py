@@ -329,7 +329,7 @@ class TransportController:
         cache = self._clearance_cache
         if cache is not None and cache[0] is obstacle_map:
             return cache[1]
-        inflated = clearance_map(obstacle_map, self.params.clearance_cells)
+        inflated = clearance_map(obstacle_map, self.params.clearance_cells, previous=cache)
         self._clearance_cache = (obstacle_map, inflated)
         return inflated
 

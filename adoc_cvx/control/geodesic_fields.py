@@ -69,6 +69,7 @@ class GeodesicFields:
         # which the edges ``_dearer`` were cheaper and no edge was dearer
         self._current = np.zeros(0, dtype=bool)
         self._dearer = np.zeros(0, dtype=np.intp)
+        self._fractions: dict[int, np.ndarray] = {}  # line_of_sight's samples, by their count
         self.n_dijkstra = 0
         self.n_repaired = 0
 
@@ -93,6 +94,7 @@ class GeodesicFields:
         self._map = obstacle_map
         self.res = factor * obstacle_map.resolution
         self.origin = obstacle_map.origin
+        self._coarse = OccupancyGrid(blocked, self.res, self.origin)  # for line_of_sight
         if self._blocked is not None and np.array_equal(blocked, self._blocked):
             return
         # the soft clearance is read only when the coarse grid changes
@@ -330,10 +332,11 @@ class GeodesicFields:
         idx = np.flatnonzero(todo)
         if idx.size == 0:
             return clear
-        t = np.linspace(0.0, 1.0, n_samples)
+        t = self._fractions.get(n_samples)
+        if t is None:
+            t = self._fractions[n_samples] = np.linspace(0.0, 1.0, n_samples)
         scale = np.where(length[idx] > 0, reach[idx] / np.maximum(length[idx], 1e-300), 0.0)
-        coarse = OccupancyGrid(self._blocked, self.res, self.origin)
-        clear[idx] = ~coarse.segments_blocked(
+        clear[idx] = ~self._coarse.segments_blocked(
             starts[idx], delta[idx], fractions=t[None, :] * scale[:, None], outside="nearest"
         )
         return clear

@@ -432,7 +432,8 @@ class TransportController:
         offset = p[i] - p[j]
         dist = np.linalg.norm(offset, axis=1)
         keep = dist > 0
-        i, j, offset, dist = i[keep], j[keep], offset[keep], dist[keep]
+        if not keep.all():  # robots at one point push each other nowhere
+            i, j, offset, dist = i[keep], j[keep], offset[keep], dist[keep]
         push = offset * ((1.0 - dist / radius) / dist)[:, None]
         velocity = direction * moving[:, None]
         closing = -(offset * (velocity[i] - velocity[j])).sum(axis=1) / dist

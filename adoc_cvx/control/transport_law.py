@@ -281,9 +281,11 @@ class TransportController:
         # one stable sort gives the groups, their sizes and the robots in group order
         order = np.argsort(key, kind="stable")
         sorted_key = key[order]
-        first = np.flatnonzero(np.r_[True, sorted_key[1:] != sorted_key[:-1]])
+        starts_group = np.ones(n, dtype=bool)
+        np.not_equal(sorted_key[1:], sorted_key[:-1], out=starts_group[1:])
+        first = np.flatnonzero(starts_group)
         groups = sorted_key[first]
-        counts = np.diff(np.r_[first, n])
+        counts = np.diff(first, append=n)
         g_cells, g_kept = np.divmod(groups, n_comp + 1)
         g_kept -= 1
         geodesic = self._fields.table[mean_rows[None, :], g_cells[:, None]]  # (G, C)
@@ -393,7 +395,9 @@ class TransportController:
         self._followed_means = target_pdf.means
         self._steps += 1
         goal = self.target_points(target_pdf, assignment, n, final=final_target)
-        direction, reach = self._directions(p, goal, target_pdf, (mean_rows, cells), assignment)
+        direction, reach, to_goal = self._directions(
+            p, goal, target_pdf, (mean_rows, cells), assignment
+        )
         direction = self._separated(p, direction, reach > 0.5 * self.params.step_length, held)
         # the paper's constant speed, as for target points (decision 12): a full step unless
         # the robot is within half a step of its target point
@@ -403,7 +407,7 @@ class TransportController:
         self._sent, self._start = new, p
         velocities = (new - p) / self.params.dt + 0.0
         moving = np.any(new != p, axis=1)
-        before = float(np.linalg.norm(goal - p, axis=1).mean())
+        before = float(to_goal.mean())
         after = float(np.linalg.norm(goal - new, axis=1).mean())
         return ControlStep(velocities, moving, new, int(projected.sum()), projected, before, after)
 
@@ -492,9 +496,10 @@ class TransportController:
         return np.any(np.abs(p - sent) > _HELD_BACK_KM, axis=1)
 
     def _directions(self, p, goal, target, located, assignment):
-        """Unit directions and the distance a robot may cover toward its goal this step (its
-        straight-line distance to the goal when it goes straight, else unlimited);
-        ``located`` = (the components' table rows, the robots' free cells)."""
+        """Unit directions, the distance a robot may cover toward its goal this step (its
+        straight-line distance to the goal when it goes straight, else unlimited) and that
+        straight-line distance; ``located`` = (the components' table rows, the robots' free
+        cells)."""
         mean_rows, cells = located
         delta = goal - p
         length = np.linalg.norm(delta, axis=1)
@@ -517,7 +522,7 @@ class TransportController:
             unit = d / np.maximum(norm, 1e-300)[:, None]
             direction[around] = np.where(norm[:, None] > 0, unit, 0.0)
             reach[around[stuck]] = length[around[stuck]]
-        return direction, reach
+        return direction, reach, length
 
 
 def _serve_scouts(

@@ -626,3 +626,12 @@ def test_closer_than_is_the_distance_field_threshold(seed: int) -> None:
         slow = OccupancyGrid(occupied, res).distance_field < distance
         assert np.array_equal(fast, slow), distance
     assert OccupancyGrid(np.zeros((9, 9), bool), res).closer_than(0.1)[0].all()
+
+
+def test_same_geometry_compares_shape_resolution_and_origin_not_cells() -> None:
+    grid = OccupancyGrid(np.zeros((4, 6), dtype=bool), 0.5, (1.0, 2.0))
+    filled = OccupancyGrid(np.ones((4, 6), dtype=bool), 0.5, (1.0, 2.0))
+    assert grid.same_geometry(filled) and filled.same_geometry(grid)
+    assert not grid.same_geometry(OccupancyGrid(np.zeros((6, 4), dtype=bool), 0.5, (1.0, 2.0)))
+    assert not grid.same_geometry(OccupancyGrid(np.zeros((4, 6), dtype=bool), 0.25, (1.0, 2.0)))
+    assert not grid.same_geometry(OccupancyGrid(np.zeros((4, 6), dtype=bool), 0.5, (1.0, 2.5)))

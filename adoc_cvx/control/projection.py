@@ -86,7 +86,7 @@ def clearance_map(
     if cells == 0:
         return obstacle_map
     occ = obstacle_map.occupied
-    if previous is not None and _same_grid(previous[0], obstacle_map):
+    if previous is not None and previous[0].same_geometry(obstacle_map):
         changed = previous[0].occupied != occ
         rows = np.flatnonzero(changed.any(axis=1))
         out = previous[1].occupied.copy()
@@ -112,11 +112,3 @@ def _dilated(occ: np.ndarray, cells: int) -> np.ndarray:
     width = 2 * cells + 1
     rows = ndimage.maximum_filter1d(occ.view(np.uint8), width, axis=1, mode="constant")
     return ndimage.maximum_filter1d(rows, width, axis=0, mode="constant").view(bool)
-
-
-def _same_grid(a: OccupancyGrid, b: OccupancyGrid) -> bool:
-    return (
-        a.occupied.shape == b.occupied.shape
-        and a.resolution == b.resolution
-        and a.origin == b.origin
-    )

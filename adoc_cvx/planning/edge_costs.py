@@ -82,7 +82,7 @@ def changed_bbox(old: OccupancyGrid, new: OccupancyGrid) -> Box | None:
     ValueError
         If the grids differ in shape, resolution or origin.
     """
-    if not _same_geometry(old, new):
+    if not old.same_geometry(new):
         raise ValueError(
             f"maps differ in geometry: {old.shape} at {old.resolution} km from {old.origin} "
             f"vs {new.shape} at {new.resolution} km from {new.origin}"
@@ -100,10 +100,6 @@ def changed_bbox(old: OccupancyGrid, new: OccupancyGrid) -> Box | None:
         ox + (cols[-1] + 1) * res,
         oy + (rows[-1] + 1) * res,
     )
-
-
-def _same_geometry(a: OccupancyGrid, b: OccupancyGrid) -> bool:
-    return a.shape == b.shape and a.resolution == b.resolution and a.origin == b.origin
 
 
 def _blocked(

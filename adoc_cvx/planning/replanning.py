@@ -27,7 +27,6 @@ import numpy as np
 from adoc_cvx.exceptions import UnreachableGoalError
 from adoc_cvx.mapping import MapUpdate
 from adoc_cvx.ot import GMM
-from adoc_cvx.planning.edge_costs import _same_geometry
 from adoc_cvx.planning.exploration import enclosed_error, enclosed_goals, sensed_map
 from adoc_cvx.planning.segments import cost_to_go_drop, remaining_cost_raised
 from adoc_cvx.world import OccupancyGrid
@@ -101,7 +100,7 @@ class _Replanning:
         if (
             self._goal_pairs is not None
             and obstacle_map is not old
-            and _same_geometry(old, obstacle_map)
+            and old.same_geometry(obstacle_map)
             and np.any(old.occupied & ~obstacle_map.occupied)
         ):
             drop, predicted = cost_to_go_drop(self.roadmap, self._goal_pairs, obstacle_map)
@@ -116,7 +115,7 @@ class _Replanning:
             return False
         if self._check is not None and self._check[0] is obstacle_map:
             return self._check[2]
-        if not _same_geometry(seg.obstacle_map, obstacle_map):
+        if not seg.obstacle_map.same_geometry(obstacle_map):
             raised = True  # another grid: the old masses say nothing
         else:
             raised = remaining_cost_raised(

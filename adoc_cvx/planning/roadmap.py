@@ -77,7 +77,6 @@ from adoc_cvx.planning.edge_costs import (
     TransportCosts,
     _CovarianceClasses,
     _EdgeCosts,
-    _same_geometry,
     changed_bbox,
 )
 from adoc_cvx.planning.exploration import belief_masses
@@ -318,7 +317,7 @@ class Roadmap:
                 f"obstacle_map must be an OccupancyGrid, got {type(obstacle_map).__name__}"
             )
         previous = self._costs.map
-        rebuild = full or previous is None or not _same_geometry(previous, obstacle_map)
+        rebuild = full or previous is None or not previous.same_geometry(obstacle_map)
         region: tuple[float, float, float, float] | None = None
         if not rebuild:
             region = _changed_region(previous, obstacle_map, bbox)

@@ -50,6 +50,15 @@ class OccupancyGrid:
         """(ny, nx)."""
         return self.occupied.shape  # type: ignore[return-value]
 
+    def same_geometry(self, other: OccupancyGrid) -> bool:
+        """Whether ``other`` has this grid's shape, resolution and origin (cell for cell the
+        same cells, whatever they hold)."""
+        return (
+            self.shape == other.shape
+            and self.resolution == other.resolution
+            and self.origin == other.origin
+        )
+
     @property
     def extent(self) -> tuple[float, float, float, float]:
         """(x_min, x_max, y_min, y_max) in km, for ``imshow(..., origin="lower")``."""

@@ -20,10 +20,6 @@ _DENSE_FACTOR = 2.0  # intervals per padded cell above which the dense method is
 _TIE_CELLS = 1e-7  # disk ends this close (in cells) to a cell centre are checked exactly
 
 
-def _same_geometry(a: OccupancyGrid, b: OccupancyGrid) -> bool:
-    return a.shape == b.shape and a.resolution == b.resolution and a.origin == b.origin
-
-
 def _disk_intervals(
     grid: OccupancyGrid, positions: np.ndarray, radius: float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -300,7 +296,7 @@ def sensed_mask(
     if not occlusion:
         return _disk_union(grid, p, radius)
     occ_grid = grid if truth is None else truth
-    if not _same_geometry(occ_grid, grid):
+    if not occ_grid.same_geometry(grid):
         raise ValueError(
             f"truth must have the geometry of grid (shape {grid.shape}, resolution "
             f"{grid.resolution}, origin {grid.origin}); got shape {occ_grid.shape}, "

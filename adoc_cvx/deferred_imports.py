@@ -37,10 +37,7 @@ from typing import Any
 
 import numpy  # noqa: F401 - the parent of numpy.f2py, which defer_import binds
 
-__all__ = ["defer_import", "UNUSED_SUBMODULES"]
-
-#: The submodules that third-party imports pull in and the package never uses (see above).
-UNUSED_SUBMODULES = ("numpy.f2py", "ot.datasets")
+__all__ = ["defer_import"]
 
 _LOADERS: weakref.WeakKeyDictionary[types.ModuleType, Any] = weakref.WeakKeyDictionary()
 

@@ -150,14 +150,17 @@ class GeodesicFields:
         self._graph = sparse.csr_matrix(
             (weights, lengths.indices, lengths.indptr), shape=lengths.shape
         )
-        kept = np.zeros(0, dtype=np.intp)
-        if old is not None and old.shape == weights.shape and not np.any(weights < old):
-            kept = np.flatnonzero(self._current[: len(self._row_of)])
-            self._dearer = np.flatnonzero(weights > old)
-        sources = [source for source, row in self._row_of.items() if self._current[row]]
         n = self._blocked.size
-        if kept.size == 0 or self._buffer.shape[1] != n:
-            kept, sources = kept[:0], []
+        repairable = (
+            old is not None
+            and old.shape == weights.shape
+            and self._buffer.shape[1] == n
+            and not np.any(weights < old)
+        )
+        sources = []
+        if repairable:
+            self._dearer = np.flatnonzero(weights > old)
+            sources = [source for source, row in self._row_of.items() if self._current[row]]
         # the kept rows, moved to the front in the order of ``sources``
         order = np.array([self._row_of[source] for source in sources], dtype=np.intp)
         self._buffer = self._buffer[order] if order.size else np.zeros((0, n))
@@ -214,11 +217,13 @@ class GeodesicFields:
         if start + len(sources) > self._buffer.shape[0]:
             size = 2 * (start + len(sources))
             n = self._buffer.shape[1]
-            for name, dtype in (("_buffer", float), ("_pred_buffer", np.int32), ("_current", bool)):
-                old = getattr(self, name)
-                grown = np.zeros((size, n) if old.ndim == 2 else size, dtype=dtype)
-                grown[:start] = old[:start]
+            for name, shape in (("_buffer", (size, n)), ("_pred_buffer", (size, n))):
+                grown = np.empty(shape, dtype=getattr(self, name).dtype)  # rows written next
+                grown[:start] = getattr(self, name)[:start]
                 setattr(self, name, grown)
+            current = np.zeros(size, dtype=bool)
+            current[:start] = self._current[:start]
+            self._current = current
         self._row_of.update(zip(sources, range(start, start + len(sources)), strict=True))
         return start
 
@@ -233,7 +238,8 @@ class GeodesicFields:
         it: the sums a full search makes, along the same paths."""
         dist, pred = self._buffer[rows], self._pred_buffer[rows]
         n_rows, n = dist.shape
-        start, end = self._lengths[1][0][dearer], self._lengths[1][1][dearer]
+        edge_start, edge_end = self._lengths[1]
+        start, end = edge_start[dearer], edge_end[dearer]
         tree = pred[:, end] == start[None, :]  # the dearer edges in each row's tree
         head_row, head_at = np.nonzero(tree)
         below = np.zeros(n_rows * n, dtype=bool)  # the rows' cells, flat

@@ -41,7 +41,8 @@ map change can alter. The networkx graph ``Roadmap.graph`` is built on first acc
 ``"networkx"`` shortest-path backend, :meth:`Roadmap.path`), from then on with the
 ``"weight"`` attribute rewritten only on edges whose cost changed (a Python loop over the
 *changed* edges: networkx stores attributes in dicts); the default ``"scipy"`` backend works
-on the arrays and never builds it (0.05 s at set-up and 0.04 s of updates in the paper run).
+on the arrays and never builds it (25 ms of the paper run's set-up, and the loop at every
+update).
 
 Decisions (docs/decisions.md, "planning"):
 

@@ -616,16 +616,39 @@ def test_removing_every_obstacle_leaves_the_boundary_distance() -> None:
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_closer_than_is_the_distance_field_threshold(seed: int) -> None:
-    """``closer_than`` (a dilation) gives exactly the cells of ``distance_field < d``
-    (a distance transform), including distances at a cell-centre tie and the boundary."""
+    """``closer_than`` (a dilation by rows of runs) gives exactly the cells of
+    ``distance_field < d`` (a distance transform), including distances at a cell-centre tie,
+    the boundary, and reaches beyond the grid."""
     rng = np.random.default_rng(seed)
     occupied = rng.random((37, 53)) < 0.03
     res = 0.05
-    for distance in (0.0, 0.01, 0.05, 0.075, 0.1, res * (np.sqrt(5) - 0.5), 0.23, 0.4):
+    distances = (0.0, 0.01, 0.05, 0.075, 0.1, res * (np.sqrt(5) - 0.5), 0.23, 0.4, 0.9, 3.0)
+    for distance in distances:
         fast = OccupancyGrid(occupied, res).closer_than(distance)
         slow = OccupancyGrid(occupied, res).distance_field < distance
         assert np.array_equal(fast, slow), distance
     assert OccupancyGrid(np.zeros((9, 9), bool), res).closer_than(0.1)[0].all()
+    sparse = np.zeros((40, 40), dtype=bool)
+    sparse[20, 20] = True  # a disk around one cell, and the ring beyond the boundary
+    near = OccupancyGrid(sparse, 1.0).closer_than(5.0)
+    rows, cols = np.indices(sparse.shape)
+    centre = np.sqrt((rows - 20.0) ** 2 + (cols - 20.0) ** 2)
+    to_ring = np.minimum.reduce([rows + 1, 40 - rows, cols + 1, 40 - cols])
+    assert np.array_equal(near, (np.clip(centre - 0.5, 0.0, None) < 5.0) | (to_ring < 5.5))
+
+
+def test_closer_than_reads_the_distance_field_beyond_the_dilation_reach(monkeypatch) -> None:
+    import adoc_cvx.world.grid as grid_module
+
+    occupied = np.random.default_rng(4).random((30, 30)) < 0.05
+    monkeypatch.setattr(grid_module, "DILATION_MAX_REACH", 3)
+    grid = OccupancyGrid(occupied, 0.1)
+    near = grid.closer_than(0.2)  # reach 3: dilated, the field is not computed
+    assert "distance_field" not in grid.__dict__
+    far = grid.closer_than(0.35)  # reach 5: the field
+    assert "distance_field" in grid.__dict__
+    assert np.array_equal(near, grid.distance_field < 0.2)
+    assert np.array_equal(far, grid.distance_field < 0.35)
 
 
 def test_same_geometry_compares_shape_resolution_and_origin_not_cells() -> None:

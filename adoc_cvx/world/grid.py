@@ -10,9 +10,10 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy import ndimage
 
-#: above this many cell offsets :meth:`OccupancyGrid.closer_than` reads the distance field
-#: instead of dilating (the measured break-even of the two on the paper grid was ~65)
-DILATION_MAX_OFFSETS = 45
+#: up to this reach (cells) :meth:`OccupancyGrid.closer_than` dilates by rows of runs instead
+#: of computing the distance field: on the 400 x 320 paper grid the dilation took 0.4 ms at
+#: 7 cells, 1.4 ms at 31 and 6.9 ms at 121, a fresh transform 5.4-6.5 ms each time
+DILATION_MAX_REACH = 100
 
 
 @dataclass(frozen=True)
@@ -369,26 +370,34 @@ class OccupancyGrid:
         """Whether each cell's :attr:`distance_field` is below ``distance`` km, shape
         (ny, nx).
 
-        Without the field at hand and for a distance of a few cells, a dilation of the
-        occupied cells and the boundary ring by every cell offset whose centre distance
-        passes the same test (in the same floating point: ``max(sqrt(dy^2 + dx^2) - 0.5, 0)
-        * resolution < distance``) gives the same cells. Its cost grows with the offsets,
-        the transform's does not: on the 400 x 320 paper grid the dilation took 6.4 ms with
-        21 offsets (2 cells), 15.8 ms with 69 (4 cells) and 27.5 ms with 137 (6 cells),
-        the transform 15-16 ms each time, so above :data:`DILATION_MAX_OFFSETS` the field is
-        computed (and kept) instead.
+        Without the field at hand, a dilation of the occupied cells and the boundary ring by
+        every cell offset whose centre distance passes the same test (in the same floating
+        point: ``max(sqrt(dy^2 + dx^2) - 0.5, 0) * resolution < distance``) gives the same
+        cells. The offsets form a disk, each of whose rows is a run ``|dx| <= w(dy)``, so the
+        dilation is an OR of shifted rows of "occupied within w columns" arrays, which grow
+        by two shifted ORs per w: about 4 x reach array ORs in all, against a distance
+        transform's fixed cost (:data:`DILATION_MAX_REACH`).
         """
         if "distance_field" in self.__dict__ or distance <= 0:
             return self.distance_field < distance
         reach = int(math.ceil(distance / self.resolution + 1.0))  # farther offsets fail
-        dy, dx = np.mgrid[-reach : reach + 1, -reach : reach + 1]
-        centre = np.sqrt((dy * dy + dx * dx).astype(float))
-        offsets = np.clip(centre - 0.5, 0.0, None) * self.resolution < distance
-        if np.count_nonzero(offsets) > DILATION_MAX_OFFSETS:
+        if reach > DILATION_MAX_REACH:
             return self.distance_field < distance
-        padded = np.pad(self.occupied, reach, constant_values=True)
-        near = ndimage.binary_dilation(padded, structure=offsets)
-        return near[reach:-reach, reach:-reach]
+        k = np.arange(-reach, reach + 1)
+        centre = np.sqrt((k[:, None] ** 2 + k[None, :] ** 2).astype(float))
+        offsets = np.clip(centre - 0.5, 0.0, None) * self.resolution < distance
+        half = offsets.sum(axis=1) // 2  # each row of the disk is a run symmetric in dx
+        ny, nx = self.occupied.shape
+        padded = np.pad(self.occupied, reach, constant_values=True)  # the boundary ring
+        within = padded[:, reach : reach + nx].copy()  # occupied within w columns, w = 0
+        near = np.zeros((ny, nx), dtype=bool)
+        for w in range(int(half.max()) + 1):
+            if w:
+                within |= padded[:, reach - w : reach - w + nx]
+                within |= padded[:, reach + w : reach + w + nx]
+            for dy in np.flatnonzero((half == w) & offsets.any(axis=1)):
+                near |= within[dy : dy + ny]  # row y reads padded row y + dy (offset dy - reach)
+        return near
 
     @cached_property
     def _distance_gradient(self) -> tuple[np.ndarray, np.ndarray]:

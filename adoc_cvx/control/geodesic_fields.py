@@ -13,6 +13,7 @@ import numpy as np
 from scipy import ndimage, sparse
 from scipy.sparse import csgraph
 
+from adoc_cvx.control.params import _row_norms
 from adoc_cvx.planning.grid_paths import GridGraphs, coarsen_cells, flat_cells, free_neighbours
 from adoc_cvx.planning.interpolants import _segment_index
 from adoc_cvx.world import OccupancyGrid
@@ -325,7 +326,7 @@ class GeodesicFields:
         lies within the reach plus half a cell diagonal of the start's cell centre.
         """
         delta = ends - starts
-        length = np.linalg.norm(delta, axis=1)
+        length = _row_norms(delta)
         reach = np.minimum(length, max_length)
         n_samples = int(np.ceil(reach.max(initial=0.0) / (0.5 * self.res))) + 1
         clear = np.ones(starts.shape[0], dtype=bool)
@@ -360,7 +361,7 @@ class GeodesicFields:
         centres = np.stack(
             [self.origin[0] + (nc + 0.5) * self.res, self.origin[1] + (nr + 0.5) * self.res], -1
         )
-        hop = np.linalg.norm(centres - positions[:, None, :], axis=-1)
+        hop = _row_norms(centres - positions[:, None, :])
         remaining = fields[source[:, None], nr * cx + nc]
         score = np.where(valid, hop + remaining, np.inf)
         best = np.argmin(score, axis=1)

@@ -212,3 +212,15 @@ def _as_positions(positions: ArrayLike, name: str = "positions") -> np.ndarray:
         bad = int(np.flatnonzero(~np.isfinite(p).all(axis=1))[0])
         raise ValueError(f"{name}[{bad}] is not finite: {p[bad].tolist()}")
     return p
+
+
+def _row_norms(v: np.ndarray) -> np.ndarray:
+    """``np.linalg.norm(v, axis=-1)`` of an (..., 2) array: the same values (``sqrt(x*x +
+    y*y)`` is what the norm computes for two components) without its overhead."""
+    x, y = v[..., 0], v[..., 1]
+    return np.sqrt(x * x + y * y)
+
+
+def _row_dots(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``(a * b).sum(axis=-1)`` of (..., 2) arrays, the same values."""
+    return a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1]

@@ -56,7 +56,13 @@ from scipy.spatial import cKDTree
 
 from adoc_cvx.control.delays import DelayMap, achieved_fractions
 from adoc_cvx.control.geodesic_fields import GeodesicFields
-from adoc_cvx.control.params import APFParams, ControlStep, _as_positions
+from adoc_cvx.control.params import (
+    APFParams,
+    ControlStep,
+    _as_positions,
+    _row_dots,
+    _row_norms,
+)
 from adoc_cvx.control.projection import clearance_map, project_steps
 from adoc_cvx.ot import GMM, exact_transport_plan, warm_transport_plan
 from adoc_cvx.params import Checks
@@ -285,7 +291,9 @@ class TransportController:
         np.not_equal(sorted_key[1:], sorted_key[:-1], out=starts_group[1:])
         first = np.flatnonzero(starts_group)
         groups = sorted_key[first]
-        counts = np.diff(first, append=n)
+        counts = np.empty_like(first)
+        np.subtract(first[1:], first[:-1], out=counts[:-1])
+        counts[-1] = n - first[-1]
         g_cells, g_kept = np.divmod(groups, n_comp + 1)
         g_kept -= 1
         geodesic = self._fields.table[mean_rows[None, :], g_cells[:, None]]  # (G, C)
@@ -408,7 +416,7 @@ class TransportController:
         velocities = (new - p) / self.params.dt + 0.0
         moving = np.any(new != p, axis=1)
         before = float(to_goal.mean())
-        after = float(np.linalg.norm(goal - new, axis=1).mean())
+        after = float(_row_norms(goal - new).mean())
         return ControlStep(velocities, moving, new, int(projected.sum()), projected, before, after)
 
     def _separated(
@@ -434,30 +442,30 @@ class TransportController:
             return direction
         i, j = pairs[:, 0], pairs[:, 1]
         offset = p[i] - p[j]
-        dist = np.linalg.norm(offset, axis=1)
+        dist = _row_norms(offset)
         keep = dist > 0
         if not keep.all():  # robots at one point push each other nowhere
             i, j, offset, dist = i[keep], j[keep], offset[keep], dist[keep]
         push = offset * ((1.0 - dist / radius) / dist)[:, None]
         velocity = direction * moving[:, None]
-        closing = -(offset * (velocity[i] - velocity[j])).sum(axis=1) / dist
+        closing = -_row_dots(offset, velocity[i] - velocity[j]) / dist
         n = p.shape[0]
+        # each pair's push summed per robot, both coordinates in one bincount (the same
+        # sums, in the same order, as one bincount per coordinate)
+        at_i = (2 * i[:, None] + _COORDINATES).ravel()
+        at_j = (2 * j[:, None] + _COORDINATES).ravel()
 
         def summed(pair_push: np.ndarray) -> np.ndarray:
-            return np.stack(
-                [
-                    np.bincount(i, pair_push[:, c], minlength=n)
-                    - np.bincount(j, pair_push[:, c], minlength=n)
-                    for c in range(2)
-                ],
-                axis=1,
-            )
+            flat = pair_push.ravel()
+            added = np.bincount(at_i, flat, minlength=2 * n)
+            added -= np.bincount(at_j, flat, minlength=2 * n)
+            return added.reshape(n, 2)
 
         closing_push = summed(push * np.clip(closing, 0.0, 1.0)[:, None])
-        across = closing_push - (closing_push * direction).sum(axis=1)[:, None] * direction
+        across = closing_push - _row_dots(closing_push, direction)[:, None] * direction
         away = np.where(held[:, None], summed(push), across) if held.any() else across
         steered = direction + weight * away
-        norm = np.linalg.norm(steered, axis=1)
+        norm = _row_norms(steered)
         unit = np.where(norm[:, None] > 0, steered / np.maximum(norm, 1e-300)[:, None], 0.0)
         return np.where(moving[:, None], unit, direction)
 
@@ -502,11 +510,11 @@ class TransportController:
         cells)."""
         mean_rows, cells = located
         delta = goal - p
-        length = np.linalg.norm(delta, axis=1)
+        length = _row_norms(delta)
         # go straight where the next stretch is clear and no wall forces a detour
         robot_rows = mean_rows[assignment]
         geodesic = self._fields.table[robot_rows, cells]
-        to_mean = np.linalg.norm(target.means[assignment] - p, axis=1)
+        to_mean = _row_norms(target.means[assignment] - p)
         no_detour = geodesic <= _DETOUR_RATIO * to_mean + 2.0 * self._fields.res
         straight = no_detour & self._fields.line_of_sight(
             p, goal, _LINE_OF_SIGHT_KM, check=no_detour
@@ -518,11 +526,14 @@ class TransportController:
             ways, stuck = self._fields.waypoints(p[around], self._fields.table, robot_rows[around])
             ways[stuck] = goal[around[stuck]]
             d = ways - p[around]
-            norm = np.linalg.norm(d, axis=1)
+            norm = _row_norms(d)
             unit = d / np.maximum(norm, 1e-300)[:, None]
             direction[around] = np.where(norm[:, None] > 0, unit, 0.0)
             reach[around[stuck]] = length[around[stuck]]
         return direction, reach, length
+
+
+_COORDINATES = np.array([0, 1])
 
 
 def _serve_scouts(

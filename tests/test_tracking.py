@@ -91,9 +91,9 @@ def test_components_of_no_capacity_get_no_robot_and_the_rest_is_optimal(monkeypa
     shapes = []
     original = transport_law.exact_transport_plan
 
-    def recording(a, b, cost):
+    def recording(a, b, cost, **options):
         shapes.append(np.shape(cost))
-        return original(a, b, cost)
+        return original(a, b, cost, **options)
 
     monkeypatch.setattr(transport_law, "exact_transport_plan", recording)
     ctrl = TransportController(APFParams(), TrackingParams(switching_cost=0.0))
@@ -430,3 +430,44 @@ def test_fields_repaired_after_a_map_change_equal_new_searches(seed: int) -> Non
         assert set(fields._row_of) <= since | before  # no row nobody asked for lately
         sources = rng.permutation(sources)
     assert fields.n_repaired > 20 and dropped >= 2
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_scouts_take_their_nearest_free_robots_in_order_ties_by_index(seed: int) -> None:
+    """``_serve_scouts`` (one sort for all scouts) gives what serving the scouts one after
+    another by a stable sort of the robots still free gives, with ties and inf distances."""
+    from adoc_cvx.control.transport_law import _serve_scouts
+
+    rng = np.random.default_rng(seed)
+    n, n_cells, n_comp = 60, 25, 6
+    table = rng.integers(0, 5, (n_comp, n_cells)).astype(float)  # many ties
+    table[rng.random(table.shape) < 0.1] = np.inf
+    mean_rows = rng.permutation(n_comp)
+    cells = rng.integers(0, n_cells, n)
+    capacity = rng.integers(0, 9, n_comp)
+    scouts = rng.random(n_comp) < 0.6
+    got = np.full(n, -1, dtype=np.intp)
+    _serve_scouts(got, table, mean_rows, capacity, cells, scouts)
+    want = np.full(n, -1, dtype=np.intp)
+    for c in np.flatnonzero(scouts):
+        free = [i for i in range(n) if want[i] < 0]
+        ranked = sorted(free, key=lambda i: (table[mean_rows[c], cells[i]], i))
+        want[ranked[: capacity[c]]] = c
+    np.testing.assert_array_equal(got, want)
+
+
+def test_the_marginals_follow_the_weights_when_they_change_and_change_back() -> None:
+    """The capacities are kept while the weights stay the same; a change of the weights
+    (or of N) gives the new capacities at once."""
+    grid = open_map()
+    p = np.random.default_rng(5).uniform((0.5, 0.5), (9.5, 7.5), size=(97, 2))
+    ctrl = TransportController(APFParams())
+    first = three_components()
+    second = GMM([0.6, 0.3, 0.1], first.means, first.covariances)
+    for target in (first, first, second, first, second):
+        ctrl.step(p, grid, target_pdf=target)
+        want = component_capacities(target.weights, p.shape[0])
+        assert np.array_equal(np.bincount(ctrl.assignment, minlength=3), want)
+    ctrl.step(p[:50], grid, target_pdf=second)
+    want = component_capacities(second.weights, 50)
+    assert np.array_equal(np.bincount(ctrl.assignment, minlength=3), want)

@@ -720,3 +720,29 @@ def test_a_barely_infeasible_lp_is_reported_infeasible_by_every_solver() -> None
         with pytest.raises(SolverError) as info:
             solve_transport_lp(w_now, w_goal, stage, ctg, solver=solver)
         assert info.value.status == "infeasible" and info.value.solver == solver
+
+
+def test_equal_sums_skips_only_pots_marginal_check(monkeypatch) -> None:
+    """``equal_sums=True`` passes ``check_marginals=False`` to ``ot.emd`` (where POT has it)
+    and gives the same plan; without it POT checks the sums."""
+    pot = pytest.importorskip("ot")
+    if "check_marginals" not in wg_metric._emd_parameters(pot):
+        pytest.skip("this POT has no check_marginals")
+    seen = []
+    emd = pot.emd
+
+    def recording(*args, **kwargs):
+        seen.append(kwargs.get("check_marginals", True))
+        return emd(*args, **kwargs)
+
+    monkeypatch.setattr(pot, "emd", recording)
+    rng = np.random.default_rng(3)
+    a = rng.integers(1, 9, 40).astype(float)
+    b = np.bincount(rng.integers(0, 7, int(a.sum())), minlength=7).astype(float)
+    cost = rng.uniform(0, 10, (40, 7))
+    plain = exact_transport_plan(a, b, cost)
+    unchecked = exact_transport_plan(a, b, cost, equal_sums=True)
+    assert seen == [True, False]
+    np.testing.assert_array_equal(plain, unchecked)
+    with pytest.raises(AssertionError, match="same sum"):
+        exact_transport_plan(a, b + 1.0, cost)

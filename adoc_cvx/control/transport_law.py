@@ -220,6 +220,7 @@ class TransportController:
         self.tracking = TrackingParams() if tracking is None else tracking
         self._fields = GeodesicFields(self.tracking.path_grid, params.rho_obstacle)
         self._clearance_cache: tuple[OccupancyGrid, OccupancyGrid] | None = None
+        self._capacity_cache: tuple[np.ndarray, int, np.ndarray] | None = None
         self._z: np.ndarray | None = None
         self._followed_means: np.ndarray | None = None  # the means of the last target PDF
         self._steps = 0
@@ -267,7 +268,7 @@ class TransportController:
         due = self._steps % self.tracking.reassign_every == 0
         if not due and self.assignment is not None and np.all(kept >= 0):
             return kept
-        capacity = component_capacities(target.weights, n)
+        capacity = self._capacities(target.weights, n)
         assignment = np.full(n, -1, dtype=np.intp)
         if scouts is not None and np.any(scouts):
             _serve_scouts(assignment, self._fields.table, mean_rows, capacity, cells, scouts)
@@ -277,6 +278,17 @@ class TransportController:
         self.n_switches = int(np.count_nonzero((kept >= 0) & (assignment != kept)))
         self.total_switches += self.n_switches
         return assignment
+
+    def _capacities(self, weights: np.ndarray, n: int) -> np.ndarray:
+        """:func:`component_capacities`, kept while the weights and N stay the same (most
+        steps of a planned segment), read-only."""
+        cached = self._capacity_cache
+        if cached is not None and cached[1] == n and np.array_equal(cached[0], weights):
+            return cached[2]
+        capacity = component_capacities(weights, n)
+        capacity.setflags(write=False)
+        self._capacity_cache = (np.array(weights), n, capacity)
+        return capacity
 
     def _transport(
         self, cells: np.ndarray, kept: np.ndarray, capacity: np.ndarray, mean_rows: np.ndarray
@@ -322,7 +334,9 @@ class TransportController:
             # has the same optima (and a smaller network for the simplex)
             filled = np.flatnonzero(capacity > 0)
             plan = np.zeros(cost.shape)
-            plan[:, filled] = exact_transport_plan(counts, capacity[filled], cost[:, filled])
+            plan[:, filled] = exact_transport_plan(
+                counts, capacity[filled], cost[:, filled], equal_sums=True
+            )
             return plan
         last = self._duals
         solved = warm_transport_plan(
@@ -554,7 +568,11 @@ def _serve_scouts(
     which reaches the point later (decision "scouts look at the believed obstacles the
     route goes around").
     """
-    for c in np.flatnonzero(scouts):  # a handful of scout components
-        free = np.flatnonzero(assignment < 0)  # robots no other scout took
-        order = np.argsort(table[mean_rows[c], cells[free]], kind="stable")  # inf last
-        assignment[free[order[: int(capacity[c])]]] = c
+    scout = np.flatnonzero(scouts)  # a handful of scout components
+    # every scout's robots by distance (inf last; ties by index), sorted in one call: the
+    # free robots in that order are those a sort of the free robots alone gives
+    orders = np.argsort(table[mean_rows[scout][:, None], cells[None, :]], axis=1, kind="stable")
+    for c, order in zip(scout, orders, strict=True):
+        if capacity[c] > 0:
+            free = order[assignment[order] < 0]  # robots no other scout took
+            assignment[free[: int(capacity[c])]] = c

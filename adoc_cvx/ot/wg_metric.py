@@ -27,6 +27,7 @@ Decisions (docs/decisions.md, "ot"):
 
 from __future__ import annotations
 
+import functools
 import inspect
 import time
 from collections.abc import Mapping
@@ -71,7 +72,13 @@ def _pot() -> Any:
 def _emd_warm_starts() -> bool:
     """Whether the installed POT's ``emd`` takes warm-start potentials (POT >= 0.9.6)."""
     pot = _pot()
-    return pot is not None and "potentials_init" in inspect.signature(pot.emd).parameters
+    return pot is not None and "potentials_init" in _emd_parameters(pot)
+
+
+@functools.cache
+def _emd_parameters(pot: Any) -> frozenset[str]:
+    """The keyword parameters of ``pot.emd`` (read once: a signature costs ~20 µs)."""
+    return frozenset(inspect.signature(pot.emd).parameters)
 
 
 __all__ = [
@@ -170,7 +177,9 @@ def _exact_ot(
     return plan
 
 
-def exact_transport_plan(a: ArrayLike, b: ArrayLike, cost: ArrayLike) -> np.ndarray:
+def exact_transport_plan(
+    a: ArrayLike, b: ArrayLike, cost: ArrayLike, *, equal_sums: bool = False
+) -> np.ndarray:
     """Exact optimal transport plan between the marginals ``a`` and ``b`` (the ``"emd"``
     path: POT's network simplex, or SciPy's HiGHS without POT).
 
@@ -181,6 +190,10 @@ def exact_transport_plan(a: ArrayLike, b: ArrayLike, cost: ArrayLike) -> np.ndar
         Non-negative, with equal sums (e.g. robot counts and component capacities).
     cost : array_like, shape (n, m)
         ``inf`` marks forbidden pairs, which carry no mass.
+    equal_sums : bool
+        The sums of ``a`` and ``b`` are equal by construction (e.g. whole robots): POT's
+        check that they agree to 6 decimals (about 30 µs a call) is skipped where POT has
+        that option. The plan is the same.
 
     Returns
     -------
@@ -193,8 +206,13 @@ def exact_transport_plan(a: ArrayLike, b: ArrayLike, cost: ArrayLike) -> np.ndar
     SolverError
         If no optimum is reached or the marginals need a forbidden pair.
     """
+    pot = _pot()
+    unchecked = equal_sums and pot is not None and "check_marginals" in _emd_parameters(pot)
     return _exact_ot(
-        np.asarray(a, dtype=float), np.asarray(b, dtype=float), np.asarray(cost, dtype=float), {}
+        np.asarray(a, dtype=float),
+        np.asarray(b, dtype=float),
+        np.asarray(cost, dtype=float),
+        {"check_marginals": False} if unchecked else {},
     )
 
 

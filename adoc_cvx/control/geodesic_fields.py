@@ -80,6 +80,12 @@ class GeodesicFields:
         the weights last changed are of the current graph (others may be of an earlier)."""
         return self._buffer[: len(self._row_of)]
 
+    def distances(self, rows: np.ndarray, cells: np.ndarray) -> np.ndarray:
+        """``table[rows, cells]`` (integer arrays that broadcast together) as one flat
+        ``np.take``: the same values, several times faster than the fancy index."""
+        n = self._buffer.shape[1]
+        return np.take(self.table.ravel(), rows * n + cells)
+
     @property
     def n_cells(self) -> int:
         """Cells of the current coarse grid."""
@@ -348,12 +354,10 @@ class GeodesicFields:
         )
         return clear
 
-    def waypoints(
-        self, positions: np.ndarray, fields: np.ndarray, source: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]:
+    def waypoints(self, positions: np.ndarray, source: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Centre of the neighbouring free cell minimising (hop + remaining distance) for each
-        robot on the distance field ``fields[source[m]]`` (no corner cutting), and whether no
-        finite route exists, shapes (n, 2) and (n,)."""
+        robot on the distance field in row ``source[m]`` of ``table`` (no corner cutting), and
+        whether no finite route exists, shapes (n, 2) and (n,)."""
         cx = self.shape[1]
         cells = self.cells(positions)
         rows, cols = np.divmod(cells, cx)
@@ -362,7 +366,7 @@ class GeodesicFields:
             [self.origin[0] + (nc + 0.5) * self.res, self.origin[1] + (nr + 0.5) * self.res], -1
         )
         hop = _row_norms(centres - positions[:, None, :])
-        remaining = fields[source[:, None], nr * cx + nc]
+        remaining = self.distances(source[:, None], nr * cx + nc)
         score = np.where(valid, hop + remaining, np.inf)
         best = np.argmin(score, axis=1)
         target = centres[np.arange(positions.shape[0]), best]

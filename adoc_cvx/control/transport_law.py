@@ -308,7 +308,7 @@ class TransportController:
         counts[-1] = n - first[-1]
         g_cells, g_kept = np.divmod(groups, n_comp + 1)
         g_kept -= 1
-        geodesic = self._fields.table[mean_rows[None, :], g_cells[:, None]]  # (G, C)
+        geodesic = self._fields.distances(mean_rows[None, :], g_cells[:, None])  # (G, C)
         # unreachable components: a finite, large cost, so the capacities stay feasible
         finite = np.isfinite(geodesic)
         big = 10.0 * (float(geodesic[finite].max()) if finite.any() else 1.0) + 1.0
@@ -366,8 +366,8 @@ class TransportController:
             self._z = quantile_points(n, self.tracking.target_quantile)
         chol = np.linalg.cholesky(target.covariances)
         spread = 1.0 if final else TRANSIT_SPREAD
-        offset = np.einsum("nij,nj->ni", chol[assignment], spread * self._z)
-        return target.means[assignment] + offset
+        offset = np.einsum("nij,nj->ni", np.take(chol, assignment, axis=0), spread * self._z)
+        return np.take(target.means, assignment, axis=0) + offset
 
     def step(
         self,
@@ -455,14 +455,15 @@ class TransportController:
         if pairs.size == 0:
             return direction
         i, j = pairs[:, 0], pairs[:, 1]
-        offset = p[i] - p[j]
+        offset = np.take(p, i, axis=0) - np.take(p, j, axis=0)  # (take: a fast gather)
         dist = _row_norms(offset)
         keep = dist > 0
         if not keep.all():  # robots at one point push each other nowhere
             i, j, offset, dist = i[keep], j[keep], offset[keep], dist[keep]
         push = offset * ((1.0 - dist / radius) / dist)[:, None]
         velocity = direction * moving[:, None]
-        closing = -_row_dots(offset, velocity[i] - velocity[j]) / dist
+        closing = -_row_dots(offset, np.take(velocity, i, axis=0) - np.take(velocity, j, axis=0))
+        closing /= dist
         n = p.shape[0]
         # each pair's push summed per robot, both coordinates in one bincount (the same
         # sums, in the same order, as one bincount per coordinate)
@@ -527,8 +528,8 @@ class TransportController:
         length = _row_norms(delta)
         # go straight where the next stretch is clear and no wall forces a detour
         robot_rows = mean_rows[assignment]
-        geodesic = self._fields.table[robot_rows, cells]
-        to_mean = _row_norms(target.means[assignment] - p)
+        geodesic = self._fields.distances(robot_rows, cells)
+        to_mean = _row_norms(np.take(target.means, assignment, axis=0) - p)
         no_detour = geodesic <= _DETOUR_RATIO * to_mean + 2.0 * self._fields.res
         straight = no_detour & self._fields.line_of_sight(
             p, goal, _LINE_OF_SIGHT_KM, check=no_detour
@@ -537,9 +538,10 @@ class TransportController:
         reach = np.where(straight, length, math.inf)
         around = np.flatnonzero(~straight)
         if around.size:
-            ways, stuck = self._fields.waypoints(p[around], self._fields.table, robot_rows[around])
+            p_around = np.take(p, around, axis=0)
+            ways, stuck = self._fields.waypoints(p_around, robot_rows[around])
             ways[stuck] = goal[around[stuck]]
-            d = ways - p[around]
+            d = ways - p_around
             norm = _row_norms(d)
             unit = d / np.maximum(norm, 1e-300)[:, None]
             direction[around] = np.where(norm[:, None] > 0, unit, 0.0)
@@ -571,7 +573,8 @@ def _serve_scouts(
     scout = np.flatnonzero(scouts)  # a handful of scout components
     # every scout's robots by distance (inf last; ties by index), sorted in one call: the
     # free robots in that order are those a sort of the free robots alone gives
-    orders = np.argsort(table[mean_rows[scout][:, None], cells[None, :]], axis=1, kind="stable")
+    distances = table[mean_rows[scout][:, None], cells[None, :]]
+    orders = np.argsort(distances, axis=1, kind="stable")
     for c, order in zip(scout, orders, strict=True):
         if capacity[c] > 0:
             free = order[assignment[order] < 0]  # robots no other scout took

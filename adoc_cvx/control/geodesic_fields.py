@@ -80,12 +80,6 @@ class GeodesicFields:
         the weights last changed are of the current graph (others may be of an earlier)."""
         return self._buffer[: len(self._row_of)]
 
-    def distances(self, rows: np.ndarray, cells: np.ndarray) -> np.ndarray:
-        """``table[rows, cells]`` (integer arrays that broadcast together) as one flat
-        ``np.take``: the same values, several times faster than the fancy index."""
-        n = self._buffer.shape[1]
-        return np.take(self.table.ravel(), rows * n + cells)
-
     @property
     def n_cells(self) -> int:
         """Cells of the current coarse grid."""
@@ -366,7 +360,7 @@ class GeodesicFields:
             [self.origin[0] + (nc + 0.5) * self.res, self.origin[1] + (nr + 0.5) * self.res], -1
         )
         hop = _row_norms(centres - positions[:, None, :])
-        remaining = self.distances(source[:, None], nr * cx + nc)
+        remaining = self.table[source[:, None], nr * cx + nc]
         score = np.where(valid, hop + remaining, np.inf)
         best = np.argmin(score, axis=1)
         target = centres[np.arange(positions.shape[0]), best]

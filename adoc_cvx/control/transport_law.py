@@ -308,7 +308,7 @@ class TransportController:
         counts[-1] = n - first[-1]
         g_cells, g_kept = np.divmod(groups, n_comp + 1)
         g_kept -= 1
-        geodesic = self._fields.distances(mean_rows[None, :], g_cells[:, None])  # (G, C)
+        geodesic = self._fields.table[mean_rows[None, :], g_cells[:, None]]  # (G, C)
         # unreachable components: a finite, large cost, so the capacities stay feasible
         finite = np.isfinite(geodesic)
         big = 10.0 * (float(geodesic[finite].max()) if finite.any() else 1.0) + 1.0
@@ -528,7 +528,7 @@ class TransportController:
         length = _row_norms(delta)
         # go straight where the next stretch is clear and no wall forces a detour
         robot_rows = mean_rows[assignment]
-        geodesic = self._fields.distances(robot_rows, cells)
+        geodesic = self._fields.table[robot_rows, cells]
         to_mean = _row_norms(np.take(target.means, assignment, axis=0) - p)
         no_detour = geodesic <= _DETOUR_RATIO * to_mean + 2.0 * self._fields.res
         straight = no_detour & self._fields.line_of_sight(

@@ -315,11 +315,20 @@ class GeodesicFields:
         new_pred = np.where(parent >= k, via, cell[np.clip(parent, 0, k - 1)])
         return new_dist, np.where(parent < 0, -9999, new_pred)
 
-    def line_of_sight(self, starts: np.ndarray, ends: np.ndarray, max_length: float, check=None):
+    def line_of_sight(
+        self,
+        starts: np.ndarray,
+        ends: np.ndarray,
+        max_length: float,
+        check: np.ndarray | None = None,
+        *,
+        cells: np.ndarray | None = None,
+    ) -> np.ndarray:
         """Whether the first ``max_length`` km of each segment ``start -> end`` are clear of
         the coarse grid's blocked cells (sampled every half cell, samples outside the grid
         counted in the nearest cell), shape (n,); only the segments flagged in ``check``
-        (all by default) are examined, the others are reported clear.
+        (all by default) are examined, the others are reported clear. ``cells``: the
+        starts' :meth:`cells`, if known.
 
         A segment whose reach is shorter than its start cell's distance to the nearest
         blocked cell less 1.5 cells is clear without sampling: every sample's cell centre
@@ -334,7 +343,9 @@ class GeodesicFields:
         col = (starts[:, 0] - self.origin[0]) / self.res
         row = (starts[:, 1] - self.origin[1]) / self.res
         inside = (col >= 0) & (col < cx) & (row >= 0) & (row < cy)
-        far = inside & (self._wall_distance.ravel()[self.cells(starts)] > reach + 1.5 * self.res)
+        if cells is None:
+            cells = self.cells(starts)
+        far = inside & (self._wall_distance.ravel()[cells] > reach + 1.5 * self.res)
         todo = ~far if check is None else check & ~far
         idx = np.flatnonzero(todo)
         if idx.size == 0:
@@ -348,12 +359,16 @@ class GeodesicFields:
         )
         return clear
 
-    def waypoints(self, positions: np.ndarray, source: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def waypoints(
+        self, positions: np.ndarray, source: np.ndarray, *, cells: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Centre of the neighbouring free cell minimising (hop + remaining distance) for each
         robot on the distance field in row ``source[m]`` of ``table`` (no corner cutting), and
-        whether no finite route exists, shapes (n, 2) and (n,)."""
+        whether no finite route exists, shapes (n, 2) and (n,). ``cells``: the positions'
+        :meth:`cells`, if known."""
         cx = self.shape[1]
-        cells = self.cells(positions)
+        if cells is None:
+            cells = self.cells(positions)
         rows, cols = np.divmod(cells, cx)
         nr, nc, valid = free_neighbours(rows, cols, ~self._blocked)
         centres = np.stack(

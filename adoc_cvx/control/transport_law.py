@@ -317,7 +317,9 @@ class TransportController:
         cost[np.flatnonzero(has), g_kept[has]] -= self.tracking.switching_cost
         flows = np.rint(self._group_plan(counts, capacity, cost)).astype(np.intp)
         # deal each group's flows to its robots in index order
-        comp_sorted = np.repeat(np.tile(np.arange(n_comp), groups.size), flows.ravel())
+        flat = flows.ravel()
+        filled = np.flatnonzero(flat)  # (group, component) pairs with robots, in order
+        comp_sorted = np.repeat(filled % n_comp, flat[filled])
         if comp_sorted.size != n:  # pragma: no cover - the plan is integral
             raise RuntimeError("the transport plan is not integral")
         assignment = np.empty(n, dtype=np.intp)
@@ -399,7 +401,8 @@ class TransportController:
             empty = np.zeros((0, 2))
             return ControlStep(empty, np.zeros(0, bool), empty, 0, np.zeros(0, bool), 0.0, 0.0)
         self._fields.update(obstacle_map)
-        cells = self._fields.nearest_free(self._fields.cells(p))
+        raw_cells = self._fields.cells(p)
+        cells = self._fields.nearest_free(raw_cells)
         held = self._held_back(p)
         self._watch_queue(held)
         self._price_delays(p, cells)
@@ -418,7 +421,7 @@ class TransportController:
         self._steps += 1
         goal = self.target_points(target_pdf, assignment, n, final=final_target)
         direction, reach, to_goal = self._directions(
-            p, goal, target_pdf, (mean_rows, cells), assignment
+            p, goal, target_pdf, (mean_rows, cells, raw_cells), assignment
         )
         direction = self._separated(p, direction, reach > 0.5 * self.params.step_length, held)
         # the paper's constant speed, as for target points (decision 12): a full step unless
@@ -522,8 +525,8 @@ class TransportController:
         """Unit directions, the distance a robot may cover toward its goal this step (its
         straight-line distance to the goal when it goes straight, else unlimited) and that
         straight-line distance; ``located`` = (the components' table rows, the robots' free
-        cells)."""
-        mean_rows, cells = located
+        cells, the robots' cells)."""
+        mean_rows, cells, raw_cells = located
         delta = goal - p
         length = _row_norms(delta)
         # go straight where the next stretch is clear and no wall forces a detour
@@ -532,14 +535,16 @@ class TransportController:
         to_mean = _row_norms(np.take(target.means, assignment, axis=0) - p)
         no_detour = geodesic <= _DETOUR_RATIO * to_mean + 2.0 * self._fields.res
         straight = no_detour & self._fields.line_of_sight(
-            p, goal, _LINE_OF_SIGHT_KM, check=no_detour
+            p, goal, _LINE_OF_SIGHT_KM, check=no_detour, cells=raw_cells
         )
         direction = np.where(length[:, None] > 0, delta / np.maximum(length, 1e-300)[:, None], 0)
         reach = np.where(straight, length, math.inf)
         around = np.flatnonzero(~straight)
         if around.size:
             p_around = np.take(p, around, axis=0)
-            ways, stuck = self._fields.waypoints(p_around, robot_rows[around])
+            ways, stuck = self._fields.waypoints(
+                p_around, robot_rows[around], cells=raw_cells[around]
+            )
             ways[stuck] = goal[around[stuck]]
             d = ways - p_around
             norm = _row_norms(d)

@@ -17,10 +17,11 @@ Usage::
     python benchmarks/control.py [--quick] [--law apf|transport|both] [--reference REV]
         [--no-paper] [--json PATH]
 
-``--reference REV`` also times ``adoc_cvx/control/transport_law.py`` as it was at git
-revision REV on the same inputs, step by step in the same process (and checks that both
-give the same positions). The transport law is also timed on a real run: the inputs of every
-step of ``paper`` (seed 0) are recorded and replayed (``--no-paper`` skips it).
+``--reference REV`` also times the transport law (its module, its distance fields and its
+projection) as it was at git revision REV on the same inputs, step by step in the same
+process (and checks that both give the same positions). The transport law is also timed on
+a real run: the inputs of every step of ``paper`` (seed 0) are recorded and replayed
+(``--no-paper`` skips it).
 """
 
 from __future__ import annotations
@@ -97,21 +98,47 @@ def moving_plan(step: int) -> GMM:
     return GMM(weights / weights.sum(), means, np.repeat(0.5 * np.eye(2)[None], 30, 0))
 
 
+#: the modules of the transport law loaded at ``--reference REV`` (in import order), so a
+#: reference whose law used another API of its fields or projection still runs
+REFERENCE_MODULES = (
+    "adoc_cvx/control/geodesic_fields.py",
+    "adoc_cvx/control/projection.py",
+    "adoc_cvx/control/transport_law.py",
+)
+
+
 def reference_law(rev: str):
-    """``TransportController`` as ``adoc_cvx/control/transport_law.py`` was at git revision
-    ``rev`` (loaded from ``git show``; its imports resolve against the current package)."""
+    """``TransportController`` as the law's modules (:data:`REFERENCE_MODULES`) were at git
+    revision ``rev``, loaded from ``git show``: while each is executed, the ones loaded
+    before it stand in for the current package's in ``sys.modules``; everything else
+    resolves against the current package."""
     root = Path(__file__).resolve().parents[1]
-    source = subprocess.run(
-        ["git", "-C", str(root), "show", f"{rev}:adoc_cvx/control/transport_law.py"],
-        check=True,
-        capture_output=True,
-        text=True,
-    ).stdout
-    module = types.ModuleType(f"_transport_law_at_{rev}")
-    module.__file__ = f"{rev}:adoc_cvx/control/transport_law.py"
-    sys.modules[module.__name__] = module  # dataclasses look their module up
-    exec(compile(source, module.__file__, "exec"), module.__dict__)  # noqa: S102
-    return module.TransportController
+    loaded: dict[str, types.ModuleType] = {}
+    saved = {name: sys.modules.get(name) for name in _module_names()}
+    try:
+        for path in REFERENCE_MODULES:
+            shown = subprocess.run(
+                ["git", "-C", str(root), "show", f"{rev}:{path}"], capture_output=True, text=True
+            )
+            if shown.returncode != 0:  # not in that revision: the current module stands
+                continue
+            name = path[: -len(".py")].replace("/", ".")
+            module = types.ModuleType(name)
+            module.__file__ = f"{rev}:{path}"
+            sys.modules[name] = module  # dataclasses look their module up
+            exec(compile(shown.stdout, module.__file__, "exec"), module.__dict__)  # noqa: S102
+            loaded[name] = module
+    finally:
+        for name, module in saved.items():
+            if module is None:
+                sys.modules.pop(name, None)
+            else:
+                sys.modules[name] = module
+    return loaded["adoc_cvx.control.transport_law"].TransportController
+
+
+def _module_names() -> list[str]:
+    return [path[: -len(".py")].replace("/", ".") for path in REFERENCE_MODULES]
 
 
 def time_transport_steps(

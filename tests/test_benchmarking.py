@@ -191,3 +191,38 @@ def test_part_timings_nest_restore_and_repeat_the_same_run() -> None:
         assert parts[inner]["seconds"] <= parts[outer]["seconds"], (inner, outer)
     top = ("set_up", "target", "control", "mapping", "safety", "arrival", "metrics")
     assert sum(parts[n]["seconds"] for n in top) <= out["run_s"] * 1.001
+
+
+def test_the_control_reference_is_the_law_with_its_fields_at_that_revision() -> None:
+    """``benchmarks/control.py --reference``: the law, its distance fields and its
+    projection are loaded from the revision (other classes than the current ones), the
+    package's modules are left as they were, and on the same inputs the reference at HEAD
+    moves the robots as this tree does."""
+    import importlib.util
+    from pathlib import Path
+
+    import adoc_cvx.control.geodesic_fields as geodesic_fields
+    import adoc_cvx.control.transport_law as transport_law
+    from adoc_cvx.control import APFParams, TransportController
+
+    script = Path(__file__).resolve().parents[1] / "benchmarks" / "control.py"
+    spec = importlib.util.spec_from_file_location("control_benchmark", script)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    before = {name: sys.modules[name] for name in module._module_names()}
+    reference = module.reference_law("HEAD")
+    assert {name: sys.modules[name] for name in module._module_names()} == before
+    assert reference is not TransportController
+    law, ref = TransportController(APFParams()), reference(APFParams())
+    grid = module.paper_like_map()
+    rng = np.random.default_rng(0)
+    p = rng.uniform((0.5, 0.5), (5.5, 15.5), size=(200, 2))
+    p = p[~grid.is_occupied(p)]
+    for k in range(4):
+        target = module.moving_plan(k)
+        ours, theirs = law.step(p, grid, target_pdf=target), ref.step(p, grid, target_pdf=target)
+        np.testing.assert_array_equal(ours.new_positions, theirs.new_positions)
+        p = ours.new_positions
+    assert type(ref._fields) is not geodesic_fields.GeodesicFields
+    assert type(ref._fields).__module__ == geodesic_fields.__name__
+    assert transport_law.TransportController is TransportController

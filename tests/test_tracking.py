@@ -471,3 +471,91 @@ def test_the_marginals_follow_the_weights_when_they_change_and_change_back() -> 
     ctrl.step(p[:50], grid, target_pdf=second)
     want = component_capacities(second.weights, 50)
     assert np.array_equal(np.bincount(ctrl.assignment, minlength=3), want)
+
+
+def _fields_on(occupied: np.ndarray):
+    from adoc_cvx.control.geodesic_fields import GeodesicFields
+
+    fields = GeodesicFields(0.25, 0.3)
+    fields.update(OccupancyGrid(occupied, 0.125))  # 2 x 2 map cells per coarse cell
+    return fields
+
+
+def test_a_source_reuses_the_field_of_the_nearest_held_cell_one_move_away() -> None:
+    """``reused_sources``: a held source keeps its own field; a source without one takes the
+    held cell of the shortest move (orthogonal before diagonal, then the lowest cell), never
+    one two moves away nor one past a blocked corner (no edge there); with none, itself."""
+    occupied = np.zeros((40, 40), dtype=bool)  # 20 x 20 coarse cells
+    occupied[20:22, 12:14] = True  # coarse cell (10, 6) blocked
+    fields = _fields_on(occupied)
+    cx = fields.shape[1]
+
+    def cell(r: int, c: int) -> int:
+        return r * cx + c
+
+    held = [cell(5, 5), cell(6, 6), cell(5, 8), cell(11, 6)]
+    fields.rows(np.array(held))
+    cases = {
+        (5, 5): (5, 5),  # its own field
+        (6, 5): (5, 5),  # two orthogonal moves, to (5, 5) and (6, 6): the lower cell
+        (4, 6): (5, 5),  # only a diagonal move
+        (6, 7): (6, 6),  # orthogonal (6, 6) before the lower diagonal (5, 8)
+        (9, 9): (9, 9),  # nothing held within one move
+        (10, 5): (10, 5),  # (11, 6) is diagonal past the blocked (10, 6): no edge
+        (12, 5): (11, 6),  # (11, 6) diagonal with both corners free
+        (5, 10): (5, 10),  # (5, 8) is two moves away
+    }
+    got = fields.reused_sources(np.array([cell(*q) for q in cases]))
+    assert got.tolist() == [cell(*a) for a in cases.values()]
+    assert fields.n_dijkstra == len(held)
+    # the choice is recomputed when the table changes: (9, 9)'s neighbour gets a field
+    fields.rows(np.array([cell(9, 10)]))
+    assert fields.reused_sources(np.array([cell(9, 9)])).tolist() == [cell(9, 10)]
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_a_reused_field_differs_from_the_own_by_at_most_the_move(seed: int) -> None:
+    """On random maps, with delay prices: wherever a source reuses a neighbour's field, the
+    two fields differ by at most the cost of the move between them at every cell (and are
+    infinite at the same cells)."""
+    rng = np.random.default_rng(seed)
+    occupied = rng.random((64, 80)) < 0.04
+    fields = _fields_on(occupied)
+    delay = np.where(rng.random(fields.n_cells) < 0.1, 1.5, 0.0)
+    fields.price(delay)
+    free = np.flatnonzero(~fields._blocked.ravel())
+    fields.rows(rng.choice(free, 60, replace=False))
+    sources = rng.choice(free, 200, replace=False)
+    reused = fields.reused_sources(sources)
+    moved = np.flatnonzero(reused != sources)
+    assert moved.size > 10
+    graph = fields._graph.tocsr()
+    own = fields.fields(sources[moved])
+    theirs = fields.fields(reused[moved])
+    for k, (b, a) in enumerate(zip(sources[moved], reused[moved], strict=True)):
+        move = graph[b, a]
+        assert 0 < move < np.inf
+        finite = np.isfinite(own[k])
+        np.testing.assert_array_equal(finite, np.isfinite(theirs[k]))
+        assert np.all(np.abs(own[k][finite] - theirs[k][finite]) <= move * (1 + 1e-12))
+
+
+def test_field_reuse_halves_the_fields_of_a_moving_plan_and_the_marginals_hold() -> None:
+    """On a plan whose means cross the coarse grid, ``field_reuse`` computes about one field
+    per two cells a mean enters; without it, one per cell. The marginals hold either way."""
+    rng = np.random.default_rng(4)
+    grid = open_map(14.0)
+    p0 = rng.uniform((0.5, 0.5), (6.0, 7.5), size=(150, 2))
+    counts = {}
+    for reuse in (True, False):
+        ctrl = TransportController(APFParams(), TrackingParams(field_reuse=reuse))
+        p = p0.copy()
+        for k in range(60):
+            target = three_components(0.05 * k)
+            p = ctrl.step(p, grid, target_pdf=target).new_positions
+            cap = component_capacities(target.weights, p.shape[0])
+            assert np.array_equal(np.bincount(ctrl.assignment, minlength=3), cap)
+        counts[reuse] = ctrl._fields.n_dijkstra
+    assert counts[True] <= 0.65 * counts[False]
+    with pytest.raises(ValueError, match="field_reuse"):
+        TrackingParams(field_reuse=1)

@@ -181,6 +181,9 @@ Control (:class:`~adoc_cvx.control.APFParams`; ``robots.speed`` and ``time.dt`` 
 ``control.delay_trigger`` = ``0.45``
     The share of robots the safety layer held back, averaged over the last 100 steps, from
     which delay pricing runs (0: from the first step; ``transport``).
+``control.field_reuse`` = ``true``
+    A component whose mean's coarse cell has no distance field yet uses the field of a cell
+    one move away that has one (the two differ by at most the move's cost; ``transport``).
 ``control.gamma`` = ``1``
     :math:`\gamma` (53) (the paper's 0.85 over-fills the heaviest goal components).
 ``control.rho_obstacle`` = ``0.3``

@@ -5,6 +5,7 @@ straight-line test and the next cell of a robot's path around obstacles.
 Decisions (docs/decisions.md, "control"):
 
 * the transport law's distance fields are repaired after a map change
+* a component's distance field may be a neighbouring cell's
 """
 
 from __future__ import annotations
@@ -64,6 +65,8 @@ class GeodesicFields:
         self._clearance_factor: np.ndarray | None = None
         self._delay: np.ndarray | None = None  # the priced delay of each cell, or None
         self._row_of: dict[int, int] = {}
+        #: :meth:`reused_sources`' choices (source cell -> cell), while the rows stay the same
+        self._reused: dict[int, int] = {}
         self._buffer = np.zeros((0, 0))  # capacity doubles, so adding rows is amortised O(1)
         self._pred_buffer = np.zeros((0, 0), dtype=np.int32)  # each row's shortest-path tree
         # which rows are of the current weights; the others are of the previous weights, in
@@ -170,6 +173,7 @@ class GeodesicFields:
         )
         self._current = np.zeros(order.size, dtype=bool)
         self._row_of = dict(zip(sources, range(order.size), strict=True))
+        self._reused = {}
 
     def cells(self, points: np.ndarray) -> np.ndarray:
         return flat_cells(points, self.origin, self.res, self.shape)
@@ -206,6 +210,43 @@ class GeodesicFields:
         self._current[lookup] = True
         return lookup[np.searchsorted(unique, sources)]
 
+    def reused_sources(self, sources: np.ndarray) -> np.ndarray:
+        r"""Each source cell, or, when the table holds no row of it, a cell one move from it
+        (an edge of the graph) whose row the table holds: the shortest such move, then the
+        lowest cell; the source itself when there is none, shape (len(sources),).
+
+        Such a neighbour's field differs from the source's by at most that move's cost at
+        every cell (:math:`|d(a, x) - d(b, x)| \le w(a, b)`, the triangle inequality both
+        ways on the symmetric graph; docs/decisions.md, "a component's distance field may be
+        a neighbouring cell's").
+        """
+        sources = np.asarray(sources, dtype=np.intp)
+        row_of, chosen = self._row_of, self._reused
+        listed = sources.tolist()
+        if all(source in row_of or source in chosen for source in listed):
+            return np.array([chosen.get(source, source) for source in listed], dtype=np.intp)
+        out = sources.copy()
+        missing = [i for i, source in enumerate(listed) if source not in row_of]
+        at = np.array(missing, dtype=np.intp)
+        indptr = self._graph.indptr
+        starts = indptr[sources[at]]
+        counts = indptr[sources[at] + 1] - starts
+        edge = _segment_index(starts, counts)  # the moves out of each, source by source
+        owner = np.repeat(np.arange(at.size), counts)
+        other = self._graph.indices[edge]
+        weight = self._graph.data[edge]
+        held = np.fromiter((cell in row_of for cell in other.tolist()), bool, other.size)
+        usable = held & np.isfinite(weight)
+        owner, other = owner[usable], other[usable]
+        length = self._lengths[0].data[edge[usable]]
+        best = np.lexsort((other, length, owner))  # per source: shortest, then lowest cell
+        first = np.ones(best.size, dtype=bool)
+        first[1:] = owner[best[1:]] != owner[best[:-1]]
+        out[at[owner[best[first]]]] = other[best[first]]
+        # kept until the table's rows change (a row added or dropped can change the choice)
+        chosen.update(zip(sources[at].tolist(), out[at].tolist(), strict=True))
+        return out
+
     def fields(self, sources: np.ndarray) -> np.ndarray:
         """Distances from each source cell to every cell, shape (len(sources), cells)."""
         rows = self.rows(sources)  # first: it may add rows to the table
@@ -226,6 +267,7 @@ class GeodesicFields:
             current[:start] = self._current[:start]
             self._current = current
         self._row_of.update(zip(sources, range(start, start + len(sources)), strict=True))
+        self._reused = {}
         return start
 
     def _repair(self, rows: np.ndarray, dearer: np.ndarray) -> None:

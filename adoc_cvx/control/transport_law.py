@@ -25,6 +25,7 @@ Decisions (docs/decisions.md, "control"):
 * the transport law serves the scouts first, by their nearest robots
 * the transport law's fields price the delays its robots meet (`control.delay_levels`)
 * delay pricing starts when the swarm queues (`control.delay_trigger`)
+* a component's distance field may be a neighbouring cell's
 
 Symbols
 -------
@@ -136,6 +137,13 @@ class TrackingParams:
         the fields give travel times and new robots route around queues. 0 disables it; 0.5
         (the default) is the measured setting for swarms that queue at passages
         (docs/decisions.md).
+    field_reuse : bool
+        Where the table holds no distance field of a component mean's coarse cell but holds
+        one of a cell a move away, the component uses that field (it differs by at most the
+        move's cost: :meth:`~adoc_cvx.control.geodesic_fields.GeodesicFields.reused_sources`),
+        so a mean moving across the grid needs a new field every second cell. False: always
+        the mean cell's own field (docs/decisions.md, "a component's distance field may be
+        a neighbouring cell's").
     delay_trigger : float
         In [0, 1]: delay pricing starts (and stays on) at the first step where the share of
         robots the safety layer held back, averaged over the last :data:`QUEUE_WINDOW` steps,
@@ -153,6 +161,7 @@ class TrackingParams:
     separation: float = 1.0
     delay_levels: float = 0.5
     delay_trigger: float = 0.45
+    field_reuse: bool = True
 
     def __post_init__(self) -> None:
         check = Checks(self)
@@ -164,6 +173,7 @@ class TrackingParams:
         check.number("separation", rule="must be >= 0", test=lambda v: v >= 0)
         check.number("delay_levels", rule="must be >= 0", test=lambda v: v >= 0)
         check.number("delay_trigger", rule="must be in [0, 1]", test=lambda v: 0 <= v <= 1)
+        check.flag("field_reuse")
         check.done()
 
 
@@ -406,9 +416,10 @@ class TransportController:
         held = self._held_back(p)
         self._watch_queue(held)
         self._price_delays(p, cells)
-        mean_rows = self._fields.rows(
-            self._fields.nearest_free(self._fields.cells(target_pdf.means))
-        )
+        mean_cells = self._fields.nearest_free(self._fields.cells(target_pdf.means))
+        if self.tracking.field_reuse:
+            mean_cells = self._fields.reused_sources(mean_cells)
+        mean_rows = self._fields.rows(mean_cells)
         scouts = None if scouts is None else np.asarray(scouts, dtype=bool)
         if scouts is not None and scouts.shape != (target_pdf.n_components,):
             raise ValueError(

@@ -67,9 +67,10 @@ planner:
   spp_resolution: 0.25
   assignment_exact_max: 4000
 control: {law: transport, reassign_every: 1, switching_cost: 0.5, path_grid: 0.25,
-  target_quantile: 0.9, separation: 1.0, delay_levels: 0.5, delay_trigger: 0.45, gamma: 1.0,
-  rho_obstacle: 0.3, rho_robot: 0.1, w1: 30.0, w2: 1.0, kde_bandwidth: 0.25, density_resolution: 0.1,
-  target_capture_radius: 0.1, max_backtracks: 20, rho_floor: 0.001, far_field_fraction: 0.05,
-  far_field_bandwidth: 1.0, surplus_tolerance: 0.01, far_field_grid: 0.25, clearance_cells: 1}
+  target_quantile: 0.9, separation: 1.0, delay_levels: 0.5, delay_trigger: 0.45, field_reuse: true,
+  gamma: 1.0, rho_obstacle: 0.3, rho_robot: 0.1, w1: 30.0, w2: 1.0, kde_bandwidth: 0.25,
+  density_resolution: 0.1, target_capture_radius: 0.1, max_backtracks: 20, rho_floor: 0.001,
+  far_field_fraction: 0.05, far_field_bandwidth: 1.0, surplus_tolerance: 0.01, far_field_grid: 0.25,
+  clearance_cells: 1}
 success: {fraction: 0.98, mahalanobis2: 9.2103, weight_tolerance: 0.02}
 output: {dir: runs/crossing, figures: true, animation: false}

@@ -156,7 +156,7 @@ def test_summarize_counts_arrival_on_the_final_map() -> None:
 def test_robots_outside_an_enclosed_goal_do_not_arrive_at_it() -> None:
     # enclosed-goal without bodies, seed 1: the middle goal component lies inside a ring of
     # walls; before this rule 40 % of the robots waited outside the ring, inside its 99 %
-    # ellipse, and the run ended in "success" at step 467
+    # ellipse, and the run ended in "success" at step 467 (the law of that time)
     from adoc_cvx.api import run_config
     from adoc_cvx.config import config_to_dict, load_config
 
@@ -168,9 +168,26 @@ def test_robots_outside_an_enclosed_goal_do_not_arrive_at_it() -> None:
     metrics = run.metrics
     assert not metrics["success"]
     assert metrics["fraction_per_component"][1] == 0.0  # nobody is inside the ring
-    final = run.positions[-1]
-    without_walls = success_rule(final, load_config(data).goal)  # the rule without the map
-    assert without_walls.arrived_fraction > metrics["arrived_fraction"] + 0.3
+    # robots inside the middle component's 99 % ellipse but outside the ring (where 40 % of
+    # that run's robots once waited) arrive without the map and not with it
+    from adoc_cvx.world import ChangingWorld
+
+    cfg = load_config(data)
+    grid = ChangingWorld(
+        cfg.obstacles.truth, cfg.obstacles.events, cfg.region, cfg.mapping.resolution
+    ).grid
+    m2 = cfg.success.mahalanobis2
+    xs, ys = grid.cell_centers()
+    centres = np.stack(np.meshgrid(xs, ys), axis=-1).reshape(-1, 2)
+    maha = cfg.goal.mahalanobis_squared(centres)
+    others = np.delete(maha, 1, axis=1).min(axis=1) > m2
+    ring = goal_regions(cfg.goal, grid, mahalanobis2=m2)[1]
+    outside = centres[(maha[:, 1] <= m2) & others & ~grid.occupied.ravel() & ~ring]
+    inside = centres[(maha[:, 1] <= m2) & others & ring]
+    assert outside.shape[0] > 50 and inside.shape[0] > 10
+    assert success_rule(outside, cfg.goal).arrived_fraction == 1.0  # the rule without the map
+    assert success_rule(outside, cfg.goal, obstacles=grid).arrived_fraction == 0.0
+    assert success_rule(inside, cfg.goal, obstacles=grid).arrived_fraction == 1.0
 
 
 def test_of_the_built_in_scenarios_only_enclosed_goal_has_a_wall_across_a_goal_ellipse() -> None:

@@ -464,3 +464,94 @@ def test_fields_kept_across_sensing_give_the_scout_points_of_fresh_ones(seed: in
         belief &= rng.random(occ.shape) < 0.9  # some beliefs sensed occupied
         seen |= rng.random(occ.shape) < 0.08  # more cells observed
     assert bounded and kept_calls[0] <= fresh_calls[0]
+
+
+def _check_pessimistic_row(fields, within: float) -> int:
+    """``pessimistic_distance(0, within)`` against a new Dijkstra on the current pessimistic
+    map: equal within the bound, +inf or equal beyond; returns the Dijkstras it ran."""
+    from scipy.sparse import csgraph
+
+    before = fields.n_updates
+    row = fields.pessimistic_distance(0, within=within)
+    full = csgraph.dijkstra(
+        fields.graphs.graph(fields.pessimistic.reshape(fields.shape)),
+        directed=True,
+        indices=fields.goal_cells[:1],
+    )[0]
+    close = full <= within
+    np.testing.assert_array_equal(row[close], full[close])
+    assert np.all(np.isinf(row[~close]) | (row[~close] == full[~close]))
+    return fields.n_updates - before
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_a_pessimistic_row_kept_across_opened_maps_is_exact_within_its_bound(
+    seed: int, monkeypatch
+) -> None:
+    """As more cells are observed (the pessimistic map only opens cells), a goal's row of an
+    earlier map is kept where every edge that got cheaper starts beyond the bound: it then
+    equals a new Dijkstra on the current map at every cell within the bound and is +inf
+    beyond; where an opened cell lies within the bound the row is searched again."""
+    from adoc_cvx.planning import scouting
+
+    rng = np.random.default_rng(seed)
+    occ = np.zeros((40, 60), dtype=bool)
+    for c in (15, 30, 45):
+        occ[:, c : c + 2] = True
+        gap = int(rng.integers(4, 30))
+        occ[gap : gap + 4, c : c + 2] = False
+    m_k = OccupancyGrid(occ, RES)
+    none = OccupancyGrid(np.zeros_like(occ), RES)
+    seen = np.zeros_like(occ)
+    seen[:, 50:] = True  # near the goal first, then sensing spreads west
+    kept, original = [], scouting._Fields._still_exact
+
+    def counted(self, goal, weights, within):
+        row = original(self, goal, weights, within)
+        kept.append(row is not None)
+        return row
+
+    monkeypatch.setattr(scouting._Fields, "_still_exact", counted)
+    fields, searched = None, 0
+    for step in range(12):
+        grid = OccupancyGrid(seen.copy(), RES)
+        fields = scouting._Fields.refreshed(
+            fields, m_k, none, grid, np.array([[5.7, 2.0]]), CELL, pinch_radius=0.6
+        )
+        searched += _check_pessimistic_row(fields, 1.0 + 0.15 * step)
+        west = 46 - 4 * step
+        seen[:, max(west, 0) : west + 4] |= rng.random((40, west + 4 - max(west, 0))) < 0.9
+    assert sum(kept) >= 2 and searched >= 2
+
+
+def test_a_pessimistic_row_is_searched_again_when_a_cell_opens_within_its_bound() -> None:
+    """The gap of the wall is closed on the pessimistic map while unsensed. Sensing cells
+    that no path within the bound reaches (behind the closed gap) keeps the goal's row (no
+    Dijkstra, still exact); sensing the gap, within the bound, opens a way to the west side,
+    and the row is searched again."""
+    from adoc_cvx.planning import scouting
+
+    occ = _gap_wall().occupied.copy()
+    occ[30:34, 8:10] = True  # a block in the west, whose surroundings stay partly unsensed
+    m_k = OccupancyGrid(occ, RES)
+    none = OccupancyGrid(np.zeros_like(occ), RES)
+    seen = np.zeros_like(occ)
+    seen[:, 31:45] = True  # east of the wall, near the goal
+
+    def refreshed(fields):
+        grid = OccupancyGrid(seen.copy(), RES)
+        goals = np.array([[5.5, 2.0]])
+        return scouting._Fields.refreshed(fields, m_k, none, grid, goals, CELL, pinch_radius=0.6)
+
+    fields = refreshed(None)
+    assert _check_pessimistic_row(fields, 4.0) == 1
+    seen[:, :5] = True  # beside the west block, behind the closed gap
+    fields = refreshed(fields)
+    assert not np.array_equal(fields.pessimistic, fields.believed)
+    assert _check_pessimistic_row(fields, 4.0) == 0  # kept: nothing cheaper within 4 km
+    seen[:, 20:31] = True  # the gap and the wall's west side
+    fields = refreshed(fields)
+    assert not np.array_equal(fields.pessimistic, fields.believed)
+    assert _check_pessimistic_row(fields, 4.0) == 1  # the gap opened within the bound
+    row = fields.pessimistic_distance(0, within=4.0).reshape(fields.shape)
+    assert np.isfinite(row[:, :14]).any()  # the west side reached

@@ -375,6 +375,11 @@ class GridGraphs:
         self._cell_ptr = np.searchsorted(cells[order], np.arange(full.shape[0] + 1))
         self._kept: list[tuple[np.ndarray, np.ndarray]] = []  # (free cells, weights)
 
+    @property
+    def edge_starts(self) -> np.ndarray:
+        """The start cell of each edge of the graphs, shape (edges,) (CSR order)."""
+        return self._src
+
     def _weights(self, free: np.ndarray, edges: np.ndarray | slice = slice(None)) -> np.ndarray:
         ok = free[self._src[edges]] & free[self._dst[edges]]
         ok &= free[self._corner0[edges]] & free[self._corner1[edges]]

@@ -40,8 +40,11 @@ component's shortest path on :math:`m_k` to it enters a cell the pessimistic map
 (or cuts a blocked corner): otherwise that path is one of the pessimistic graph too and
 :math:`d_p = d_b` exactly (:meth:`_Fields.route_hits`). It stops past the largest
 :math:`d_b` of those components plus two cells, since only :math:`d_p - d_b > 2` cells is
-asked. The coarse maps are kept while :math:`m_k` and the belief grid are the same objects
-(each step senses more, but :math:`m_k` rarely changes), and so are the cells near
+asked. When the pessimistic map has only opened cells since a goal's row was searched,
+the row is kept wherever every edge that got cheaper starts beyond that bound (then no path
+within it changed: :meth:`_Fields._still_exact`). The coarse maps are kept while
+:math:`m_k` and the belief grid are the same objects (each step senses more, but :math:`m_k`
+rarely changes), and so are the cells near
 :math:`m_k`'s obstacles that the pessimistic map closes where unsensed.
 
 Decisions (docs/decisions.md, "planning"):
@@ -197,10 +200,11 @@ class _Fields:
         self._optimistic_stale = False
         #: rows of distances to a goal on the pessimistic map, computed on demand
         #: (:meth:`pessimistic_distance`) and dropped when that map or m_k changes
-        self._pessimistic_rows: dict[int, tuple[float, np.ndarray]] = {}
+        self._pessimistic_rows: dict[int, tuple[float, np.ndarray, np.ndarray | None]] = {}
         #: rows of distances on earlier pessimistic maps of this m_k that blocked every cell
-        #: the current one blocks: upper bounds of the current distances where finite
-        self._pessimistic_bounds: dict[int, np.ndarray] = {}
+        #: the current one blocks: upper bounds of the current distances where finite, as
+        #: (limit, row, the graph's weights it was searched on; None: ``d_believed``'s)
+        self._pessimistic_bounds: dict[int, tuple[float, np.ndarray, np.ndarray | None]] = {}
         self._route_hits: np.ndarray | None = None
         #: (pred_believed, its :class:`_AncestorTables`), kept while m_k is the same
         self._trees: tuple[np.ndarray, _AncestorTables] | None = None
@@ -272,9 +276,7 @@ class _Fields:
             opened = f.pessimistic.dtype == bool and not np.any(pessimistic.ravel() > f.pessimistic)
             f.pessimistic = pessimistic.ravel()
             if opened:  # only cells opened (more sensed): the distances can only shrink
-                f._pessimistic_bounds.update(
-                    (g, row) for g, (_, row) in f._pessimistic_rows.items()
-                )
+                f._pessimistic_bounds.update(f._pessimistic_rows)
             else:
                 f._pessimistic_bounds = {}
             f._pessimistic_rows, f._route_hits = {}, None
@@ -283,22 +285,39 @@ class _Fields:
     def pessimistic_distance(self, goal: int, *, within: float = np.inf) -> np.ndarray:
         """Distances to goal ``goal`` on the pessimistic map, shape (cells,), exact up to
         ``within`` km and either exact or +inf beyond (the Dijkstra stops there): one
-        Dijkstra, on the first call after that map (or m_k) changed or for a larger
-        ``within``."""
-        limit, row = self._pessimistic_rows.get(goal, (-1.0, None))
+        Dijkstra after that map (or m_k) changed, unless the row is still exact
+        (:meth:`_still_exact`), or for a larger ``within``."""
+        limit, row, _ = self._pessimistic_rows.get(goal, (-1.0, None, None))
         if row is None or limit < within:
+            weights = None
             if np.array_equal(self.pessimistic, self.believed):
                 limit, row = np.inf, self.d_believed[goal]
             else:
                 blocked = self.pessimistic.reshape(self.shape)
-                # a cell of margin: no cell within ``within`` meets the search's cut-off
-                limit = within + self.cell
-                row = _distances(
-                    self.graphs, blocked, self.goal_cells[goal : goal + 1], limit=limit
-                )[0][0]
-                self.n_updates += 1
-            self._pessimistic_rows[goal] = (limit, row)
+                weights = self.graphs.graph(blocked).data
+                row, limit = self._still_exact(goal, weights, within), within
+                if row is None:  # a cell of margin: no cell within ``within`` meets the cut-off
+                    limit = within + self.cell
+                    sources = self.goal_cells[goal : goal + 1]
+                    row = _distances(self.graphs, blocked, sources, limit=limit)[0][0]
+                    self.n_updates += 1
+            self._pessimistic_rows[goal] = (limit, row, weights)
         return row
+
+    def _still_exact(self, goal: int, weights: np.ndarray, within: float) -> np.ndarray | None:
+        """Goal ``goal``'s row of an earlier pessimistic map of this m_k (only cheaper edges
+        since), +inf beyond ``within``, if still exact within it on ``weights``; else None.
+        A path that uses a cheaper edge u -> v first reaches u along unchanged edges, at
+        least the old d(u): when every old d(u) + w(u, v) exceeds ``within``, no distance
+        within it changed (floating-point addition is monotone)."""
+        limit, row, old = self._pessimistic_bounds.get(goal, (-1.0, None, None))
+        if row is None or old is None or limit < within or np.any(weights > old):
+            return None
+        cheaper = np.flatnonzero(weights < old)
+        entered = row[self.graphs.edge_starts[cheaper]] + weights[cheaper]
+        if cheaper.size and np.min(entered) <= within:
+            return None
+        return np.where(row <= within, row, np.inf)
 
     def route_hits(self) -> np.ndarray:
         """Whether the shortest path on m_k from each cell toward each goal
@@ -370,7 +389,7 @@ class _Fields:
             exposed = finite & self.route_hits()[:, cells]
             for goal in np.flatnonzero(exposed.any(axis=1)):  # a goal or two
                 base = np.where(finite[goal], d_b[goal], 0)
-                bound = self._pessimistic_bounds.get(int(goal))
+                bound = self._pessimistic_bounds.get(int(goal), (None, None, None))[1]
                 if bound is not None and goal not in self._pessimistic_rows:
                     # an earlier pessimistic map of m_k blocked more: its distances bound
                     # d_p from above, and where no bound exceeds two cells neither does d_p

@@ -65,7 +65,8 @@ class GeodesicFields:
         self._clearance_factor: np.ndarray | None = None
         self._delay: np.ndarray | None = None  # the priced delay of each cell, or None
         self._row_of: dict[int, int] = {}
-        #: :meth:`reused_sources`' choices (source cell -> cell), while the rows stay the same
+        #: :meth:`reused_sources`' choices (source cell -> cell): dropped with the rows, and
+        #: around each new row
         self._reused: dict[int, int] = {}
         self._buffer = np.zeros((0, 0))  # capacity doubles, so adding rows is amortised O(1)
         self._pred_buffer = np.zeros((0, 0), dtype=np.int32)  # each row's shortest-path tree
@@ -267,7 +268,17 @@ class GeodesicFields:
             current[:start] = self._current[:start]
             self._current = current
         self._row_of.update(zip(sources, range(start, start + len(sources)), strict=True))
-        self._reused = {}
+        if self._reused:  # a choice changes only at a new row's cell or beside it
+            cx = self.shape[1]
+            near = {
+                (r + dr, c + dc)
+                for r, c in (divmod(s, cx) for s in sources)
+                for dr in (-1, 0, 1)
+                for dc in (-1, 0, 1)
+            }
+            self._reused = {
+                cell: to for cell, to in self._reused.items() if divmod(cell, cx) not in near
+            }
         return start
 
     def _repair(self, rows: np.ndarray, dearer: np.ndarray) -> None:

@@ -244,7 +244,7 @@ class GeodesicFields:
         first = np.ones(best.size, dtype=bool)
         first[1:] = owner[best[1:]] != owner[best[:-1]]
         out[at[owner[best[first]]]] = other[best[first]]
-        # kept until the table's rows change (a row added or dropped can change the choice)
+        # kept until the rows are dropped or a row is added at the cell or beside it
         chosen.update(zip(sources[at].tolist(), out[at].tolist(), strict=True))
         return out
 

@@ -722,12 +722,13 @@ def test_a_barely_infeasible_lp_is_reported_infeasible_by_every_solver() -> None
         assert info.value.status == "infeasible" and info.value.solver == solver
 
 
-def test_equal_sums_skips_only_pots_marginal_check(monkeypatch) -> None:
-    """``equal_sums=True`` passes ``check_marginals=False`` to ``ot.emd`` (where POT has it)
-    and gives the same plan; without it POT checks the sums."""
+def test_equal_sums_calls_the_network_simplex_directly(monkeypatch) -> None:
+    """``equal_sums=True`` calls POT's network simplex without ``ot.emd`` and gives
+    ``ot.emd``'s plan, also with zero weights and forbidden pairs; without it ``ot.emd``
+    is called and checks the sums."""
     pot = pytest.importorskip("ot")
-    if "check_marginals" not in wg_metric._emd_parameters(pot):
-        pytest.skip("this POT has no check_marginals")
+    if wg_metric._network_simplex() is None:
+        pytest.skip("this POT has no ot.lp.emd_wrap.emd_c")
     seen = []
     emd = pot.emd
 
@@ -737,12 +738,21 @@ def test_equal_sums_skips_only_pots_marginal_check(monkeypatch) -> None:
 
     monkeypatch.setattr(pot, "emd", recording)
     rng = np.random.default_rng(3)
-    a = rng.integers(1, 9, 40).astype(float)
-    b = np.bincount(rng.integers(0, 7, int(a.sum())), minlength=7).astype(float)
-    cost = rng.uniform(0, 10, (40, 7))
-    plain = exact_transport_plan(a, b, cost)
-    unchecked = exact_transport_plan(a, b, cost, equal_sums=True)
-    assert seen == [True, False]
-    np.testing.assert_array_equal(plain, unchecked)
+    for trial in range(20):
+        a = rng.integers(0 if trial % 2 else 1, 9, 40).astype(float)
+        b = np.bincount(rng.integers(0, 7, int(a.sum())), minlength=9).astype(float)
+        cost = rng.uniform(0, 10, (40, 9))
+        if trial % 3 == 0:
+            cost[rng.random(cost.shape) < 0.2] = np.inf
+            cost[:, 0] = 1.0  # every row keeps a finite entry to a served column
+        seen.clear()
+        plain = exact_transport_plan(a, b, cost)
+        assert seen == [True]
+        unchecked = exact_transport_plan(a, b, cost, equal_sums=True)
+        assert seen == [True]  # not through ot.emd
+        np.testing.assert_array_equal(plain, unchecked)
+        np.testing.assert_allclose(unchecked.sum(axis=1), a, atol=1e-9)
+        np.testing.assert_allclose(unchecked.sum(axis=0), b, atol=1e-9)
+        assert np.all(unchecked[~np.isfinite(cost)] == 0)
     with pytest.raises(AssertionError, match="same sum"):
         exact_transport_plan(a, b + 1.0, cost)

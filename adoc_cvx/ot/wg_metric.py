@@ -76,6 +76,24 @@ def _emd_warm_starts() -> bool:
 
 
 @functools.cache
+def _network_simplex() -> Any:
+    """POT's network simplex itself, ``ot.lp.emd_wrap.emd_c(a, b, M, max_iter, threads)``
+    (what ``ot.emd`` calls after its argument handling), or None where this POT has no
+    such function."""
+    if _pot() is None:
+        return None
+    try:
+        from ot.lp.emd_wrap import emd_c
+    except ImportError:  # pragma: no cover - a POT that moved its solver
+        return None
+    return emd_c
+
+
+#: ``ot.emd``'s default ``numItermax``, passed to :func:`_network_simplex` calls.
+_EMD_MAX_ITER = 100000
+
+
+@functools.cache
 def _emd_parameters(pot: Any) -> frozenset[str]:
     """The keyword parameters of ``pot.emd`` (read once: a signature costs ~20 µs)."""
     return frozenset(inspect.signature(pot.emd).parameters)
@@ -118,12 +136,18 @@ class TransportResult:
 
 
 def _exact_ot(
-    a: np.ndarray, b: np.ndarray, cost: np.ndarray, options: dict[str, Any]
+    a: np.ndarray,
+    b: np.ndarray,
+    cost: np.ndarray,
+    options: dict[str, Any],
+    *,
+    equal_sums: bool = False,
 ) -> np.ndarray:
     """Exact OT plan between ``a`` and ``b``; ``inf`` entries of ``cost`` carry no mass.
 
-    Uses ``ot.emd`` (infinite entries replaced by an exact penalty and checked afterwards)
-    or, without POT, ``scipy.optimize.linprog(method="highs")`` over the finite entries.
+    Uses ``ot.emd`` (infinite entries replaced by an exact penalty and checked afterwards;
+    :func:`_emd_plan`) or, without POT, ``scipy.optimize.linprog(method="highs")`` over the
+    finite entries. ``equal_sums``: the sums of ``a`` and ``b`` are equal by construction.
     """
     finite = np.isfinite(cost)
     pot = _pot()
@@ -134,14 +158,7 @@ def _exact_ot(
         # 2 min(n, m) arcs; this penalty makes that rerouting always pay (exact penalty).
         penalty = (min(cost.shape) + 1) * float(shifted.max()) + 1.0
         shifted[~finite] = penalty
-        plan, log = pot.emd(a, b, np.ascontiguousarray(shifted), log=True, **options)
-        if log.get("warning") is not None or int(log.get("result_code", 1)) != 1:
-            raise SolverError(
-                f"ot.emd did not reach an optimum: {log.get('warning')}",
-                status="solver_error",
-                solver=EMD,
-            )
-        plan = np.asarray(plan, dtype=float)
+        plan = _emd_plan(pot, a, b, np.ascontiguousarray(shifted), options, equal_sums)
         forbidden_mass = float(plan[~finite].sum())
         if forbidden_mass > _FORBIDDEN_MASS_TOL:
             raise SolverError(
@@ -177,6 +194,33 @@ def _exact_ot(
     return plan
 
 
+def _emd_plan(
+    pot: Any, a: np.ndarray, b: np.ndarray, cost: np.ndarray, options: dict, equal_sums: bool
+) -> np.ndarray:
+    """``ot.emd(a, b, cost, **options)``; with ``equal_sums`` and no options, POT's network
+    simplex called directly: ``ot.emd`` scales ``b`` to the sum of ``a`` (the
+    identity when the sums are equal) and drops zero weights, which the solver ignores by
+    itself, so the plan is the same; its argument handling costs about 0.1 ms a call."""
+    simplex = _network_simplex() if equal_sums and not options else None
+    if simplex is not None:
+        plan, _, _, _, code = simplex(
+            np.ascontiguousarray(a), np.ascontiguousarray(b), cost, _EMD_MAX_ITER, 1
+        )
+        warning = None if int(code) == 1 else f"network simplex result code {int(code)}"
+    else:
+        if equal_sums and "check_marginals" in _emd_parameters(pot):
+            options = {"check_marginals": False, **options}
+        plan, log = pot.emd(a, b, cost, log=True, **options)
+        warning = log.get("warning")
+        if warning is None and int(log.get("result_code", 1)) != 1:
+            warning = f"result code {log.get('result_code')}"
+    if warning is not None:
+        raise SolverError(
+            f"ot.emd did not reach an optimum: {warning}", status="solver_error", solver=EMD
+        )
+    return np.asarray(plan, dtype=float)
+
+
 def exact_transport_plan(
     a: ArrayLike, b: ArrayLike, cost: ArrayLike, *, equal_sums: bool = False
 ) -> np.ndarray:
@@ -192,8 +236,9 @@ def exact_transport_plan(
         ``inf`` marks forbidden pairs, which carry no mass.
     equal_sums : bool
         The sums of ``a`` and ``b`` are equal by construction (e.g. whole robots): POT's
-        check that they agree to 6 decimals (about 30 µs a call) is skipped where POT has
-        that option. The plan is the same.
+        network simplex is called without ``ot.emd``'s argument handling and its check that
+        the sums agree to 6 decimals (0.1 ms of a 0.3 ms call on 100 x 5 marginals). The
+        plan is the same.
 
     Returns
     -------
@@ -206,13 +251,12 @@ def exact_transport_plan(
     SolverError
         If no optimum is reached or the marginals need a forbidden pair.
     """
-    pot = _pot()
-    unchecked = equal_sums and pot is not None and "check_marginals" in _emd_parameters(pot)
     return _exact_ot(
         np.asarray(a, dtype=float),
         np.asarray(b, dtype=float),
         np.asarray(cost, dtype=float),
-        {"check_marginals": False} if unchecked else {},
+        {},
+        equal_sums=equal_sums,
     )
 
 

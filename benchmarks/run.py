@@ -113,8 +113,6 @@ def _queue_run(job: tuple) -> dict:
     max_steps), mode one of :data:`QUEUE_MODES`."""
     from dataclasses import replace
 
-    from adoc_cvx.control import TransportController
-
     scenario, robots, seed, mode, solver, rule, max_steps = job
     cfg = with_overrides(_sized(load_config(scenario), robots, solver, rule), seed=seed)
     if mode == "off":
@@ -123,19 +121,8 @@ def _queue_run(job: tuple) -> dict:
         cfg = replace(cfg, control=replace(cfg.control, delay_trigger=0.0))
     if max_steps:
         cfg = _with_max_steps(cfg, max_steps)
-    laws: list[TransportController] = []
-    init = TransportController.__init__
-
-    def kept(self, *args, **kwargs):  # the run's law, to read when its pricing started
-        init(self, *args, **kwargs)
-        laws.append(self)
-
-    TransportController.__init__ = kept
     t0 = time.perf_counter()
-    try:
-        result = run(cfg)
-    finally:
-        TransportController.__init__ = init
+    result = run(cfg)
     m = result.metrics
     keys = (
         "status",
@@ -155,7 +142,8 @@ def _queue_run(job: tuple) -> dict:
         "mode": mode,
         "delay_levels": cfg.control.delay_levels,
         "delay_trigger": cfg.control.delay_trigger,
-        "pricing_from_step": laws[-1].pricing_from if laws else None,
+        "pricing_from_step": m["delay_pricing_from_step"],
+        "held_back_peak_share": m["held_back_peak_share"],
         **{k: m.get(k) for k in keys},
         "control_ms_per_step": 1e3 * m["timings_s"]["control_s"] / max(m["steps"], 1),
         "wall_s": time.perf_counter() - t0,

@@ -11,7 +11,13 @@ import pytest
 
 from adoc_cvx.config import config_to_dict, load_config, with_overrides
 from adoc_cvx.control import APFParams, TrackingParams, TransportController
-from adoc_cvx.control.delays import DELAY_CAP, DelayMap, achieved_fractions
+from adoc_cvx.control.delays import (
+    DELAY_CAP,
+    QUEUE_WINDOW,
+    DelayMap,
+    QueueWatch,
+    achieved_fractions,
+)
 from adoc_cvx.control.geodesic_fields import GeodesicFields
 from adoc_cvx.exceptions import ConfigError
 from adoc_cvx.ot import GMM
@@ -160,7 +166,7 @@ def test_pricing_starts_when_the_held_back_share_over_the_window_reaches_the_tri
     QUEUE_WINDOW = 100 steps is 0.99 at step 99 and 1 from step 100, so pricing starts at 99
     for a trigger of 0.99, at 100 for 0.995, and not within 100 steps for 1; before it the
     law moves every robot as the law without pricing, and turns the robot to gap B after."""
-    from adoc_cvx.control.transport_law import QUEUE_WINDOW
+    from adoc_cvx.control.delays import QUEUE_WINDOW
 
     assert QUEUE_WINDOW == 100
     grid = _two_gaps()
@@ -176,9 +182,64 @@ def test_pricing_starts_when_the_held_back_share_over_the_window_reaches_the_tri
             np.testing.assert_array_equal(out.new_positions, ref.new_positions)
         else:
             assert law.pricing_from == starts
+        # the peak of the window means, kept with pricing off too (where it never starts)
+        expected = None if step < 99 else 0.99 if step == 99 else 1.0
+        for watched in (law, plain):
+            assert watched.queue.peak == pytest.approx(expected)
+        assert plain.pricing_from is None
     if starts is not None:
         assert law.n_repricings >= 1
         assert out.velocities[0, 1] < 0 < ref.velocities[0, 1]  # gap B, against gap A
+
+
+@pytest.mark.parametrize("trigger", [None, 0.3, 0.55])
+def test_queue_watch_against_every_window_mean(trigger: float | None) -> None:
+    """The peak is the largest mean over QUEUE_WINDOW consecutive steps of the held-back
+    shares, and pricing starts at the last step of the first window whose mean reaches the
+    trigger (never without one), for shares that rise, fall and rise again."""
+    rng = np.random.default_rng(7)
+    steps = 3 * QUEUE_WINDOW + 17
+    level = 0.5 + 0.45 * np.sin(np.linspace(0.0, 3 * np.pi, steps))
+    held = [rng.random(40 + k % 9) < level[k] for k in range(steps)]
+    shares = np.array([h.mean() for h in held])
+    means = np.convolve(shares, np.ones(QUEUE_WINDOW) / QUEUE_WINDOW, mode="valid")
+    watch = QueueWatch(trigger)
+    for k, h in enumerate(held):
+        watch.record(h)
+        if k < QUEUE_WINDOW - 1:
+            assert watch.peak is None
+        else:
+            assert watch.peak == pytest.approx(means[: k - QUEUE_WINDOW + 2].max(), abs=1e-12)
+    reached = np.flatnonzero(means >= trigger) if trigger is not None else []
+    assert watch.started == (int(reached[0]) + QUEUE_WINDOW - 1 if len(reached) else None)
+    assert trigger is None or 0 < len(reached) < means.size  # the trigger is met, not at once
+
+
+def test_a_run_reports_the_peak_its_trigger_is_compared_with() -> None:
+    """``metrics.json``'s ``held_back_peak_share`` of a run with pricing off is what the
+    trigger sees: a trigger just below it starts pricing (``delay_pricing_from_step``), one
+    just above does not and moves every robot as the run without pricing. The APF reports
+    neither."""
+    from adoc_cvx.api import run_config
+
+    raw = config_to_dict(with_overrides(load_config("small"), seed=0, method="adoc"))
+    raw["control"]["delay_levels"] = 0.0
+    off = run_config(load_config(raw))
+    peak = off.metrics["held_back_peak_share"]
+    assert off.metrics["delay_pricing_from_step"] is None and 0 < peak < 1
+    raw["control"]["delay_levels"] = 0.5
+    runs = {}
+    for factor in (0.999, 1.001):
+        raw["control"]["delay_trigger"] = factor * peak
+        runs[factor] = run_config(load_config(raw))
+    assert runs[0.999].metrics["delay_pricing_from_step"] >= QUEUE_WINDOW - 1
+    assert runs[1.001].metrics["delay_pricing_from_step"] is None
+    np.testing.assert_array_equal(runs[1.001].positions, off.positions)
+    assert runs[1.001].metrics["held_back_peak_share"] == peak
+    raw["control"]["law"] = "apf"
+    raw["time"]["max_steps"] = 120
+    apf = run_config(load_config(raw)).metrics
+    assert apf["held_back_peak_share"] is None and apf["delay_pricing_from_step"] is None
 
 
 def test_delay_trigger_zero_prices_from_the_first_step_and_levels_zero_never() -> None:

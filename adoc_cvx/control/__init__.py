@@ -46,9 +46,12 @@ Modules
                        next path cells
 ``delays``             :class:`~adoc_cvx.control.delays.DelayMap`: delay pricing, each
                        coarse cell's measured delay that the transport law's fields price
-                       (``control.delay_levels``, from ``control.delay_trigger`` on)
+                       (``control.delay_levels``, from ``control.delay_trigger`` on);
+                       :class:`~adoc_cvx.control.delays.QueueWatch`: the held-back share
+                       that starts it
 ``laws``               :func:`make_controller`: ``transport``, ``apf`` (the paper's APF,
-                       no rules beyond it), ``apf-assisted`` (with them)
+                       no rules beyond it), ``apf-assisted`` (with them);
+                       :func:`law_diagnostics`: what ``metrics.json`` reports of the law
 ``safety``             :func:`enforce_safety`, :class:`SafetyParams`: robot bodies and
                        swept obstacle checks on any proposed step, by construction (the
                        simulator applies it after the law; decision 14)
@@ -77,7 +80,7 @@ Decisions (docs/decisions.md, "control"):
 
 from .controller import APFController
 from .density import DensityGrid
-from .laws import literal_apf_params, make_controller
+from .laws import law_diagnostics, literal_apf_params, make_controller
 from .params import APFParams, ControlStep
 from .potentials import (
     attraction_gradient,
@@ -120,6 +123,7 @@ __all__ = [
     "component_capacities",
     "quantile_points",
     "make_controller",
+    "law_diagnostics",
     "literal_apf_params",
     "SafetyParams",
     "SafeStep",

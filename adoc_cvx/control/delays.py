@@ -36,7 +36,13 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["DELAY_CAP", "DelayMap", "achieved_fractions"]
+__all__ = ["DELAY_CAP", "QUEUE_WINDOW", "DelayMap", "QueueWatch", "achieved_fractions"]
+
+#: steps over which the share of robots the safety layer held back is averaged for
+#: ``delay_trigger``: about an hour, twenty crossings of a coarse cell, which a crowd passing
+#: a gap does not fill and a queue does (docs/decisions.md, "delay pricing starts when the
+#: swarm queues")
+QUEUE_WINDOW = 100
 
 #: the slowest a robot is counted: a robot that did not move at all counts as one at
 #: 1 / DELAY_CAP of the speed (a finite delay, 9 crossing times, for a full stop)
@@ -125,3 +131,42 @@ class DelayMap:
             seen, self.delay + self.rate * (observed - self.delay), self.delay * (1.0 - self.rate)
         )
         return np.floor(self.delay / self.levels) * self.levels
+
+
+class QueueWatch:
+    """The share of robots the safety layer held back, averaged over the last
+    :data:`QUEUE_WINDOW` steps: the step it first reaches ``trigger`` (delay pricing starts
+    there and stays on) and its largest value over the run.
+
+    Parameters
+    ----------
+    trigger : float or None
+        The ``delay_trigger``; 0 starts at the first step, None never (pricing off). The
+        averages are kept either way, for :attr:`peak`.
+
+    Attributes
+    ----------
+    started : int or None
+        The step (0-based, counting :meth:`record` calls) at which the average first
+        reached ``trigger``; None while it has not.
+    peak : float or None
+        The largest average over a full window so far; None before :data:`QUEUE_WINDOW`
+        steps.
+    """
+
+    def __init__(self, trigger: float | None) -> None:
+        self.trigger = trigger
+        self.started: int | None = 0 if trigger == 0 else None
+        self.peak: float | None = None
+        self._shares = np.zeros(QUEUE_WINDOW)  # the last steps' shares, a ring
+        self._steps = 0
+
+    def record(self, held: np.ndarray) -> None:
+        """One step's robots held back (bool, shape (N,))."""
+        self._shares[self._steps % QUEUE_WINDOW] = held.mean() if held.size else 0.0
+        if self._steps + 1 >= QUEUE_WINDOW:
+            mean = float(self._shares.mean())
+            self.peak = mean if self.peak is None else max(self.peak, mean)
+            if self.started is None and self.trigger is not None and mean >= self.trigger:
+                self.started = self._steps
+        self._steps += 1

@@ -14,13 +14,14 @@ Decisions (docs/decisions.md, "control"):
 from __future__ import annotations
 
 import dataclasses
+from typing import Any
 
 from adoc_cvx.control.controller import APFController
 from adoc_cvx.control.params import APFParams
 from adoc_cvx.control.transport_law import CONTROL_LAWS, TrackingParams, TransportController
 from adoc_cvx.exceptions import ConfigError
 
-__all__ = ["make_controller", "literal_apf_params"]
+__all__ = ["make_controller", "literal_apf_params", "law_diagnostics"]
 
 
 def literal_apf_params(params: APFParams) -> APFParams:
@@ -47,3 +48,18 @@ def make_controller(
     if law == "apf-assisted":
         return APFController(params)
     raise ConfigError(f"control.law: unknown law {law!r}; allowed: {list(CONTROL_LAWS)}")
+
+
+def law_diagnostics(controller: APFController | TransportController) -> dict[str, Any]:
+    """What a run's ``metrics.json`` reports of its law: ``delay_pricing_from_step`` (the
+    step delay pricing started at; None if it did not) and ``held_back_peak_share`` (the
+    largest mean, over :data:`~adoc_cvx.control.delays.QUEUE_WINDOW` consecutive steps, of
+    the share of robots the safety layer held back: what ``control.delay_trigger`` is
+    compared with, measured with pricing off too; None for a shorter run). Both are None
+    for the APF laws, which have neither."""
+    if isinstance(controller, TransportController):
+        return {
+            "delay_pricing_from_step": controller.queue.started,
+            "held_back_peak_share": controller.queue.peak,
+        }
+    return {"delay_pricing_from_step": None, "held_back_peak_share": None}

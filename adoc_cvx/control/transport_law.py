@@ -55,7 +55,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.spatial import cKDTree
 
-from adoc_cvx.control.delays import DelayMap, achieved_fractions
+from adoc_cvx.control.delays import DelayMap, QueueWatch, achieved_fractions
 from adoc_cvx.control.geodesic_fields import GeodesicFields
 from adoc_cvx.control.params import (
     APFParams,
@@ -94,11 +94,6 @@ TRANSIT_SPREAD = 0.5
 #: from this many robot groups on, the group transport starts from the last step's dual
 #: potentials of the components (same optimum; docs/decisions.md, "control")
 WARM_START_MIN_GROUPS = 2000
-#: steps over which the share of robots the safety layer held back is averaged for
-#: ``delay_trigger``: about an hour, twenty crossings of a coarse cell, which a crowd passing
-#: a gap does not fill and a queue does (docs/decisions.md, "delay pricing starts when the
-#: swarm queues")
-QUEUE_WINDOW = 100
 
 
 @dataclass(frozen=True)
@@ -146,7 +141,8 @@ class TrackingParams:
         a neighbouring cell's").
     delay_trigger : float
         In [0, 1]: delay pricing starts (and stays on) at the first step where the share of
-        robots the safety layer held back, averaged over the last :data:`QUEUE_WINDOW` steps,
+        robots the safety layer held back, averaged over the last
+        :data:`~adoc_cvx.control.delays.QUEUE_WINDOW` steps,
         reaches this; 0 starts it at the first step. The default 0.45 lies between the
         largest such average of the efficiency suite's ADOC runs (N <= 3,000), where pricing
         lengthened the routes, and the smallest of the N = 10,000 runs where it shortened
@@ -244,11 +240,8 @@ class TransportController:
             if self.tracking.delay_levels > 0
             else None
         )
-        self._held_shares = np.zeros(QUEUE_WINDOW)  # the last steps' held-back shares, a ring
-        #: the step from which delay pricing runs (``delay_trigger``; None: not yet, or never)
-        self.pricing_from: int | None = (
-            0 if self._delays is not None and self.tracking.delay_trigger == 0 else None
-        )
+        #: the held-back shares, when delay pricing starts and their peak
+        self.queue = QueueWatch(self.tracking.delay_trigger if self._delays is not None else None)
         self.assignment: np.ndarray | None = None
         self.n_switches = 0
         self.total_switches = 0
@@ -414,7 +407,7 @@ class TransportController:
         raw_cells = self._fields.cells(p)
         cells = self._fields.nearest_free(raw_cells)
         held = self._held_back(p)
-        self._watch_queue(held)
+        self.queue.record(held)
         self._price_delays(p, cells)
         mean_cells = self._fields.nearest_free(self._fields.cells(target_pdf.means))
         if self.tracking.field_reuse:
@@ -498,16 +491,11 @@ class TransportController:
         unit = np.where(norm[:, None] > 0, steered / np.maximum(norm, 1e-300)[:, None], 0.0)
         return np.where(moving[:, None], unit, direction)
 
-    def _watch_queue(self, held: np.ndarray) -> None:
-        """Record this step's held-back share (``held``: :meth:`_held_back`) and start delay
-        pricing once its mean over the last :data:`QUEUE_WINDOW` steps reaches
-        ``delay_trigger``."""
-        if self._delays is None or self.pricing_from is not None:
-            return
-        self._held_shares[self._steps % QUEUE_WINDOW] = held.mean() if held.size else 0.0
-        full = self._steps + 1 >= QUEUE_WINDOW
-        if full and self._held_shares.mean() >= self.tracking.delay_trigger:
-            self.pricing_from = self._steps
+    @property
+    def pricing_from(self) -> int | None:
+        """The step from which delay pricing runs (``delay_trigger``; None: not yet, or
+        never)."""
+        return self.queue.started
 
     def _price_delays(self, p: np.ndarray, cells: np.ndarray) -> None:
         """Fold the last step's achieved fractions into the delay map and let the fields

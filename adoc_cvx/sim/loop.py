@@ -50,6 +50,7 @@ from adoc_cvx.control import (
     SafetyParams,
     TransportController,
     enforce_safety,
+    law_diagnostics,
     make_controller,
 )
 from adoc_cvx.exceptions import ConfigError, SolverError, UnreachableGoalError
@@ -531,6 +532,7 @@ def _metrics(
         ),
     )
     summary["robots_slowed_fraction"] = float(np.mean(record.slowed)) if record.slowed else 0.0
+    summary.update(law_diagnostics(setup.controller))
     records = setup.method.replan_records
     planned = record.planned_km if record.work.last_target is not None else None
     oracle = summary.get("oracle_distance_km")

@@ -36,8 +36,10 @@ swarm queues"), written to ``docs/benchmarks/delay_pricing.json``::
 runs each scenario, sized to ``--robots`` (``--robot-radius``), for each ``--seeds``, with
 delay pricing off (``delay_levels`` 0), on from the first step (``delay_trigger`` 0) and as
 configured (the trigger), two runs at a time in worker processes, and gives per run T,
-D/oracle, T/oracle, the share of robots the safety layer slowed, the step pricing started at
-and the transport law's time per step.
+D/oracle, T/oracle, the share of robots the safety layer slowed, the step pricing started at,
+the largest 100-step mean of the held-back share (``metrics.json``'s
+``held_back_peak_share``, which the trigger is compared with) and the transport law's time
+per step.
 
 Robot radius at scale (``--robot-radius``, default ``density``): the paper's repulsion
 threshold phi = 0.1 km is set for N = 500. In the same region, at fixed phi the number of
@@ -182,7 +184,8 @@ def queue_runs(
             f"(from step {r['pricing_from_step']}): "
             f"{r['status']} T={r['steps']} T/or={r['time_ratio'] or float('nan'):.2f} "
             f"D/or={r['distance_ratio'] or float('nan'):.2f} "
-            f"slowed={r['robots_slowed_fraction']:.2f} control {r['control_ms_per_step']:.1f} ms"
+            f"slowed={r['robots_slowed_fraction']:.2f} peak held={r['held_back_peak_share']} "
+            f"control {r['control_ms_per_step']:.1f} ms"
         )
     return rows
 

@@ -729,6 +729,8 @@ def test_equal_sums_calls_the_network_simplex_directly(monkeypatch) -> None:
     pot = pytest.importorskip("ot")
     if wg_metric._network_simplex() is None:
         pytest.skip("this POT has no ot.lp.emd_wrap.emd_c")
+    if "check_marginals" not in wg_metric._emd_parameters(pot):  # read (and cached) first
+        pytest.skip("this POT has no check_marginals")
     seen = []
     emd = pot.emd
 
@@ -756,3 +758,8 @@ def test_equal_sums_calls_the_network_simplex_directly(monkeypatch) -> None:
         assert np.all(unchecked[~np.isfinite(cost)] == 0)
     with pytest.raises(AssertionError, match="same sum"):
         exact_transport_plan(a, b + 1.0, cost)
+    # a POT without the solver entry point: ot.emd, its sum check off
+    monkeypatch.setattr(wg_metric, "_network_simplex", lambda: None)
+    seen.clear()
+    np.testing.assert_array_equal(exact_transport_plan(a, b, cost, equal_sums=True), unchecked)
+    assert seen == [False]

@@ -23,6 +23,7 @@ Decisions (docs/decisions.md, "ot"):
 * infinite cost means no variable
 * round-off in plans clipped to 0
 * emd solves LP (48) through the composed cost
+* whole-robot transports call POT's network simplex directly
 """
 
 from __future__ import annotations
@@ -79,14 +80,19 @@ def _emd_warm_starts() -> bool:
 def _network_simplex() -> Any:
     """POT's network simplex itself, ``ot.lp.emd_wrap.emd_c(a, b, M, max_iter, threads)``
     (what ``ot.emd`` calls after its argument handling), or None where this POT has no
-    such function."""
+    such function or it takes other arguments (docs/decisions.md, "whole-robot transports
+    call POT's network simplex directly")."""
     if _pot() is None:
         return None
     try:
         from ot.lp.emd_wrap import emd_c
-    except ImportError:  # pragma: no cover - a POT that moved its solver
+
+        names = list(inspect.signature(emd_c).parameters)
+    except (ImportError, ValueError, TypeError):  # pragma: no cover - a POT that moved it
         return None
-    return emd_c
+    # a private function: used only while it takes the arguments it took when this was
+    # written (POT 0.9.4-0.9.7); else ``ot.emd``
+    return emd_c if names[:5] == ["a", "b", "M", "max_iter", "numThreads"] else None
 
 
 #: ``ot.emd``'s default ``numItermax``, passed to :func:`_network_simplex` calls.

@@ -185,7 +185,10 @@ def test_pricing_starts_when_the_held_back_share_over_the_window_reaches_the_tri
         # the peak of the window means, kept with pricing off too (where it never starts)
         expected = None if step < 99 else 0.99 if step == 99 else 1.0
         for watched in (law, plain):
-            assert watched.queue.peak == pytest.approx(expected)
+            if expected is None:
+                assert watched.queue.peak is None
+            else:
+                assert watched.queue.peak == pytest.approx(expected)
         assert plain.pricing_from is None
     if starts is not None:
         assert law.n_repricings >= 1

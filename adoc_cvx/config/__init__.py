@@ -16,6 +16,9 @@ values; the YAML schema (strict pydantic models rejecting unknown keys) is gener
 their fields (:mod:`adoc_cvx.config.models`), and the dict form (:func:`config_to_dict`) is
 derived from them (:mod:`adoc_cvx.config.keys`), so no default or rule is written twice.
 
+A document may hold only its changes to another scenario: its ``base`` key names a built-in
+scenario or a YAML file, which it is laid over before validation (:mod:`adoc_cvx.config.bases`).
+
 Every problem found is reported at once in one :class:`~adoc_cvx.exceptions.ConfigError`
 whose message has one line per problem, each naming the key path (``planner.d_th``), the
 offending value and what is allowed; the list is also available as ``exc.problems`` (tuples

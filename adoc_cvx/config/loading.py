@@ -7,8 +7,10 @@ import dataclasses
 import os
 import typing
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any
 
+from adoc_cvx.config.bases import with_base
 from adoc_cvx.config.keys import default_of, from_yaml, is_section, key_path, to_yaml
 from adoc_cvx.config.models import validate
 from adoc_cvx.config.problems import Problems, scan_keys
@@ -186,10 +188,14 @@ def _assemble(values: Mapping[str, Any], problems: Problems) -> ScenarioConfig |
     )
 
 
-def _build(raw: Any, origin: str, default_name: str | None) -> ScenarioConfig:
-    """Validate ``raw`` in two rounds (structure: unknown and missing keys, types; then
-    values and cross-section rules), reporting every problem of a round at once."""
-    data = _as_mapping(raw, origin)
+def _build(
+    raw: Any, origin: str, default_name: str | None, directory: Path | None = None
+) -> ScenarioConfig:
+    """Laid over its ``base`` if it names one (:mod:`adoc_cvx.config.bases`; a relative path
+    from ``directory``), validate ``raw`` in two rounds (structure: unknown and missing
+    keys, types; then values and cross-section rules), reporting every problem of a round
+    at once."""
+    data, origin = with_base(_as_mapping(raw, origin), origin, directory)
     problems = Problems()
     scan_keys(data, "", problems)
     if default_name is not None and "name" not in data:
@@ -210,7 +216,10 @@ def load_config(source: str | os.PathLike | Mapping[str, Any]) -> ScenarioConfig
         A path to a YAML file; else a built-in scenario name (see
         :func:`~adoc_cvx.config.builtin_scenarios`, with or without ``.yaml``); or an
         already-parsed mapping (e.g. from :func:`config_to_dict`). An existing file takes
-        precedence over a built-in name.
+        precedence over a built-in name. A document with a ``base`` key holds only its
+        changes to the scenario the key names (:mod:`adoc_cvx.config.bases`; a relative
+        path is taken from the document's folder, or from the working directory for a
+        mapping).
 
     Returns
     -------
@@ -237,7 +246,8 @@ def load_config(source: str | os.PathLike | Mapping[str, Any]) -> ScenarioConfig
             f"got {type(source).__name__}"
         )
     raw, origin, default_name = read_source(source)
-    return _build(raw, origin, default_name)
+    path = Path(source)
+    return _build(raw, origin, default_name, path.resolve().parent if path.is_file() else None)
 
 
 def config_to_dict(cfg: ScenarioConfig) -> dict[str, Any]:

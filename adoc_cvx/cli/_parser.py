@@ -139,9 +139,10 @@ def _add_scenarios_command(sub: Any, verbosity: argparse.ArgumentParser) -> None
     scen = sub.add_parser(
         "scenarios",
         help="list the built-in scenarios and families, or generate a scenario",
-        description="Without --family: list the built-in scenarios usable as CONFIG and the "
-        "scenario families with their parameters. With --family: generate one scenario of "
-        "the family and write it as YAML (to edit and 'adoc-cvx run FILE').",
+        description="Without --family: list the built-in scenarios usable as CONFIG (or as "
+        "the 'base' of a YAML file that holds only its changes) and the scenario families "
+        "with their parameters. With --family: generate one scenario of the family and "
+        "write it as YAML (to edit and 'adoc-cvx run FILE').",
         parents=[verbosity],
     )
     scen.add_argument("--family", metavar="F", help="the family to generate a scenario of")

@@ -12,6 +12,7 @@ import pytest
 from adoc_cvx.cli import main
 from adoc_cvx.config import config_to_dict, load_config
 from adoc_cvx.config.bases import merged_over
+from adoc_cvx.config.dotted import set_dotted
 from adoc_cvx.exceptions import ConfigError
 from adoc_cvx.mapping import GridMapperParams, HilbertParams
 from adoc_cvx.sweep import expand_cells, load_sweep
@@ -28,11 +29,7 @@ def _by_hand(base: str, name: str, changes: dict) -> dict:
     and run into runs/<name>."""
     data = config_to_dict(load_config(base))
     for key, value in changes.items():
-        *parents, last = key.split(".")
-        node = data
-        for part in parents:
-            node = node[part]
-        node[last] = value
+        set_dotted(data, key, value)
     data["name"], data["output"]["dir"] = name, f"runs/{name}"
     return data
 

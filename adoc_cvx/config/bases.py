@@ -36,7 +36,7 @@ from typing import Any
 
 from adoc_cvx.config.dotted import short_repr
 from adoc_cvx.config.schema import MappingConfig
-from adoc_cvx.config.yaml_io import builtin_scenarios, read_source
+from adoc_cvx.config.yaml_io import builtin_name, builtin_scenarios, read_source
 from adoc_cvx.exceptions import ConfigError
 
 __all__ = ["BASE_KEY", "merged_over", "with_base"]
@@ -125,12 +125,11 @@ def _read_base(name: str, origin: str, directory: Path | None) -> tuple[Any, str
         raw, base_origin, _ = read_source(path)
         resolved = path.resolve()
         return raw, base_origin, resolved.parent, str(resolved)
-    stem = name[: -len(".yaml")] if name.endswith(".yaml") else name
-    builtins = builtin_scenarios()
-    if stem in builtins:
+    stem = builtin_name(name)
+    if stem is not None:
         raw, base_origin, _ = read_source(stem)
         return raw, base_origin, None, f"built-in {stem!r}"
     raise ConfigError(
         f"{origin}: base: {name!r} is neither a file (looked for {str(path.resolve())!r}) nor "
-        f"a built-in scenario; built-in scenarios: {', '.join(builtins)}"
+        f"a built-in scenario; built-in scenarios: {', '.join(builtin_scenarios())}"
     )

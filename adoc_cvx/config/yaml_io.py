@@ -13,7 +13,7 @@ import yaml
 
 from adoc_cvx.exceptions import ConfigError
 
-__all__ = ["builtin_scenarios", "read_source", "parse_yaml", "dump_yaml"]
+__all__ = ["builtin_name", "builtin_scenarios", "read_source", "parse_yaml", "dump_yaml"]
 
 
 class _Loader(yaml.SafeLoader):
@@ -80,6 +80,14 @@ def builtin_scenarios() -> list[str]:
     )
 
 
+def builtin_name(source: str | os.PathLike) -> str | None:
+    """The built-in scenario a string names (with or without ``.yaml``), else None."""
+    if not isinstance(source, str):
+        return None
+    stem = source[: -len(".yaml")] if source.endswith(".yaml") else source
+    return stem if stem in builtin_scenarios() else None
+
+
 def read_source(source: str | os.PathLike) -> tuple[Any, str, str]:
     """(parsed YAML, origin for messages, default scenario name)."""
     path = Path(source)
@@ -91,16 +99,15 @@ def read_source(source: str | os.PathLike) -> tuple[Any, str, str]:
         origin = f"in {str(path)!r}"
         return parse_yaml(text, str(path)), origin, path.stem
     name = str(source)
-    stem = name[: -len(".yaml")] if name.endswith(".yaml") else name
-    builtins = builtin_scenarios()
-    if isinstance(source, str) and stem in builtins:
+    stem = builtin_name(source)
+    if stem is not None:
         resource = resources.files("adoc_cvx").joinpath("scenarios", f"{stem}.yaml")
         text = resource.read_text(encoding="utf-8")
         return parse_yaml(text, f"built-in scenario {stem!r}"), f"in scenario {stem!r}", stem
     kind = "is a directory, not a YAML file" if path.is_dir() else "does not exist"
     raise ConfigError(
         f"configuration file {name!r} {kind} (looked for {str(path.resolve())!r}) and is not "
-        f"a built-in scenario; built-in scenarios: {', '.join(builtins) or '(none)'}"
+        f"a built-in scenario; built-in scenarios: {', '.join(builtin_scenarios()) or '(none)'}"
     )
 
 
